@@ -1,0 +1,169 @@
+"""Bin Yao's adaptive robust controller (ARC) of Section III, and DRC (the same, not adapting).
+
+Each sample evaluates the generated kernel (eqs. 7-26, see `arc_derivation`), then advances
+theta_hat over the control period with tau = z2 phi2 + z4 phi4 (eq. 30) through the
+discontinuous projection (5)-(6). theta = (b1, Ff1, Delta1n, b2, Ff2, Delta2n) in SI units.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+from fosc_mj.errors import require
+
+from . import arc_derivation
+from .arc_generated import load_kernel
+from .base import DesignModel, Reference, State
+from .projection import projected_step
+
+THETA_NAMES = ("b1", "Ff1", "Delta1n", "b2", "Ff2", "Delta2n")
+
+
+@dataclass(frozen=True)
+class ThetaBounds:
+    """Omega_theta of Assumption 1 (N s/m, N, N for each cart) and the initial estimate."""
+
+    lower: tuple[float, ...] = (0.0, 0.0, -3.0, 0.0, 0.0, -3.0)
+    upper: tuple[float, ...] = (10.0, 3.0, 3.0, 10.0, 3.0, 3.0)
+    initial: tuple[float, ...] = (0.0,) * 6  # the paper: "initial values ... all chosen to be zero"
+
+    def __post_init__(self) -> None:
+        for name in ("lower", "upper", "initial"):
+            value = getattr(self, name)
+            require(
+                len(value) == 6 and all(_finite(v) for v in value),
+                f"theta_bounds.{name}",
+                value,
+                "six finite numbers (b1, Ff1, Delta1n, b2, Ff2, Delta2n)",
+            )
+        for i, (lo, hi, th0) in enumerate(zip(self.lower, self.upper, self.initial, strict=True)):
+            require(lo <= hi, f"theta_bounds.lower[{THETA_NAMES[i]}]", lo, f"<= upper = {hi}")
+            require(lo <= th0 <= hi, f"theta_bounds.initial[{THETA_NAMES[i]}]", th0, f"inside [{lo}, {hi}]")
+
+    @property
+    def width(self) -> tuple[float, ...]:
+        """theta_M = theta_max - theta_min, the largest possible |theta_tilde|."""
+        return tuple(hi - lo for lo, hi in zip(self.lower, self.upper, strict=True))
+
+    def contains(self, theta: tuple[float, ...]) -> bool:
+        return all(lo <= th <= hi for lo, th, hi in zip(self.lower, theta, self.upper, strict=True))
+
+
+@dataclass(frozen=True)
+class ArcGains:
+    """Gains of the three backstepping steps (1/s), the adaptation rates Gamma and the robust terms.
+
+    k2s1 = k2 + c_phi2 ||Gamma phi2||^2 (eq. 11) and k4s1 = k4 + c_phi4 ||Gamma phi4|| (eq. 26).
+    The smooth sign is S_f(v) = tanh(v / friction_sign_width_m_per_s).
+    robust = "linear": constant-gain robust terms ks2, ks3, ks4 (1/s); "rigorous": -h^2 z/(4 eps)
+    with h computed from Omega_theta and delta1, delta2 (m/s^2), see `arc_derivation`.
+    """
+
+    k1: float = 30.0
+    k2: float = 30.0
+    k3: float = 30.0
+    k4: float = 30.0
+    c_phi2: float = 0.0
+    c_phi4: float = 0.0
+    gamma: tuple[float, ...] = (200.0, 200.0, 200.0, 200.0, 200.0, 200.0)
+    friction_sign_width_m_per_s: float = 0.005
+    robust: str = "linear"
+    ks2: float = 10.0
+    ks3: float = 10.0
+    ks4: float = 10.0
+    eps2: float = 1e-3
+    eps3: float = 1e-3
+    eps4: float = 1e-3
+    delta1: float = 1.0
+    delta2: float = 1.0
+
+    def __post_init__(self) -> None:
+        for name in (
+            "k1",
+            "k2",
+            "k3",
+            "k4",
+            "friction_sign_width_m_per_s",
+            "ks2",
+            "ks3",
+            "ks4",
+            "eps2",
+            "eps3",
+            "eps4",
+        ):
+            value = getattr(self, name)
+            require(_finite(value) and value > 0, f"gains.{name}", value, "a finite number > 0")
+        for name in ("c_phi2", "c_phi4", "delta1", "delta2"):
+            value = getattr(self, name)
+            require(_finite(value) and value >= 0, f"gains.{name}", value, "a finite number >= 0")
+        require(
+            len(self.gamma) == 6 and all(_finite(g) and g > 0 for g in self.gamma),
+            "gains.gamma",
+            self.gamma,
+            "six finite numbers > 0 (Gamma is positive definite diagonal)",
+        )
+        require(self.robust in arc_derivation.ROBUST_FORMS, "gains.robust", self.robust, "'linear' or 'rigorous'")
+
+    @property
+    def lambda_v(self) -> float:
+        """Decay rate of Theorem 1: 2 min(k1, k2, k3, k4) (k1 belongs there: V4 includes z1^2/2)."""
+        return 2.0 * min(self.k1, self.k2, self.k3, self.k4)
+
+    @property
+    def epsilon_v(self) -> float:
+        """eps_V = eps2 + eps3 + eps4 of Theorem 1 (rigorous robust terms only)."""
+        return self.eps2 + self.eps3 + self.eps4
+
+
+@dataclass
+class ArcController:
+    """ARC (adapt=True) or DRC (adapt=False: theta_hat stays at its initial value)."""
+
+    model: DesignModel = field(default_factory=DesignModel)
+    gains: ArcGains = field(default_factory=ArcGains)
+    bounds: ThetaBounds = field(default_factory=ThetaBounds)
+    adapt: bool = True
+
+    signal_names = (
+        "z1", "z2", "z3", "z4", "alpha2", "alpha3", "ua", "us", "V4",
+        *(f"theta_hat_{n}" for n in THETA_NAMES),
+    )  # fmt: skip
+
+    def __post_init__(self) -> None:
+        self.name = "arc" if self.adapt else "drc"
+        g, m = self.gains, self.model
+        self._kernel = load_kernel(g.robust)
+        consts = [m.m1_kg, m.m2_kg, m.k_n_per_m, m.a1_n_per_v, m.a2_n_s_per_m]
+        consts += [g.k1, g.k2, g.k3, g.k4, g.c_phi2, g.c_phi4, *g.gamma, g.friction_sign_width_m_per_s]
+        if g.robust == "linear":
+            consts += [g.ks2, g.ks3, g.ks4]
+        else:
+            consts += [g.eps2, g.eps3, g.eps4, *self.bounds.width, g.delta1, g.delta2]
+        self._consts = tuple(consts)
+        self.reset()
+
+    def reset(self) -> None:
+        self.theta_hat = list(self.bounds.initial)
+
+    def evaluate(self, x: State, ref: Reference, theta_hat: tuple[float, ...] | None = None) -> dict[str, float]:
+        """Every quantity of the design at (x, ref, theta_hat), by name (see arc_derivation.OUTPUTS)."""
+        th = self.theta_hat if theta_hat is None else theta_hat
+        values = self._kernel(*x, *th, *ref, *self._consts)
+        return dict(zip(arc_derivation.OUTPUTS, values, strict=True))
+
+    def sample(self, t: float, x: State, ref: Reference, period_s: float) -> tuple[float, tuple[float, ...]]:
+        th = self.theta_hat
+        (z1, z2, z3, z4, _a1, _a2a, _a2s, alpha2, _a3a, _a3s, alpha3, ua, us, u,
+         p21, p22, p23, p44, p45, p46, *_) = self._kernel(*x, *th, *ref, *self._consts)  # fmt: skip
+        signals = (z1, z2, z3, z4, alpha2, alpha3, ua, us, 0.5 * (z1 * z1 + z2 * z2 + z3 * z3 + z4 * z4), *th)
+        if self.adapt:
+            gm = self.gains.gamma
+            rate = (gm[0] * z2 * p21, gm[1] * z2 * p22, gm[2] * z2 * p23,
+                    gm[3] * z4 * p44, gm[4] * z4 * p45, gm[5] * z4 * p46)  # fmt: skip
+            self.theta_hat = projected_step(th, rate, period_s, self.bounds.lower, self.bounds.upper)
+        return u, signals
+
+
+def _finite(value: object) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)

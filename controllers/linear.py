@@ -1,0 +1,127 @@
+"""Linear baselines under the controller interface: a PID on y1 and an LQR with integral action.
+
+Both add the flatness feed-forward of the frictionless design model (`feedforward`) and know the
+nominal viscous damping; neither compensates friction. Gains are tuned as stated in the README.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from fosc_mj.errors import require
+
+from .base import DesignModel, Reference, State
+from .feedforward import FlatFeedforward
+
+
+@dataclass(frozen=True)
+class PidGains:
+    """u = u_ff + kp e + ki int(e) + kd de/dt with e = y_d - y1 (V/m, V/(m s), V s/m)."""
+
+    kp_v_per_m: float = 100.0
+    ki_v_per_m_s: float = 200.0
+    kd_v_s_per_m: float = 20.0
+
+    def __post_init__(self) -> None:
+        for name in ("kp_v_per_m", "ki_v_per_m_s", "kd_v_s_per_m"):
+            value = getattr(self, name)
+            require(np.isfinite(value) and value > 0, f"pid.{name}", value, "a finite number > 0")
+
+
+@dataclass
+class PidController:
+    model: DesignModel = field(default_factory=DesignModel)
+    gains: PidGains = field(default_factory=PidGains)
+    b1_n_s_per_m: float = 2.0
+    b2_n_s_per_m: float = 3.0
+    name: str = "pid"
+    signal_names = ("e", "e_integral", "u_ff")
+
+    def __post_init__(self) -> None:
+        self._ff = FlatFeedforward(self.model, self.b1_n_s_per_m, self.b2_n_s_per_m)
+        self.reset()
+
+    def reset(self) -> None:
+        self.integral = 0.0
+
+    def sample(self, t: float, x: State, ref: Reference, period_s: float) -> tuple[float, tuple[float, ...]]:
+        _, u_ff = self._ff(ref)
+        e, e_dot = ref[0] - x[0], ref[1] - x[1]
+        g = self.gains
+        u = u_ff + g.kp_v_per_m * e + g.ki_v_per_m_s * self.integral + g.kd_v_s_per_m * e_dot
+        signals = (e, self.integral, u_ff)
+        self.integral += period_s * e
+        return u, signals
+
+
+@dataclass(frozen=True)
+class LqrWeights:
+    """Discrete LQR on (x - x_d, int(y1 - y_d)): diagonal state weights (SI units^-2) and R (1/V^2)."""
+
+    q_state: tuple[float, float, float, float] = (1e6, 1e3, 1e5, 1e2)
+    q_integral: float = 1e11
+    r: float = 1.0
+
+    def __post_init__(self) -> None:
+        require(
+            len(self.q_state) == 4 and all(np.isfinite(q) and q >= 0 for q in self.q_state),
+            "lqr.q_state",
+            self.q_state,
+            "four finite numbers >= 0",
+        )
+        require(np.isfinite(self.q_integral) and self.q_integral > 0, "lqr.q_integral", self.q_integral, "> 0")
+        require(np.isfinite(self.r) and self.r > 0, "lqr.r", self.r, "a finite number > 0")
+
+
+def lqr_gain(model: DesignModel, b1: float, b2: float, weights: LqrWeights, period_s: float) -> np.ndarray:
+    """K (1x5) of the discrete LQR for the ZOH-discretised frictionless design model plus an integrator."""
+    from scipy.linalg import expm, solve_discrete_are
+
+    m1, m2, k, a1, a2 = model.m1_kg, model.m2_kg, model.k_n_per_m, model.a1_n_per_v, model.a2_n_s_per_m
+    A = np.array(
+        [
+            [0, 1, 0, 0, 0],
+            [-k / m1, -b1 / m1, k / m1, 0, 0],
+            [0, 0, 0, 1, 0],
+            [k / m2, 0, -k / m2, -(a2 + b2) / m2, 0],
+            [1, 0, 0, 0, 0],  # d/dt int(y1 - y_d) = y1 - y_d
+        ]
+    )
+    B = np.array([[0], [0], [0], [a1 / m2], [0]])
+    M = expm(np.block([[A, B], [np.zeros((1, 6))]]) * period_s)
+    Ad, Bd = M[:5, :5], M[:5, 5:]
+    Q = np.diag([*weights.q_state, weights.q_integral])
+    R = np.array([[weights.r]])
+    P = solve_discrete_are(Ad, Bd, Q, R)
+    return np.linalg.solve(R + Bd.T @ P @ Bd, Bd.T @ P @ Ad)
+
+
+@dataclass
+class LqrController:
+    model: DesignModel = field(default_factory=DesignModel)
+    weights: LqrWeights = field(default_factory=LqrWeights)
+    b1_n_s_per_m: float = 2.0
+    b2_n_s_per_m: float = 3.0
+    control_period_s: float = 1e-3
+    name: str = "lqr"
+    signal_names = ("z1", "e_integral", "u_ff")
+
+    def __post_init__(self) -> None:
+        self._ff = FlatFeedforward(self.model, self.b1_n_s_per_m, self.b2_n_s_per_m)
+        K = lqr_gain(self.model, self.b1_n_s_per_m, self.b2_n_s_per_m, self.weights, self.control_period_s)
+        self.gain = tuple(float(v) for v in K.ravel())
+        self.reset()
+
+    def reset(self) -> None:
+        self.integral = 0.0
+
+    def sample(self, t: float, x: State, ref: Reference, period_s: float) -> tuple[float, tuple[float, ...]]:
+        xd, u_ff = self._ff(ref)
+        K = self.gain
+        err = (x[0] - xd[0], x[1] - xd[1], x[2] - xd[2], x[3] - xd[3])
+        u = u_ff - (K[0] * err[0] + K[1] * err[1] + K[2] * err[2] + K[3] * err[3] + K[4] * self.integral)
+        signals = (err[0], self.integral, u_ff)
+        self.integral += period_s * err[0]
+        return u, signals

@@ -1,0 +1,174 @@
+"""Reference trajectories smooth to 4th order (Remark 1): each gives y_d and 4 derivatives (SI)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from fosc_mj.errors import require
+
+from .base import Reference
+
+# 9th-order rest-to-rest polynomial: s(0) = 0, s(1) = 1, derivatives 1..4 zero at both ends.
+_P9 = (0, 0, 0, 0, 0, 126, -420, 540, -315, 70)
+
+
+def _poly_derivs(coeffs: tuple[int, ...], s: float) -> tuple[float, ...]:
+    """Value and derivatives 1..4 of sum c_i s^i at s."""
+    out = []
+    c = list(map(float, coeffs))
+    for _ in range(5):
+        out.append(sum(ci * s**i for i, ci in enumerate(c)))
+        c = [i * ci for i, ci in enumerate(c)][1:]
+    return tuple(out)
+
+
+@dataclass(frozen=True)
+class Sinusoid:
+    """y_d = offset + amplitude sin(2 pi f t + phase)."""
+
+    amplitude_m: float = 0.02
+    frequency_hz: float = 0.5
+    phase_rad: float = 0.0
+    offset_m: float = 0.0
+
+    def __post_init__(self) -> None:
+        require(_finite(self.amplitude_m), "reference.amplitude_m", self.amplitude_m, "a finite number")
+        require(
+            _finite(self.frequency_hz) and self.frequency_hz > 0,
+            "reference.frequency_hz",
+            self.frequency_hz,
+            "a finite number > 0",
+        )
+
+    def __call__(self, t: float) -> Reference:
+        w = 2 * math.pi * self.frequency_hz
+        a, ph = self.amplitude_m, w * t + self.phase_rad
+        s, c = math.sin(ph), math.cos(ph)
+        return (self.offset_m + a * s, a * w * c, -a * w**2 * s, -a * w**3 * c, a * w**4 * s)
+
+
+@dataclass(frozen=True)
+class MultiSine:
+    """A sum of sinusoids (amplitudes in m, frequencies in Hz, phases in rad)."""
+
+    amplitudes_m: tuple[float, ...] = (0.015, 0.006, 0.002)
+    frequencies_hz: tuple[float, ...] = (0.25, 0.7, 1.6)
+    phases_rad: tuple[float, ...] = (0.0, 0.5, 1.0)
+
+    def __post_init__(self) -> None:
+        n = len(self.amplitudes_m)
+        require(
+            n > 0 and len(self.frequencies_hz) == n and len(self.phases_rad) == n,
+            "reference.amplitudes_m/frequencies_hz/phases_rad",
+            (len(self.amplitudes_m), len(self.frequencies_hz), len(self.phases_rad)),
+            "three lists of the same non-zero length",
+        )
+        _ = self.parts  # validates each component
+
+    @property
+    def parts(self) -> tuple[Sinusoid, ...]:
+        return tuple(
+            Sinusoid(a, f, p) for a, f, p in zip(self.amplitudes_m, self.frequencies_hz, self.phases_rad, strict=True)
+        )
+
+    def __call__(self, t: float) -> Reference:
+        total = [0.0] * 5
+        for part in self.parts:
+            for i, v in enumerate(part(t)):
+                total[i] += v
+        return tuple(total)  # type: ignore[return-value]
+
+
+@dataclass(frozen=True)
+class PointToPoint:
+    """Periodic move 0 -> distance -> 0 with holds: each move a 9th-order rest-to-rest polynomial,
+    so y_d is smooth to 4th order (its 5th derivative jumps where a move starts)."""
+
+    distance_m: float = 0.04
+    move_s: float = 1.0
+    hold_s: float = 1.0
+    polynomial_order: int = 9
+
+    def __post_init__(self) -> None:
+        require(_finite(self.distance_m), "reference.distance_m", self.distance_m, "a finite number")
+        for name in ("move_s", "hold_s"):
+            value = getattr(self, name)
+            require(_finite(value) and value > 0, f"reference.{name}", value, "a finite number > 0 s")
+        require(
+            self.polynomial_order == 9,
+            "reference.polynomial_order",
+            self.polynomial_order,
+            "9 (lower orders are not smooth to 4th order, Remark 1)",
+        )
+
+    @property
+    def period_s(self) -> float:
+        return 2 * (self.move_s + self.hold_s)
+
+    def __call__(self, t: float) -> Reference:
+        T, H, D = self.move_s, self.hold_s, self.distance_m
+        tau = t % self.period_s if t > 0 else 0.0
+        if tau < T:
+            sign, base, s = 1.0, 0.0, tau / T
+        elif tau < T + H:
+            return (D, 0.0, 0.0, 0.0, 0.0)
+        elif tau < 2 * T + H:
+            sign, base, s = -1.0, D, (tau - T - H) / T
+        else:
+            return (0.0, 0.0, 0.0, 0.0, 0.0)
+        p = _poly_derivs(_P9, s)
+        return tuple(base * 1.0 + sign * D * p[0] if i == 0 else sign * D * p[i] / T**i for i in range(5))  # type: ignore[return-value]
+
+
+@dataclass(frozen=True)
+class FilteredStep:
+    """A step of `amplitude_m` at `step_time_s` through the low-pass 1/(s/w + 1)^order (Remark 2).
+
+    The filter starts at rest at 0, which is also where the plant starts: then V4(0) = 0. With
+    order >= 5 the output is smooth to 4th order (order n gives n-1 continuous derivatives).
+    """
+
+    amplitude_m: float = 0.02
+    step_time_s: float = 0.5
+    cutoff_rad_per_s: float = 8.0
+    order: int = 5
+
+    def __post_init__(self) -> None:
+        require(_finite(self.amplitude_m), "reference.amplitude_m", self.amplitude_m, "a finite number")
+        require(_finite(self.step_time_s) and self.step_time_s >= 0, "reference.step_time_s", self.step_time_s, ">= 0")
+        require(
+            _finite(self.cutoff_rad_per_s) and self.cutoff_rad_per_s > 0,
+            "reference.cutoff_rad_per_s",
+            self.cutoff_rad_per_s,
+            "a finite number > 0",
+        )
+        require(
+            isinstance(self.order, int) and 5 <= self.order <= 12,
+            "reference.order",
+            self.order,
+            "an integer in [5, 12] (a filter of order < 5 is not smooth to 4th order, Remark 1)",
+        )
+
+    def __call__(self, t: float) -> Reference:
+        tau = t - self.step_time_s
+        if tau <= 0:
+            return (0.0, 0.0, 0.0, 0.0, 0.0)
+        w, n, A = self.cutoff_rad_per_s, self.order, self.amplitude_m
+        e = math.exp(-w * tau)
+        y = A * (1 - e * sum((w * tau) ** j / math.factorial(j) for j in range(n)))
+        # y' = A w^n tau^(n-1) e^(-w tau) / (n-1)!, and Leibniz's rule for the higher derivatives.
+        scale = A * w**n / math.factorial(n - 1)
+        derivs = []
+        for order in range(4):  # d^order/dtau^order of tau^(n-1) e^(-w tau)
+            total = 0.0
+            for j in range(min(order, n - 1) + 1):
+                power = n - 1 - j
+                falling = math.factorial(n - 1) / math.factorial(power)
+                total += math.comb(order, j) * falling * tau**power * (-w) ** (order - j)
+            derivs.append(scale * total * e)
+        return (y, *derivs)  # type: ignore[return-value]
+
+
+def _finite(value: object) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)

@@ -1,0 +1,89 @@
+"""The `fosc-mj` command line. Errors are one line on stderr: exit 2 bad input, 3 diverged."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from fosc_mj import metrics
+from fosc_mj.errors import FoscError
+from fosc_mj.scenario import CONTROLLERS, SCENARIOS, get_scenario
+
+EXIT_OK, EXIT_BAD_INPUT, EXIT_DIVERGED = 0, 2, 3
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # argparse's usage dump -> one line, exit 2
+        self.exit(EXIT_BAD_INPUT, f"fosc-mj: error: {message}\n")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="fosc-mj", description="Adaptive robust control of the floating oscillator in MuJoCo.")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    run = sub.add_parser(
+        "run",
+        help="run one scenario and print Yao's indices",
+        description="Run one scenario (default: the paper's experiment) and print Yao's indices.",
+        epilog="examples:\n  fosc-mj run\n  fosc-mj run --controller lqr --duration-s 10 --metrics out.json",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    run.add_argument("scenario", nargs="?", default="paper", help=f"scenario name ({', '.join(SCENARIOS)})")
+    run.add_argument("--controller", choices=CONTROLLERS, help="controller (default: the scenario's)")
+    run.add_argument("--duration-s", type=float, help="simulated seconds (default: the scenario's)")
+    run.add_argument("--seed", type=int, help="random seed (default: the scenario's)")
+    run.add_argument("--metrics", metavar="PATH.json", help="write the metrics JSON here")
+    run.add_argument("--quiet", action="store_true", help="print nothing but errors")
+    return parser
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    from fosc_mj.runner import run_scenario
+
+    scenario = get_scenario(args.scenario)
+    changes = {}
+    if args.controller:
+        changes["controller"] = args.controller
+    if args.duration_s is not None:
+        changes["duration_s"] = args.duration_s
+    if args.seed is not None:
+        changes["seed"] = args.seed
+    scenario = scenario.replace(**changes)
+    run = run_scenario(scenario)
+    if args.metrics:
+        metrics.write_json(run.metrics, args.metrics)
+    if not args.quiet:
+        print(format_metrics(scenario.name, scenario.controller, run.metrics))
+        if run.result.diverged:
+            print(f"stopped: {run.result.stop_reason}")
+        if args.metrics:
+            print(f"metrics written to {args.metrics}")
+    return EXIT_DIVERGED if run.result.diverged else EXIT_OK
+
+
+def format_metrics(scenario: str, controller: str, m: dict) -> str:
+    mm = 1e3
+    return (
+        f"{scenario} / {controller}: RMS e {m['e_rms_m'] * mm:.4f} mm, max e {m['e_max_m'] * mm:.4f} mm, "
+        f"e_F (last {m['e_final_window_s']:g} s) {m['e_final_max_m'] * mm:.4f} mm, "
+        f"RMS u {m['u_rms_v']:.3f} V, max u {m['u_max_v']:.3f} V, c_u {m['c_u']:.4f}, "
+        f"saturated {100 * m['saturation_fraction']:.1f} %, theta_hat in bounds: {m['theta_hat_in_bounds']}, "
+        f"{m['steps']} steps in {m['wall_time_s']:.2f} s"
+    )
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        if args.command == "run":
+            return cmd_run(args)
+    except FoscError as exc:
+        print(f"fosc-mj: error: {exc}", file=sys.stderr)
+        return exc.exit_code
+    except KeyboardInterrupt:
+        print("fosc-mj: interrupted", file=sys.stderr)
+        return 130
+    return EXIT_BAD_INPUT
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,45 @@
+"""Errors raised by fosc-mj.
+
+Every error a user can cause is a `FoscError` whose message is one line naming what is wrong
+and what is allowed; the CLI prints that line and exits with `exit_code`.
+"""
+
+from __future__ import annotations
+
+import difflib
+from collections.abc import Iterable
+
+
+class FoscError(Exception):
+    """Base of all fosc-mj errors; `exit_code` is what the CLI returns for it."""
+
+    exit_code = 2
+
+
+class ConfigError(FoscError, ValueError):
+    """Bad input: a value, a name or a file that fosc-mj cannot use."""
+
+
+class SimulationDiverged(FoscError):
+    """The simulated state or control became non-finite (or left its sane range)."""
+
+    exit_code = 3
+
+    def __init__(self, message: str, *, time_s: float, state: tuple[float, ...]):
+        super().__init__(message)
+        self.time_s = time_s
+        self.state = state
+
+
+def unknown_name(kind: str, name: str, valid: Iterable[str]) -> ConfigError:
+    """An error for an unknown name that lists the valid ones and suggests the closest."""
+    valid = sorted(valid)
+    close = difflib.get_close_matches(name, valid, n=1)
+    hint = f" (did you mean {close[0]!r}?)" if close else ""
+    return ConfigError(f"unknown {kind} {name!r}{hint}; valid: {', '.join(valid)}")
+
+
+def require(condition: bool, field: str, value: object, allowed: str) -> None:
+    """Raise a `ConfigError` naming `field`, its bad `value` and what is `allowed`."""
+    if not condition:
+        raise ConfigError(f"{field} = {value!r} is invalid; allowed: {allowed}")

@@ -1,0 +1,102 @@
+"""Bin Yao's performance indices of a run, and the metrics JSON whose keys are a contract.
+
+L2[e] = sqrt(mean(e^2)) (`e_rms_m`); e_M = max|e| (`e_max_m`); e_F = max|e| over the last
+`e_final_window_s` seconds (`e_final_max_m`); L2[u] (`u_rms_v`); u_M (`u_max_v`); the control
+variation c_u = L2[delta u] / L2[u] with delta u(j) = u(j) - u(j-1) (`c_u`). u is the applied
+(saturated) voltage; `saturation_fraction` is the share of samples where the command exceeded it.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+from fosc_mj.errors import ConfigError
+from fosc_mj.simulation import SimulationResult
+
+METRIC_KEYS = (
+    "e_rms_m",
+    "e_max_m",
+    "e_final_max_m",
+    "e_final_window_s",
+    "u_rms_v",
+    "u_max_v",
+    "c_u",
+    "saturation_fraction",
+    "theta_hat_in_bounds",
+    "diverged",
+    "steps",
+    "sim_time_s",
+    "wall_time_s",
+)
+
+
+def l2(signal: np.ndarray) -> float:
+    """Root mean square, Yao's L2[.] over the run."""
+    return float(np.sqrt(np.mean(np.square(signal)))) if signal.size else math.nan
+
+
+def control_variation(u: np.ndarray) -> float:
+    """c_u = L2[delta u] / L2[u]; 0 for a constant zero control."""
+    if u.size < 2:
+        return math.nan
+    denominator = l2(u)
+    return l2(np.diff(u)) / denominator if denominator > 0 else 0.0
+
+
+def final_max(t_s: np.ndarray, e: np.ndarray, window_s: float) -> float:
+    """max |e| over the samples with t > t_end - window_s."""
+    if e.size == 0:
+        return math.nan
+    return float(np.max(np.abs(e[t_s > t_s[-1] - window_s])))
+
+
+def theta_hat_in_bounds(result: SimulationResult, lower, upper) -> bool:
+    cols = [i for i, n in enumerate(result.signal_names) if n.startswith("theta_hat_")]
+    if not cols:
+        return True
+    theta = result.signals[:, cols]
+    return bool(np.all(theta >= np.asarray(lower)) and np.all(theta <= np.asarray(upper)))
+
+
+def compute(
+    result: SimulationResult, *, final_window_s: float = 5.0, theta_bounds: tuple | None = None
+) -> dict[str, float | bool | int]:
+    """The metrics dict, keys in `METRIC_KEYS` order."""
+    e, u = result.tracking_error_m, result.u_v
+    in_bounds = theta_hat_in_bounds(result, *theta_bounds) if theta_bounds else True
+    sim_time = float(result.t_s[-1] + result.control_period_s) if result.samples else 0.0
+    saturated = np.abs(result.u_command_v) > result.voltage_limit_v
+    return {
+        "e_rms_m": l2(e),
+        "e_max_m": float(np.max(np.abs(e))) if e.size else math.nan,
+        "e_final_max_m": final_max(result.t_s, e, final_window_s),
+        "e_final_window_s": float(final_window_s),
+        "u_rms_v": l2(u),
+        "u_max_v": float(np.max(np.abs(u))) if u.size else math.nan,
+        "c_u": control_variation(u),
+        "saturation_fraction": float(np.mean(saturated)) if u.size else math.nan,
+        "theta_hat_in_bounds": in_bounds,
+        "diverged": bool(result.diverged),
+        "steps": int(result.steps),
+        "sim_time_s": sim_time,
+        "wall_time_s": float(result.wall_time_s),
+    }
+
+
+def write_json(metrics: dict, path: str | Path) -> Path:
+    path = Path(path)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps(_jsonable(metrics), indent=2) + "\n")
+    except OSError as exc:
+        raise ConfigError(f"cannot write metrics to {str(path)!r}: {exc.strerror}; allowed: a writable path") from None
+    return path
+
+
+def _jsonable(metrics: dict) -> dict:
+    # JSON has no NaN: a quantity that does not exist (e.g. no samples) is written as null.
+    return {k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in metrics.items()}

@@ -1,0 +1,215 @@
+"""Bind a controller to the MuJoCo plant through `mujoco.set_mjcb_control` and record every signal.
+
+Sampling: control is computed once per control period and held (zero-order hold) in `d.ctrl`.
+The loop arms the callback before each period's `mj_step(nstep=...)`; the first callback of the
+step (RK4 calls it 4 times per step, `mj_forward` once more each time a user calls it) takes the
+sample and disarms it. So the controller's state (theta_hat) advances exactly once per period
+whatever the integrator, and extra `mj_forward` calls change nothing.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+
+import mujoco
+import numpy as np
+
+from fosc_mj.controllers.base import Controller, Reference, State
+from fosc_mj.errors import ConfigError, FoscError, require
+from fosc_mj.plant import Plant
+
+# Beyond these the run is called diverged: the rail is ~1 m long and the carts move at cm/s.
+DIVERGENCE_LIMITS = (5.0, 50.0, 5.0, 50.0)  # |y1| m, |y1dot| m/s, |y2| m, |y2dot| m/s
+
+PlantForces = Callable[[float, State], tuple[float, float]]  # (t, x) -> extra force on cart 1, 2 (N)
+
+
+class ControllerFault(FoscError):
+    """The controller raised inside the control callback; the run stopped there."""
+
+
+@contextmanager
+def control_callback(callback: Callable[[mujoco.MjModel, mujoco.MjData], None]) -> Iterator[None]:
+    """Install `callback` as MuJoCo's global control callback; restore the previous one on exit."""
+    previous = mujoco.get_mjcb_control()
+    mujoco.set_mjcb_control(callback)
+    try:
+        yield
+    finally:
+        mujoco.set_mjcb_control(previous)
+
+
+@dataclass
+class SimulationResult:
+    """Per-sample buffers (one row per control period, SI units) and how the run ended."""
+
+    controller: str
+    signal_names: tuple[str, ...]
+    t_s: np.ndarray  # (n,)
+    x: np.ndarray  # (n, 4): y1, y1dot, y2, y2dot
+    ref: np.ndarray  # (n, 5): y_d and derivatives 1..4
+    u_command_v: np.ndarray  # (n,) what the controller asked for
+    u_v: np.ndarray  # (n,) what the motor got (saturated)
+    signals: np.ndarray  # (n, len(signal_names))
+    voltage_limit_v: float
+    control_period_s: float
+    steps: int = 0
+    wall_time_s: float = 0.0
+    diverged: bool = False
+    stop_reason: str = ""
+    extras: dict = field(default_factory=dict)
+
+    def signal(self, name: str) -> np.ndarray:
+        if name not in self.signal_names:
+            raise ConfigError(f"no signal {name!r}; recorded: {', '.join(self.signal_names)}")
+        return self.signals[:, self.signal_names.index(name)]
+
+    @property
+    def samples(self) -> int:
+        return int(self.t_s.shape[0])
+
+    @property
+    def tracking_error_m(self) -> np.ndarray:
+        """z1 = y1 - y_d at every sample."""
+        return self.x[:, 0] - self.ref[:, 0]
+
+
+class Simulation:
+    """One closed-loop run of `controller` on `plant` tracking `reference`."""
+
+    def __init__(
+        self,
+        plant: Plant,
+        controller: Controller,
+        reference: Callable[[float], Reference],
+        *,
+        duration_s: float,
+        control_period_s: float = 1e-3,
+        plant_forces: PlantForces | None = None,
+        initial_state: State = (0.0, 0.0, 0.0, 0.0),
+    ):
+        timestep = plant.model.opt.timestep
+        require(
+            isinstance(duration_s, (int, float)) and math.isfinite(duration_s) and duration_s > 0,
+            "duration_s",
+            duration_s,
+            "a finite number > 0 s",
+        )
+        require(
+            isinstance(control_period_s, (int, float)) and math.isfinite(control_period_s) and control_period_s > 0,
+            "control_period_s",
+            control_period_s,
+            "a finite number > 0 s",
+        )
+        ratio = control_period_s / timestep
+        require(
+            ratio >= 1 - 1e-9 and abs(ratio - round(ratio)) < 1e-9,
+            "control_period_s",
+            control_period_s,
+            f"a whole multiple of the timestep {timestep:g} s",
+        )
+        self.plant, self.controller, self.reference = plant, controller, reference
+        self.plant_forces = plant_forces
+        self.initial_state = initial_state
+        self.substeps = round(ratio)
+        self.control_period_s = self.substeps * timestep
+        self.samples = max(1, round(duration_s / self.control_period_s))
+        self._armed = False
+        self._row = 0
+
+    def _allocate(self) -> SimulationResult:
+        n, names = self.samples, tuple(self.controller.signal_names)
+        return SimulationResult(
+            controller=self.controller.name,
+            signal_names=names,
+            t_s=np.zeros(n),
+            x=np.zeros((n, 4)),
+            ref=np.zeros((n, 5)),
+            u_command_v=np.zeros(n),
+            u_v=np.zeros(n),
+            signals=np.zeros((n, len(names))),
+            voltage_limit_v=self.plant.params.voltage_limit_v,
+            control_period_s=self.control_period_s,
+        )
+
+    def _callback(self, model: mujoco.MjModel, data: mujoco.MjData) -> None:
+        if data is not self.plant.data:
+            if self._previous is not None:
+                self._previous(model, data)  # another simulation's data: not ours to steer
+            return
+        q, v = data.qpos, data.qvel
+        x = (float(q[0]), float(v[0]), float(q[1]), float(v[1]))
+        t = float(data.time)
+        if self.plant_forces is not None:  # plant-side forces are continuous in (t, x): every stage
+            f1, f2 = self.plant_forces(t, x)
+            self.plant.apply_disturbances(f1, f2)
+        if not self._armed:
+            return
+        self._armed = False
+        ref = self.reference(t)
+        u, sig = self.controller.sample(t, x, ref, self.control_period_s)
+        limit = self._limit
+        applied = limit if u > limit else -limit if u < -limit else u
+        if not math.isfinite(u):
+            applied = 0.0
+        data.ctrl[0] = applied
+        row, res = self._row, self._result
+        res.t_s[row] = t
+        res.x[row] = x
+        res.ref[row] = ref
+        res.u_command_v[row] = u
+        res.u_v[row] = applied
+        res.signals[row] = sig
+
+    def run(self) -> SimulationResult:
+        """Run to the end or until divergence (result.diverged); controller errors propagate."""
+        plant, model, data = self.plant, self.plant.model, self.plant.data
+        plant.reset(*self.initial_state)
+        self.controller.reset()
+        self._result = result = self._allocate()
+        self._limit = plant.params.voltage_limit_v
+        self._previous = mujoco.get_mjcb_control()
+        done = 0
+        start = time.perf_counter()
+        try:
+            with control_callback(self._callback):
+                for row in range(self.samples):
+                    self._row, self._armed = row, True
+                    mujoco.mj_step(model, data, self.substeps)
+                    done = row + 1
+                    reason = self._divergence(data, result, row)
+                    if reason:
+                        result.diverged, result.stop_reason = True, reason
+                        break
+        except FoscError:
+            raise
+        except Exception as exc:  # raised inside the callback, out of mj_step
+            self._truncate(result, done)
+            raise ControllerFault(
+                f"{self.controller.name} raised {type(exc).__name__} at t = {data.time:.4f} s: {exc}"
+            ) from exc
+        finally:
+            self._armed = False
+            result.wall_time_s = time.perf_counter() - start
+        self._truncate(result, done)
+        return result
+
+    def _divergence(self, data: mujoco.MjData, result: SimulationResult, row: int) -> str:
+        q, v = data.qpos, data.qvel
+        x = (q[0], v[0], q[1], v[1])
+        if not all(math.isfinite(s) and abs(s) <= lim for s, lim in zip(x, DIVERGENCE_LIMITS, strict=True)):
+            return f"state left its sane range at t = {data.time:.4f} s: x = {tuple(float(s) for s in x)}"
+        if not math.isfinite(result.u_command_v[row]):
+            return f"control became non-finite at t = {result.t_s[row]:.4f} s"
+        if data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number > 0:
+            return f"MuJoCo reported bad accelerations at t = {data.time:.4f} s"
+        return ""
+
+    def _truncate(self, result: SimulationResult, rows: int) -> None:
+        result.steps = rows * self.substeps
+        for name in ("t_s", "x", "ref", "u_command_v", "u_v", "signals"):
+            setattr(result, name, getattr(result, name)[:rows])

@@ -1,0 +1,1 @@
+"""Recording and figures: reads simulation buffers only, never steers a simulation."""
