@@ -64,6 +64,8 @@ class ArcGains:
     k2: float = 30.0
     k3: float = 30.0
     k4: float = 30.0
+    w3: float = 1.0
+    w4: float = 1.0
     c_phi2: float = 0.0
     c_phi4: float = 0.0
     gamma: tuple[float, ...] = (200.0, 200.0, 200.0, 200.0, 200.0, 200.0)
@@ -124,6 +126,7 @@ class ArcController:
     gains: ArcGains = field(default_factory=ArcGains)
     bounds: ThetaBounds = field(default_factory=ThetaBounds)
     adapt: bool = True
+    freeze_when_saturated_v: float | None = None
 
     signal_names = (
         "z1", "z2", "z3", "z4", "alpha2", "alpha3", "ua", "us", "V4",
@@ -135,7 +138,7 @@ class ArcController:
         g, m = self.gains, self.model
         self._kernel = load_kernel(g.robust)
         consts = [m.m1_kg, m.m2_kg, m.k_n_per_m, m.a1_n_per_v, m.a2_n_s_per_m]
-        consts += [g.k1, g.k2, g.k3, g.k4, g.c_phi2, g.c_phi4, *g.gamma, g.friction_sign_width_m_per_s]
+        consts += [g.k1, g.k2, g.k3, g.k4, g.w3, g.w4, g.c_phi2, g.c_phi4, *g.gamma, g.friction_sign_width_m_per_s]
         if g.robust == "linear":
             consts += [g.ks2, g.ks3, g.ks4]
         else:
@@ -156,11 +159,14 @@ class ArcController:
         th = self.theta_hat
         (z1, z2, z3, z4, _a1, _a2a, _a2s, alpha2, _a3a, _a3s, alpha3, ua, us, u,
          p21, p22, p23, p44, p45, p46, *_) = self._kernel(*x, *th, *ref, *self._consts)  # fmt: skip
-        signals = (z1, z2, z3, z4, alpha2, alpha3, ua, us, 0.5 * (z1 * z1 + z2 * z2 + z3 * z3 + z4 * z4), *th)
-        if self.adapt:
-            gm = self.gains.gamma
+        g = self.gains
+        v4 = 0.5 * (z1 * z1 + z2 * z2 + g.w3 * z3 * z3 + g.w4 * z4 * z4)
+        signals = (z1, z2, z3, z4, alpha2, alpha3, ua, us, v4, *th)
+        limit = self.freeze_when_saturated_v
+        if self.adapt and (limit is None or abs(u) <= limit):
+            gm, wz4 = g.gamma, g.w4 * z4  # tau = z2 phi2 + w4 z4 phi4 (eq. 30 with weights)
             rate = (gm[0] * z2 * p21, gm[1] * z2 * p22, gm[2] * z2 * p23,
-                    gm[3] * z4 * p44, gm[4] * z4 * p45, gm[5] * z4 * p46)  # fmt: skip
+                    gm[3] * wz4 * p44, gm[4] * wz4 * p45, gm[5] * wz4 * p46)  # fmt: skip
             self.theta_hat = projected_step(th, rate, period_s, self.bounds.lower, self.bounds.upper)
         return u, signals
 

@@ -6,6 +6,13 @@ built as sympy expressions; every partial derivative that eqs. (16) and (23) nee
 subexpression elimination into one straight-line Python function. Generating it takes seconds, so
 `arc_generated.load_kernel` caches the source on first use; a run never pays for sympy.
 
+Weights: V4 = z1^2/2 + z2^2/2 + w3 z3^2/2 + w4 z4^2/2. The paper uses w3 = w4 = 1, which adds
+quantities of different units and makes the cross-term cancellations huge on this plant
+((k/m1) z2 = 125 z2 enters alpha3); weights rescale them. Cancelling the cross terms then gives
+alpha3a = alpha2c_dot - k/(m1 w3) z2, ua = ... - (m2/a1)(w3/w4) z3 and tau = z2 phi2 + w4 z4 phi4;
+the rigorous robust terms carry w3, w4 so that conditions i still bound V4_dot. Theorem 1 keeps
+lambda_V = 2 min(k1..k4) for the weighted V4.
+
 Robust terms (conditions i and ii of each step):
 - "linear": alpha2s2 = -(m1/k) ks2 z2, alpha3s2 = -ks3 z3, us2 = -(m2/a1) ks4 z4. Condition ii
   holds everywhere; condition i holds wherever |z_i| >= h_i / ks_i (outside a ball whose radius
@@ -29,7 +36,7 @@ STATE = ("x1", "x2", "x3", "x4")
 THETA = ("th1", "th2", "th3", "th4", "th5", "th6")
 REFERENCE = ("r0", "r1", "r2", "r3", "r4")  # y_d and its derivatives 1..4
 MODEL = ("m1", "m2", "k", "a1", "a2")
-GAINS = ("k1", "k2", "k3", "k4", "c_phi2", "c_phi4", "g1", "g2", "g3", "g4", "g5", "g6", "v_s")
+GAINS = ("k1", "k2", "k3", "k4", "w3", "w4", "c_phi2", "c_phi4", "g1", "g2", "g3", "g4", "g5", "g6", "v_s")
 ROBUST = {
     "linear": ("ks2", "ks3", "ks4"),
     "rigorous": ("eps2", "eps3", "eps4", "thM1", "thM2", "thM3", "thM4", "thM5", "thM6", "delta1", "delta2"),
@@ -71,8 +78,8 @@ def derive(robust: str):
     th = [s[n] for n in THETA]
     r = [s[n] for n in REFERENCE]
     m1, m2, k, a1, a2 = (s[n] for n in MODEL)
-    k1, k2, k3, k4, c_phi2, c_phi4 = (s[n] for n in GAINS[:6])
-    gamma = [s[n] for n in GAINS[6:12]]
+    k1, k2, k3, k4, w3, w4, c_phi2, c_phi4 = (s[n] for n in GAINS[:8])
+    gamma = [s[n] for n in GAINS[8:14]]
     v_s = s["v_s"]
 
     def Sf(v):  # smooth sign of eq. (4): tanh with width v_s (m/s)
@@ -110,7 +117,7 @@ def derive(robust: str):
     }
     alpha2c_dot = da2["x1"] * x2 + da2["x2"] * x2hat_dot + da2["t"]
     z3 = x3 - alpha2
-    alpha3a = alpha2c_dot - k / m1 * z2
+    alpha3a = alpha2c_dot - k / (m1 * w3) * z2  # paper: w3 = 1
     if robust == "linear":
         alpha3s2 = -s["ks3"] * z3
     else:
@@ -118,7 +125,7 @@ def derive(robust: str):
         h2_sq_for_3 = h2_sq
         adapt_sq = 3 * sum((da2[f"th{i + 1}"] * gamma[i] * phi2[i]) ** 2 for i in range(3)) * z2**2
         h3_sq = 2 * da2["x2"] ** 2 * h2_sq_for_3 + 2 * adapt_sq
-        alpha3s2 = -h3_sq / (4 * s["eps3"]) * z3
+        alpha3s2 = -w3 * h3_sq / (4 * s["eps3"]) * z3
     alpha3s = -k3 * z3 + alpha3s2
     alpha3 = alpha3a + alpha3s
 
@@ -133,21 +140,22 @@ def derive(robust: str):
     alpha3c_dot = da3["x1"] * x2 + da3["x2"] * x2hat_dot + da3["x3"] * x4 + da3["t"]
     z4 = x4 - alpha3
     phi4 = [-x4 / m2, -Sf(x4) / m2, -1 / m2]
-    ua = (-k * (x1 - x3) + a2 * x4 + th[3] * x4 + th[4] * Sf(x4) + th[5] + m2 * alpha3c_dot) / a1 - m2 / a1 * z3
+    model_comp = -k * (x1 - x3) + a2 * x4 + th[3] * x4 + th[4] * Sf(x4) + th[5] + m2 * alpha3c_dot
+    ua = model_comp / a1 - m2 / a1 * (w3 / w4) * z3  # paper: w3 = w4 = 1
     k4s1 = k4 + c_phi4 * sp.sqrt(sum((gamma[3 + i] * phi4[i]) ** 2 for i in range(3)))  # eq. (26): norm
     us1 = -m2 / a1 * k4s1 * z4
     if robust == "linear":
         us2 = -m2 / a1 * s["ks4"] * z4
     else:
         # |theta_tilde' phi4 + Delta2_tilde + alpha3u_dot| <= h4, with theta_hat_dot_i <= |gamma_i tau_i|.
-        tau = [z2 * p for p in phi2] + [z4 * p for p in phi4]
+        tau = [z2 * p for p in phi2] + [w4 * z4 * p for p in phi4]
         h4 = (
             sp.sqrt(sum(t**2 for t in theta_m[3:]) * sum(p**2 for p in phi4))
             + s["delta2"]
             + sp.Abs(da3["x2"], evaluate=False) * sp.sqrt(h2_sq)
             + sum(sp.Abs(da3[f"th{i + 1}"] * gamma[i] * tau[i], evaluate=False) for i in range(6))
         )
-        us2 = -m2 / a1 * h4**2 / (4 * s["eps4"]) * z4
+        us2 = -m2 / a1 * w4 * h4**2 / (4 * s["eps4"]) * z4
     us = us1 + us2
     u = ua + us
 
