@@ -18,6 +18,7 @@ from .base import DesignModel, Reference, State
 from .projection import projected_step
 
 THETA_NAMES = ("b1", "Ff1", "Delta1n", "b2", "Ff2", "Delta2n")
+ADAPTATION_FUNCTIONS = ("paper", "full")
 
 
 @dataclass(frozen=True)
@@ -71,6 +72,8 @@ class ArcGains:
     gamma: tuple[float, ...] = (200.0, 200.0, 200.0, 200.0, 200.0, 200.0)
     friction_sign_width_m_per_s: float = 0.005
     robust: str = "linear"
+    compensation: str = "state"
+    adaptation: str = "paper"
     ks2: float = 10.0
     ks3: float = 10.0
     ks4: float = 10.0
@@ -79,21 +82,13 @@ class ArcGains:
     eps4: float = 1e-3
     delta1: float = 1.0
     delta2: float = 1.0
+    h2: float = 2.0
+    h3: float = 0.1
+    h4: float = 5.0
 
     def __post_init__(self) -> None:
-        for name in (
-            "k1",
-            "k2",
-            "k3",
-            "k4",
-            "friction_sign_width_m_per_s",
-            "ks2",
-            "ks3",
-            "ks4",
-            "eps2",
-            "eps3",
-            "eps4",
-        ):
+        positive = ("k1", "k2", "k3", "k4", "w3", "w4", "friction_sign_width_m_per_s", "ks2", "ks3", "ks4")
+        for name in (*positive, "eps2", "eps3", "eps4", "h2", "h3", "h4"):
             value = getattr(self, name)
             require(_finite(value) and value > 0, f"gains.{name}", value, "a finite number > 0")
         for name in ("c_phi2", "c_phi4", "delta1", "delta2"):
@@ -105,7 +100,21 @@ class ArcGains:
             self.gamma,
             "six finite numbers > 0 (Gamma is positive definite diagonal)",
         )
-        require(self.robust in arc_derivation.ROBUST_FORMS, "gains.robust", self.robust, "'linear' or 'rigorous'")
+        require(
+            self.robust in arc_derivation.ROBUST_FORMS, "gains.robust", self.robust, "'linear', 'tanh' or 'rigorous'"
+        )
+        require(
+            self.adaptation in ADAPTATION_FUNCTIONS,
+            "gains.adaptation",
+            self.adaptation,
+            "'paper' (tau = z2 phi2 + w4 z4 phi4, eq. 30) or 'full' (adds the regressors x2's error carries)",
+        )
+        require(
+            self.compensation in arc_derivation.COMPENSATIONS,
+            "gains.compensation",
+            self.compensation,
+            "'state' (the paper) or 'desired' (desired compensation)",
+        )
 
     @property
     def lambda_v(self) -> float:
@@ -126,7 +135,6 @@ class ArcController:
     gains: ArcGains = field(default_factory=ArcGains)
     bounds: ThetaBounds = field(default_factory=ThetaBounds)
     adapt: bool = True
-    freeze_when_saturated_v: float | None = None
 
     signal_names = (
         "z1", "z2", "z3", "z4", "alpha2", "alpha3", "ua", "us", "V4",
@@ -136,11 +144,13 @@ class ArcController:
     def __post_init__(self) -> None:
         self.name = "arc" if self.adapt else "drc"
         g, m = self.gains, self.model
-        self._kernel = load_kernel(g.robust)
+        self._kernel = load_kernel(g.robust, g.compensation)
         consts = [m.m1_kg, m.m2_kg, m.k_n_per_m, m.a1_n_per_v, m.a2_n_s_per_m]
         consts += [g.k1, g.k2, g.k3, g.k4, g.w3, g.w4, g.c_phi2, g.c_phi4, *g.gamma, g.friction_sign_width_m_per_s]
         if g.robust == "linear":
             consts += [g.ks2, g.ks3, g.ks4]
+        elif g.robust == "tanh":
+            consts += [g.eps2, g.eps3, g.eps4, g.h2, g.h3, g.h4]
         else:
             consts += [g.eps2, g.eps3, g.eps4, *self.bounds.width, g.delta1, g.delta2]
         self._consts = tuple(consts)
@@ -157,18 +167,27 @@ class ArcController:
 
     def sample(self, t: float, x: State, ref: Reference, period_s: float) -> tuple[float, tuple[float, ...]]:
         th = self.theta_hat
+        out = self._kernel(*x, *th, *ref, *self._consts)
         (z1, z2, z3, z4, _a1, _a2a, _a2s, alpha2, _a3a, _a3s, alpha3, ua, us, u,
-         p21, p22, p23, p44, p45, p46, *_) = self._kernel(*x, *th, *ref, *self._consts)  # fmt: skip
+         p21, p22, p23, p44, p45, p46) = out[:20]  # fmt: skip
         g = self.gains
         v4 = 0.5 * (z1 * z1 + z2 * z2 + g.w3 * z3 * z3 + g.w4 * z4 * z4)
         signals = (z1, z2, z3, z4, alpha2, alpha3, ua, us, v4, *th)
-        limit = self.freeze_when_saturated_v
-        if self.adapt and (limit is None or abs(u) <= limit):
-            gm, wz4 = g.gamma, g.w4 * z4  # tau = z2 phi2 + w4 z4 phi4 (eq. 30 with weights)
-            rate = (gm[0] * z2 * p21, gm[1] * z2 * p22, gm[2] * z2 * p23,
-                    gm[3] * wz4 * p44, gm[4] * wz4 * p45, gm[5] * wz4 * p46)  # fmt: skip
+        if self.adapt:
+            # tau = z2 phi2 + w4 z4 phi4 (eq. 30, weighted). "full" adds what x2's model error carries
+            # into z3_dot and z4_dot: phi2 (- w3 z3 da2/dx2 - w4 z4 da3/dx2).
+            c2 = z2
+            if g.adaptation == "full":
+                c2 -= g.w3 * z3 * out[_DA2_DX2] + g.w4 * z4 * out[_DA3_DX2]
+            gm, c4 = g.gamma, g.w4 * z4
+            rate = (gm[0] * c2 * p21, gm[1] * c2 * p22, gm[2] * c2 * p23,
+                    gm[3] * c4 * p44, gm[4] * c4 * p45, gm[5] * c4 * p46)  # fmt: skip
             self.theta_hat = projected_step(th, rate, period_s, self.bounds.lower, self.bounds.upper)
         return u, signals
+
+
+_DA2_DX2 = arc_derivation.OUTPUTS.index("da2_dx2")
+_DA3_DX2 = arc_derivation.OUTPUTS.index("da3_dx2")
 
 
 def _finite(value: object) -> bool:

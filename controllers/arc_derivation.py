@@ -17,6 +17,12 @@ Robust terms (conditions i and ii of each step):
 - "linear": alpha2s2 = -(m1/k) ks2 z2, alpha3s2 = -ks3 z3, us2 = -(m2/a1) ks4 z4. Condition ii
   holds everywhere; condition i holds wherever |z_i| >= h_i / ks_i (outside a ball whose radius
   shrinks as ks grows). This is what runs at 1 ms on the plant: it adds no high gain near zero.
+- "tanh": alpha2s2 = -(m1/k) h2 tanh(kappa h2 z2 / eps2), alpha3s2 = -h3 tanh(kappa h3 w3 z3 / eps3),
+  us2 = -(m2/a1) h4 tanh(kappa h4 w4 z4 / eps4), kappa = 0.2785, with constant h_i (m/s^2, m/s,
+  m/s^2). Condition ii holds everywhere and condition i wherever the uncertainty of the step is
+  below h_i (h |y| - h y tanh(kappa h y / eps) <= eps). Unlike the linear and rigorous forms
+  these terms are bounded: a stuck cart cannot drive a virtual control beyond what the physics
+  needs, which is what keeps ARC out of the saturation limit cycle under hard stiction.
 - "rigorous": -h_i^2 z_i / (4 eps_i) with h_i computed from Omega_theta (theta_M = theta_max -
   theta_min) and the bounds delta_i of Assumption 1, so that both conditions hold everywhere
   (z (-h^2 z / (4 eps)) + h |z| <= eps). Smooth upper bounds of h^2 are used where the term is
@@ -30,7 +36,9 @@ from __future__ import annotations
 import hashlib
 from pathlib import Path
 
-ROBUST_FORMS = ("linear", "rigorous")
+ROBUST_FORMS = ("linear", "tanh", "rigorous")
+COMPENSATIONS = ("state", "desired")
+KAPPA = 0.2785  # |y| - y tanh(y / e) <= KAPPA e for all y (Polycarpou & Ioannou)
 
 STATE = ("x1", "x2", "x3", "x4")
 THETA = ("th1", "th2", "th3", "th4", "th5", "th6")
@@ -39,6 +47,7 @@ MODEL = ("m1", "m2", "k", "a1", "a2")
 GAINS = ("k1", "k2", "k3", "k4", "w3", "w4", "c_phi2", "c_phi4", "g1", "g2", "g3", "g4", "g5", "g6", "v_s")
 ROBUST = {
     "linear": ("ks2", "ks3", "ks4"),
+    "tanh": ("eps2", "eps3", "eps4", "h2", "h3", "h4"),
     "rigorous": ("eps2", "eps3", "eps4", "thM1", "thM2", "thM3", "thM4", "thM5", "thM6", "delta1", "delta2"),
 }
 
@@ -67,12 +76,21 @@ def source_fingerprint() -> str:
     return hashlib.sha256(text).hexdigest()[:16]
 
 
-def derive(robust: str):
-    """The ARC expressions for one robust form: returns (symbols by name, {output: expression})."""
+def derive(robust: str, compensation: str = "state"):
+    """The ARC expressions for one robust form: returns (symbols by name, {output: expression}).
+
+    compensation = "state" is the paper: regressors and model compensation use the measured
+    velocities x2, x4. "desired" evaluates them on desired velocities instead (v1 = y_d' for cart 1,
+    v2 = y_d' + m1 y_d^(3) / k for cart 2, from the flatness of the frictionless model), in the
+    spirit of Yao's desired-compensation ARC: S_f no longer switches when a stuck cart breaks away,
+    so no virtual control jumps by Ff/k there; phi(x) - phi(x_d) is left to the robust terms.
+    """
     import sympy as sp
 
     if robust not in ROBUST_FORMS:
         raise ValueError(f"robust form {robust!r} unknown; valid: {', '.join(ROBUST_FORMS)}")
+    if compensation not in COMPENSATIONS:
+        raise ValueError(f"compensation {compensation!r} unknown; valid: {', '.join(COMPENSATIONS)}")
     s = {name: sp.Symbol(name, real=True) for name in arguments(robust)}
     x1, x2, x3, x4 = (s[n] for n in STATE)
     th = [s[n] for n in THETA]
@@ -88,18 +106,26 @@ def derive(robust: str):
     def d_dt(expr):  # time enters only through the reference: d/dt = sum_j d/dr_j * r_{j+1}
         return sum(sp.diff(expr, r[j]) * r[j + 1] for j in range(4))
 
+    # Velocities in the regressors: measured (the paper) or desired (desired compensation).
+    if compensation == "state":
+        v1, v2 = x2, x4
+    else:
+        v1, v2 = r[1], r[1] + m1 * r[3] / k
+
     # Step 1, eqs. (7)-(11).
     z1 = x1 - r[0]
     alpha1 = r[1] - k1 * z1
     z2 = x2 - alpha1
     alpha1_dot = r[2] - k1 * (x2 - r[1])  # exact: z1_dot = x2 - y_d_dot
-    phi2 = [-x2 / m1, -Sf(x2) / m1, -1 / m1]
+    phi2 = [-v1 / m1, -Sf(v1) / m1, -1 / m1]
     k2s1 = k2 + c_phi2 * sum((gamma[i] * phi2[i]) ** 2 for i in range(3))  # eq. (11): squared norm
-    alpha2a = x1 + (x2 * th[0] + Sf(x2) * th[1] + th[2]) / k + m1 / k * alpha1_dot - m1 / k * z1
+    alpha2a = x1 + (v1 * th[0] + Sf(v1) * th[1] + th[2]) / k + m1 / k * alpha1_dot - m1 / k * z1
     alpha2s1 = -m1 / k * k2s1 * z2
     theta_m = [s[f"thM{i}"] for i in range(1, 7)] if robust == "rigorous" else None
     if robust == "linear":
         alpha2s2 = -m1 / k * s["ks2"] * z2
+    elif robust == "tanh":
+        alpha2s2 = -m1 / k * s["h2"] * sp.tanh(KAPPA * s["h2"] * z2 / s["eps2"])
     else:
         # |theta_tilde' phi2 + Delta1_tilde| <= ||theta_M|| ||phi2|| + delta1 =: h2.
         h2_sq = 2 * sum(t**2 for t in theta_m[:3]) * sum(p**2 for p in phi2) + 2 * s["delta1"] ** 2
@@ -108,7 +134,7 @@ def derive(robust: str):
     alpha2 = alpha2a + alpha2s
 
     # Step 2, eqs. (15)-(18); x2hat_dot is model (4) evaluated with theta_hat.
-    x2hat_dot = k / m1 * (x3 - x1) - th[0] / m1 * x2 - th[1] / m1 * Sf(x2) - th[2] / m1
+    x2hat_dot = k / m1 * (x3 - x1) - th[0] / m1 * v1 - th[1] / m1 * Sf(v1) - th[2] / m1
     da2 = {
         "x1": sp.diff(alpha2, x1),
         "x2": sp.diff(alpha2, x2),
@@ -120,6 +146,8 @@ def derive(robust: str):
     alpha3a = alpha2c_dot - k / (m1 * w3) * z2  # paper: w3 = 1
     if robust == "linear":
         alpha3s2 = -s["ks3"] * z3
+    elif robust == "tanh":
+        alpha3s2 = -s["h3"] * sp.tanh(KAPPA * s["h3"] * w3 * z3 / s["eps3"])
     else:
         # |alpha2u_dot| <= |da2/dx2| h2 + sum_i |da2/dth_i| |gamma_i phi2_i| |z2| =: h3.
         h2_sq_for_3 = h2_sq
@@ -139,13 +167,15 @@ def derive(robust: str):
     }
     alpha3c_dot = da3["x1"] * x2 + da3["x2"] * x2hat_dot + da3["x3"] * x4 + da3["t"]
     z4 = x4 - alpha3
-    phi4 = [-x4 / m2, -Sf(x4) / m2, -1 / m2]
-    model_comp = -k * (x1 - x3) + a2 * x4 + th[3] * x4 + th[4] * Sf(x4) + th[5] + m2 * alpha3c_dot
+    phi4 = [-v2 / m2, -Sf(v2) / m2, -1 / m2]
+    model_comp = -k * (x1 - x3) + a2 * x4 + th[3] * v2 + th[4] * Sf(v2) + th[5] + m2 * alpha3c_dot
     ua = model_comp / a1 - m2 / a1 * (w3 / w4) * z3  # paper: w3 = w4 = 1
     k4s1 = k4 + c_phi4 * sp.sqrt(sum((gamma[3 + i] * phi4[i]) ** 2 for i in range(3)))  # eq. (26): norm
     us1 = -m2 / a1 * k4s1 * z4
     if robust == "linear":
         us2 = -m2 / a1 * s["ks4"] * z4
+    elif robust == "tanh":
+        us2 = -m2 / a1 * s["h4"] * sp.tanh(KAPPA * s["h4"] * w4 * z4 / s["eps4"])
     else:
         # |theta_tilde' phi4 + Delta2_tilde + alpha3u_dot| <= h4, with theta_hat_dot_i <= |gamma_i tau_i|.
         tau = [z2 * p for p in phi2] + [w4 * z4 * p for p in phi4]
@@ -172,16 +202,16 @@ def derive(robust: str):
     return s, {name: out[name] for name in OUTPUTS}
 
 
-def generate_source(robust: str) -> str:
+def generate_source(robust: str, compensation: str = "state") -> str:
     """Python source of `arc_kernel(*arguments(robust)) -> tuple` in the order of `OUTPUTS`."""
     import sympy as sp
     from sympy.printing.pycode import PythonCodePrinter
 
-    symbols, exprs = derive(robust)
+    symbols, exprs = derive(robust, compensation)
     replacements, reduced = sp.cse(list(exprs.values()), symbols=sp.numbered_symbols("c"), optimizations=None)
     printer = PythonCodePrinter({"standard": "python3", "fully_qualified_modules": False})
     lines = [
-        f'"""Generated by fosc_mj.controllers.arc_derivation (robust form {robust!r}); do not edit."""',
+        f'"""Generated by fosc_mj.controllers.arc_derivation ({robust} robust terms, {compensation} compensation)."""',
         "from math import *  # noqa: F403",
         "",
         "OUTPUTS = " + repr(OUTPUTS),

@@ -22,14 +22,16 @@ def cache_dir() -> Path:
 
 
 @functools.cache
-def load_kernel(robust: str) -> Callable[..., tuple[float, ...]]:
+def load_kernel(robust: str, compensation: str = "state") -> Callable[..., tuple[float, ...]]:
     """The compiled `arc_kernel` for a robust form, generated once per derivation version."""
     if robust not in arc_derivation.ROBUST_FORMS:
         raise ValueError(f"robust form {robust!r} unknown; valid: {', '.join(arc_derivation.ROBUST_FORMS)}")
-    name = f"arc_kernel_{robust}_{arc_derivation.source_fingerprint()}"
+    if compensation not in arc_derivation.COMPENSATIONS:
+        raise ValueError(f"compensation {compensation!r} unknown; valid: {', '.join(arc_derivation.COMPENSATIONS)}")
+    name = f"arc_kernel_{robust}_{compensation}_{arc_derivation.source_fingerprint()}"
     path = cache_dir() / f"{name}.py"
     if not path.is_file():
-        source = arc_derivation.generate_source(robust)
+        source = arc_derivation.generate_source(robust, compensation)
         try:
             path.parent.mkdir(parents=True, exist_ok=True)
             # Write then rename, so a concurrent first use (a sweep's workers) never reads half a file.

@@ -23,7 +23,7 @@ from fosc_mj.errors import ConfigError, FoscError, require
 from fosc_mj.plant import Plant
 
 # Beyond these the run is called diverged: the rail is ~1 m long and the carts move at cm/s.
-DIVERGENCE_LIMITS = (5.0, 50.0, 5.0, 50.0)  # |y1| m, |y1dot| m/s, |y2| m, |y2dot| m/s
+DIVERGENCE_LIMITS = (1.0, 10.0, 1.0, 10.0)  # |y1| m, |y1dot| m/s, |y2| m, |y2dot| m/s
 
 PlantForces = Callable[[float, State], tuple[float, float]]  # (t, x) -> extra force on cart 1, 2 (N)
 

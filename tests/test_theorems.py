@@ -1,0 +1,101 @@
+"""Theorems 1 and 2 of the paper, checked on plants where their assumptions hold.
+
+The design model (4) is made exact in the engine: MuJoCo's frictionloss is off and the plant's
+Coulomb friction is Ff S_f(v), applied as a joint force at every integrator stage; only the
+parameters (b, Ff, Delta_n) are unknown. Theorem 1 adds a bounded time-varying Delta-tilde.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from fosc_mj.controllers.arc import ArcController, ArcGains, ThetaBounds
+from fosc_mj.controllers.reference import PointToPoint
+
+from fosc_mj import EngineOptions, Plant
+from fosc_mj.simulation import Simulation
+
+WIDTH = 0.01  # m/s, the width of S_f in plant and controller alike
+FF = 1.034126  # N, the default Coulomb level of both carts
+
+
+def smooth_friction(extra=lambda t: (0.0, 0.0)):
+    def forces(t, x):
+        d1, d2 = extra(t)
+        return (-FF * math.tanh(x[1] / WIDTH) - d1, -FF * math.tanh(x[3] / WIDTH) - d2)
+
+    return forces
+
+
+def design_model_plant(timestep_s=1e-3, **kw) -> Plant:
+    return Plant(
+        engine=EngineOptions(timestep_s=timestep_s),
+        coulomb_cart1_n=0.0,
+        coulomb_cart2_n=0.0,
+        disturbance_cart1_n=0.3,
+        disturbance_cart2_n=-0.4,
+        **kw,
+    )
+
+
+def test_theorem2_parametric_uncertainty_only_gives_asymptotic_tracking():
+    """The paper's structure (measured-state compensation) with bounded tanh robust terms."""
+    gains = ArcGains(
+        k1=30, k2=40, k3=30, k4=20, w3=125.0, w4=125.0, gamma=(10, 300, 300, 10, 300, 300),
+        friction_sign_width_m_per_s=WIDTH, robust="tanh", compensation="state",
+        h2=2.0, h3=0.4, h4=3.0, eps2=0.01, eps3=0.07, eps4=3.9,
+    )  # fmt: skip
+    bounds = ThetaBounds(lower=(0, 0, -2, 0, 0, -2), upper=(6, 2, 2, 6, 2, 2))
+    plant = design_model_plant(voltage_limit_v=100.0)
+    result = Simulation(
+        plant, ArcController(gains=gains, bounds=bounds), PointToPoint(), duration_s=20.0,
+        plant_forces=smooth_friction(),
+    ).run()  # fmt: skip
+    e = np.abs(result.tracking_error_m)
+    windows = [float(e[(result.t_s >= a) & (result.t_s < a + 5.0)].max()) for a in (0.0, 5.0, 10.0, 15.0)]
+    assert all(later < earlier for earlier, later in zip(windows, windows[1:], strict=False)), windows
+    assert windows[0] / windows[3] >= 5.0, windows
+
+
+def test_theorem1_v4_stays_under_its_bound_with_rigorous_robust_terms():
+    """V4(t) <= exp(-lambda t) V4(0) + eps_V / lambda (1 - exp(-lambda t)) (eq. 31, sign corrected).
+
+    Rigorous robust terms (h from Omega_theta and delta_i) make the gains grow like 1/eps^5 through
+    the three steps; with eps_i = 0.1 the loop needs a 0.2 ms control period (at 0.5 ms it diverges,
+    README "Theorem checks"). Delta-tilde: a time-varying force of 0.05 N on each cart.
+    """
+    m1, m2 = 1.039, 2.0911
+    disturbance = 0.05
+    width = 0.05
+    gains = ArcGains(
+        k1=10, k2=10, k3=10, k4=10, w3=125.0, w4=1.25, gamma=(0.1,) * 6, friction_sign_width_m_per_s=width,
+        robust="rigorous", eps2=0.1, eps3=0.1, eps4=0.1, delta1=disturbance / m1, delta2=disturbance / m2,
+    )  # fmt: skip
+    truth = (2.0, FF, 0.0, 3.0, FF, 0.0)
+    bounds = ThetaBounds(
+        lower=tuple(v - 0.3 for v in truth),
+        upper=tuple(v + 0.3 for v in truth),
+        initial=(2.15, FF - 0.15, 0.0, 2.85, FF + 0.15, 0.0),
+    )
+
+    def forces(t, x):  # Coulomb friction as Ff S_f(v) plus the bounded Delta-tilde
+        return (
+            -FF * math.tanh(x[1] / width) - disturbance * math.sin(7 * t),
+            -FF * math.tanh(x[3] / width) - disturbance * math.cos(5 * t),
+        )
+
+    period = 2e-4
+    plant = Plant(
+        engine=EngineOptions(timestep_s=period), coulomb_cart1_n=0.0, coulomb_cart2_n=0.0, voltage_limit_v=1e6
+    )
+    result = Simulation(
+        plant, ArcController(gains=gains, bounds=bounds), PointToPoint(), duration_s=4.0, control_period_s=period,
+        plant_forces=forces, initial_state=(0.0005, 0.0, 0.0, 0.0),
+    ).run()  # fmt: skip
+    assert not result.diverged
+    v4 = result.signal("V4")
+    lam, eps_v = gains.lambda_v, gains.epsilon_v
+    bound = np.exp(-lam * result.t_s) * v4[0] + eps_v / lam * (1 - np.exp(-lam * result.t_s))
+    assert v4[0] > 0
+    assert np.all(v4 <= bound), float(np.max(v4 - bound))
