@@ -74,6 +74,10 @@ class ArcGains:
     robust: str = "linear"
     compensation: str = "state"
     adaptation: str = "paper"
+    # Anti-windup (saturation-aware ARC): an auxiliary state xi (m/s) follows the part of z4 that
+    # the voltage limit causes, xi_dot = -c xi + (a1/m2)(sat(u) - u), and z4 - xi drives feedback
+    # and adaptation. c = 0 turns it off: the paper's ARC, blind to saturation.
+    anti_windup_rate_per_s: float = 0.0
     ks2: float = 10.0
     ks3: float = 10.0
     ks4: float = 10.0
@@ -91,7 +95,7 @@ class ArcGains:
         for name in (*positive, "eps2", "eps3", "eps4", "h2", "h3", "h4"):
             value = getattr(self, name)
             require(_finite(value) and value > 0, f"gains.{name}", value, "a finite number > 0")
-        for name in ("c_phi2", "c_phi4", "delta1", "delta2"):
+        for name in ("c_phi2", "c_phi4", "delta1", "delta2", "anti_windup_rate_per_s"):
             value = getattr(self, name)
             require(_finite(value) and value >= 0, f"gains.{name}", value, "a finite number >= 0")
         require(
@@ -158,6 +162,7 @@ class ArcController:
 
     def reset(self) -> None:
         self.theta_hat = list(self.bounds.initial)
+        self.xi = 0.0
 
     def evaluate(self, x: State, ref: Reference, theta_hat: tuple[float, ...] | None = None) -> dict[str, float]:
         """Every quantity of the design at (x, ref, theta_hat), by name (see arc_derivation.OUTPUTS)."""
@@ -167,10 +172,20 @@ class ArcController:
 
     def sample(self, t: float, x: State, ref: Reference, period_s: float) -> tuple[float, tuple[float, ...]]:
         th = self.theta_hat
+        xi = self.xi
+        if xi:
+            x = (x[0], x[1], x[2], x[3] - xi)
         out = self._kernel(*x, *th, *ref, *self._consts)
         (z1, z2, z3, z4, _a1, _a2a, _a2s, alpha2, _a3a, _a3s, alpha3, ua, us, u,
          p21, p22, p23, p44, p45, p46) = out[:20]  # fmt: skip
         g = self.gains
+        rate = g.anti_windup_rate_per_s
+        if rate > 0:
+            m = self.model
+            limit = m.voltage_limit_v
+            u += m.a2_n_s_per_m * xi / m.a1_n_per_v  # the back-EMF term must see the true x4
+            excess = (limit if u > limit else -limit if u < -limit else u) - u
+            self.xi = xi + period_s * (-rate * xi + m.a1_n_per_v / m.m2_kg * excess)
         v4 = 0.5 * (z1 * z1 + z2 * z2 + g.w3 * z3 * z3 + g.w4 * z4 * z4)
         signals = (z1, z2, z3, z4, alpha2, alpha3, ua, us, v4, *th)
         if self.adapt:

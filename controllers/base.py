@@ -14,16 +14,17 @@ Reference = tuple[float, float, float, float, float]  # y_d and its derivatives 
 
 @dataclass(frozen=True)
 class DesignModel:
-    """The known constants of the design model (4): masses, spring, motor (SI units)."""
+    """The known constants of the design model (4): masses, spring, motor, voltage limit (SI units)."""
 
     m1_kg: float = 1.039
     m2_kg: float = 2.0911
     k_n_per_m: float = 130.0
     a1_n_per_v: float = 1.723543
     a2_n_s_per_m: float = 7.723564
+    voltage_limit_v: float = 6.0  # what the controller assumes the amplifier can give
 
     def __post_init__(self) -> None:
-        for name in ("m1_kg", "m2_kg", "k_n_per_m", "a1_n_per_v"):
+        for name in ("m1_kg", "m2_kg", "k_n_per_m", "a1_n_per_v", "voltage_limit_v"):
             value = getattr(self, name)
             require(_positive(value), f"design_model.{name}", value, "a finite number > 0")
         require(

@@ -18,7 +18,47 @@ from fosc_mj.errors import require, unknown_name
 from fosc_mj.model import EngineOptions
 from fosc_mj.params import PlantParams
 
-CONTROLLERS = ("arc", "drc", "pid", "lqr")
+CONTROLLERS = ("arc", "drc", "pid", "lqr", "arc_paper")
+
+# Omega_theta of the experiment: b in [0, 6] N s/m, Ff in [0, 2] N (about 1.2 V), Delta_n in [-2, 2] N.
+EXPERIMENT_BOUNDS = ThetaBounds(lower=(0.0, 0.0, -2.0, 0.0, 0.0, -2.0), upper=(6.0, 2.0, 2.0, 6.0, 2.0, 2.0))
+
+
+def _tanh_robust(h2: float, h3: float, h4: float, small_signal_gain: float, w3: float, w4: float) -> dict:
+    """eps_i of the kappa-tanh robust terms from the small-signal gain they should have near zero:
+    kappa h^2 w / eps = gain (1/s), so each robust term acts like a linear gain until it saturates at h."""
+    kappa = 0.2785
+    return dict(
+        h2=h2,
+        h3=h3,
+        h4=h4,
+        eps2=kappa * h2**2 / small_signal_gain,
+        eps3=kappa * h3**2 * w3 / small_signal_gain,
+        eps4=kappa * h4**2 * w4 / small_signal_gain,
+    )
+
+
+# The project's ARC (README "Departures from the paper"): weighted V4, bounded tanh robust terms,
+# desired compensation. Tuned on the engine plant, soft and hard stiction alike (README "Tuning").
+PROJECT_ARC = ArcGains(
+    k1=30.0,
+    k2=30.0,
+    k3=40.0,
+    k4=30.0,
+    w3=125.0,
+    w4=1250.0,
+    gamma=(1.0, 150.0, 100.0, 1.0, 150.0, 100.0),
+    friction_sign_width_m_per_s=0.003,
+    robust="tanh",
+    compensation="desired",
+    anti_windup_rate_per_s=20.0,
+    **_tanh_robust(h2=1.0, h3=0.4, h4=3.0, small_signal_gain=40.0, w3=125.0, w4=1250.0),
+)
+
+# The paper's ARC as written: w3 = w4 = 1, state compensation, constant-gain robust terms.
+PAPER_ARC = ArcGains(
+    k1=25.0, k2=25.0, k3=25.0, k4=25.0, gamma=(10.0,) * 6, friction_sign_width_m_per_s=0.01, ks2=5.0, ks3=5.0, ks4=5.0
+)
 REFERENCES = {
     "point_to_point": PointToPoint,
     "sinusoid": Sinusoid,
@@ -35,8 +75,9 @@ class Scenario:
     engine: EngineOptions = field(default_factory=EngineOptions)
     reference: object = field(default_factory=PointToPoint)
     controller: str = "arc"
-    arc: ArcGains = field(default_factory=ArcGains)
-    theta_bounds: ThetaBounds = field(default_factory=ThetaBounds)
+    arc: ArcGains = PROJECT_ARC
+    arc_paper: ArcGains = PAPER_ARC
+    theta_bounds: ThetaBounds = EXPERIMENT_BOUNDS
     pid: PidGains = field(default_factory=PidGains)
     lqr: LqrWeights = field(default_factory=LqrWeights)
     control_period_s: float = 1e-3
@@ -73,6 +114,7 @@ class Scenario:
             k_n_per_m=p.spring_stiffness_n_per_m,
             a1_n_per_v=p.motor_force_per_volt_n_per_v,
             a2_n_s_per_m=p.motor_back_emf_damping_n_s_per_m,
+            voltage_limit_v=p.voltage_limit_v,
         )
 
 
@@ -84,6 +126,10 @@ def build_controller(scenario: Scenario, name: str | None = None) -> Controller:
     b1, b2 = scenario.plant.damping_cart1_n_s_per_m, scenario.plant.damping_cart2_n_s_per_m
     if name in ("arc", "drc"):
         return ArcController(model, scenario.arc, scenario.theta_bounds, adapt=name == "arc")
+    if name == "arc_paper":
+        controller = ArcController(model, scenario.arc_paper, scenario.theta_bounds)
+        controller.name = "arc_paper"
+        return controller
     if name == "pid":
         return PidController(model, scenario.pid, b1, b2)
     if name == "lqr":

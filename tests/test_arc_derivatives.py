@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+
 from fosc_mj.controllers.arc import ArcController, ArcGains, ThetaBounds
 from fosc_mj.controllers.reference import MultiSine
 

@@ -7,6 +7,7 @@ import math
 
 import numpy as np
 import pytest
+
 from fosc_mj.controllers.arc import ArcController, ArcGains
 from fosc_mj.controllers.base import DesignModel
 from fosc_mj.controllers.reference import MultiSine

@@ -2,9 +2,10 @@
 
 from __future__ import annotations
 
-from fosc_mj.controllers.projection import proj, projected_step
 from hypothesis import given, settings
 from hypothesis import strategies as st
+
+from fosc_mj.controllers.projection import proj, projected_step
 
 finite = st.floats(-1e6, 1e6, allow_nan=False)
 

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from fosc_mj.controllers.reference import FilteredStep, MultiSine, PointToPoint, Sinusoid
 
+from fosc_mj.controllers.reference import FilteredStep, MultiSine, PointToPoint, Sinusoid
 from fosc_mj.errors import ConfigError
 
 REFERENCES = [Sinusoid(), MultiSine(), PointToPoint(), FilteredStep(), FilteredStep(order=7, cutoff_rad_per_s=3.0)]

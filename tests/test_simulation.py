@@ -5,10 +5,10 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 import pytest
-from fosc_mj.controllers.arc import ArcController, ThetaBounds
-from fosc_mj.controllers.reference import PointToPoint
 
 from fosc_mj import EngineOptions, Plant
+from fosc_mj.controllers.arc import ArcController, ThetaBounds
+from fosc_mj.controllers.reference import PointToPoint
 from fosc_mj.errors import ConfigError
 from fosc_mj.simulation import ControllerFault, Simulation, control_callback
 

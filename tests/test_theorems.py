@@ -10,10 +10,10 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from fosc_mj.controllers.arc import ArcController, ArcGains, ThetaBounds
-from fosc_mj.controllers.reference import PointToPoint
 
 from fosc_mj import EngineOptions, Plant
+from fosc_mj.controllers.arc import ArcController, ArcGains, ThetaBounds
+from fosc_mj.controllers.reference import PointToPoint
 from fosc_mj.simulation import Simulation
 
 WIDTH = 0.01  # m/s, the width of S_f in plant and controller alike

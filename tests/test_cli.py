@@ -1,0 +1,69 @@
+"""The command line: the run contract (metrics JSON keys, exit codes) and one-line errors."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from fosc_mj import cli, metrics
+from fosc_mj.controllers.linear import PidGains
+from fosc_mj.scenario import SCENARIOS, Scenario
+
+
+def fosc(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "fosc_mj", *args], capture_output=True, text=True, timeout=300)
+
+
+def test_run_writes_the_metrics_json_contract(tmp_path):
+    out = tmp_path / "nested" / "m.json"
+    result = fosc("run", "--duration-s", "2", "--metrics", str(out))
+    assert result.returncode == 0, result.stderr
+    data = json.loads(out.read_text())
+    assert list(data) == list(metrics.METRIC_KEYS)
+    assert data["steps"] == 2000 and data["sim_time_s"] == pytest.approx(2.0)
+    assert data["diverged"] is False and data["theta_hat_in_bounds"] is True
+    assert "paper / arc" in result.stdout
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["run", "--controller", "mpc"], "invalid choice: 'mpc'"),
+        (["run", "nosuch"], "unknown scenario 'nosuch'; valid: paper"),
+        (["run", "--duration-s", "-1"], "duration_s = -1.0 is invalid"),
+        (["run", "--duration-s", "abc"], "invalid float value: 'abc'"),
+        (["run", "--seed", "-3"], "seed = -3 is invalid"),
+        (["frobnicate"], "invalid choice: 'frobnicate'"),
+    ],
+)
+def test_bad_input_exits_2_with_one_line_and_no_traceback(args, message):
+    result = fosc(*args)
+    assert result.returncode == 2
+    assert message in result.stderr
+    assert len(result.stderr.strip().splitlines()) == 1
+    assert "Traceback" not in result.stderr
+
+
+def test_unwritable_metrics_path_exits_2(tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    result = fosc("run", "--duration-s", "0.1", "--metrics", str(blocker / "m.json"))
+    assert result.returncode == 2 and "cannot write metrics" in result.stderr
+
+
+def test_a_diverging_run_exits_3_and_says_where_it_stopped(monkeypatch, tmp_path, capsys):
+    unstable = Scenario(
+        name="unstable",
+        controller="pid",
+        pid=PidGains(kp_v_per_m=1e7, ki_v_per_m_s=1.0, kd_v_s_per_m=1e4),
+        plant=Scenario().plant.with_overrides(voltage_limit_v=1e9),
+        duration_s=5.0,
+    )
+    monkeypatch.setitem(SCENARIOS, "unstable", unstable)
+    out = tmp_path / "m.json"
+    assert cli.main(["run", "unstable", "--metrics", str(out)]) == 3
+    assert json.loads(out.read_text())["diverged"] is True
+    assert "stopped: state left its sane range at t =" in capsys.readouterr().out

@@ -1,0 +1,69 @@
+"""Yao's indices checked against values computed by hand on small synthetic signals."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from fosc_mj import metrics
+from fosc_mj.errors import ConfigError
+from fosc_mj.simulation import SimulationResult
+
+
+def synthetic(e, u, u_command=None, period=0.5) -> SimulationResult:
+    n = len(e)
+    t = np.arange(n) * period
+    x = np.zeros((n, 4))
+    x[:, 0] = e  # y_d = 0, so z1 = y1
+    return SimulationResult(
+        controller="test",
+        signal_names=("theta_hat_b1",),
+        t_s=t,
+        x=x,
+        ref=np.zeros((n, 5)),
+        u_command_v=np.asarray(u if u_command is None else u_command, float),
+        u_v=np.asarray(u, float),
+        signals=np.array([[0.5]] * n),
+        voltage_limit_v=6.0,
+        control_period_s=period,
+        steps=n,
+    )
+
+
+def test_indices_equal_hand_computed_values():
+    r = synthetic(e=[0.0, 3.0, -4.0, 1.0], u=[1.0, 3.0, 3.0, -1.0], u_command=[1.0, 7.0, 3.0, -1.0])
+    m = metrics.compute(r, final_window_s=1.0, theta_bounds=((0.0,), (1.0,)))
+    assert m["e_rms_m"] == pytest.approx(math.sqrt((0 + 9 + 16 + 1) / 4))
+    assert m["e_max_m"] == 4.0
+    assert m["e_final_max_m"] == 4.0  # t = 1.0, 1.5 are inside the last 1 s (t_end = 1.5)
+    assert m["u_rms_v"] == pytest.approx(math.sqrt((1 + 9 + 9 + 1) / 4))
+    assert m["u_max_v"] == 3.0
+    # delta u = (2, 0, -4): L2 = sqrt(20/3); c_u = L2[delta u] / L2[u]
+    assert m["c_u"] == pytest.approx(math.sqrt(20 / 3) / math.sqrt(20 / 4))
+    assert m["saturation_fraction"] == 0.25
+    assert m["theta_hat_in_bounds"] is True
+    assert m["sim_time_s"] == 2.0
+    assert list(m) == list(metrics.METRIC_KEYS)
+
+
+def test_theta_hat_out_of_bounds_is_reported():
+    r = synthetic(e=[0.0, 1.0], u=[0.0, 0.0])
+    assert metrics.compute(r, theta_bounds=((0.0,), (0.4,)))["theta_hat_in_bounds"] is False
+
+
+def test_metrics_json_has_no_nan_and_keeps_the_contract_keys(tmp_path):
+    r = synthetic(e=[], u=[])
+    path = metrics.write_json(metrics.compute(r), tmp_path / "m.json")
+    data = json.loads(path.read_text())
+    assert list(data) == list(metrics.METRIC_KEYS)
+    assert data["e_rms_m"] is None
+
+
+def test_unwritable_metrics_path_is_a_one_line_error(tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    with pytest.raises(ConfigError, match="cannot write metrics"):
+        metrics.write_json({}, blocker / "m.json")
