@@ -1,0 +1,52 @@
+"""The paper's experiment in the engine: the ARC issue's targets, on soft and hard stiction."""
+
+from __future__ import annotations
+
+import pytest
+
+from fosc_mj.model import EngineOptions
+from fosc_mj.runner import run_scenario
+from fosc_mj.scenario import Scenario
+
+MM = 1e-3
+
+
+@pytest.fixture(scope="module")
+def soft():
+    scenario = Scenario()
+    return {name: run_scenario(scenario, name).metrics for name in ("arc", "drc", "pid", "lqr", "arc_paper")}
+
+
+@pytest.fixture(scope="module")
+def hard():
+    scenario = Scenario().replace(engine=EngineOptions(noslip_iterations=1))
+    return {name: run_scenario(scenario, name).metrics for name in ("arc", "lqr")}
+
+
+def test_arc_meets_the_precision_targets_on_the_default_experiment(soft):
+    arc = soft["arc"]
+    assert arc["e_rms_m"] <= 0.12 * MM
+    assert arc["e_final_max_m"] <= 0.3 * MM and arc["e_final_window_s"] == 5.0
+    assert arc["u_max_v"] <= 6.0
+    assert arc["theta_hat_in_bounds"] and not arc["diverged"]
+
+
+@pytest.mark.parametrize("baseline", ["drc", "pid", "lqr"])
+def test_arc_beats_every_baseline_on_rms_and_final_error(soft, baseline):
+    assert soft["arc"]["e_rms_m"] < soft[baseline]["e_rms_m"]
+    assert soft["arc"]["e_final_max_m"] < soft[baseline]["e_final_max_m"]
+
+
+def test_arc_stays_precise_under_hard_stiction(soft, hard):
+    arc = hard["arc"]
+    assert not arc["diverged"] and arc["saturation_fraction"] < 0.01  # no +-6 V limit cycle
+    assert arc["e_final_max_m"] <= 0.3 * MM
+    assert arc["e_max_m"] <= 1.5 * MM  # the first move, while theta_hat climbs from zero
+    assert arc["e_rms_m"] <= 1.2 * soft["arc"]["e_rms_m"]
+    assert arc["e_final_max_m"] < hard["lqr"]["e_final_max_m"]
+
+
+def test_the_paper_arc_as_written_falls_into_a_saturation_limit_cycle(soft):
+    """The documented reason for the departures: w3 = w4 = 1, state compensation, no anti-windup."""
+    assert soft["arc_paper"]["saturation_fraction"] > 0.5
+    assert soft["arc_paper"]["e_final_max_m"] > 10 * MM
