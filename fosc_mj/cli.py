@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
 
 from fosc_mj import metrics
@@ -10,6 +11,13 @@ from fosc_mj.errors import FoscError
 from fosc_mj.scenario import CONTROLLERS, SCENARIOS, get_scenario
 
 EXIT_OK, EXIT_BAD_INPUT, EXIT_DIVERGED = 0, 2, 3
+_INTERRUPT_EXIT = {signal.SIGINT: 130, signal.SIGTERM: 143}
+_received_signal = [signal.SIGINT]
+
+
+def _terminate(signum, frame):  # SIGTERM stops a run like Ctrl-C does: what exists is kept
+    _received_signal[0] = signum
+    raise KeyboardInterrupt
 
 
 class _Parser(argparse.ArgumentParser):
@@ -24,7 +32,10 @@ def build_parser() -> argparse.ArgumentParser:
         "run",
         help="run one scenario and print Yao's indices",
         description="Run one scenario (default: the paper's experiment) and print Yao's indices.",
-        epilog="examples:\n  fosc-mj run\n  fosc-mj run --controller lqr --duration-s 10 --metrics out.json",
+        epilog=(
+            "examples:\n  fosc-mj run\n  fosc-mj run --controller lqr --duration-s 10 --metrics out.json\n"
+            "  fosc-mj run --save runs/arc.rrd\n  fosc-mj run --from-recording runs/arc.rrd --metrics again.json"
+        ),
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     run.add_argument("scenario", nargs="?", default="paper", help=f"scenario name ({', '.join(SCENARIOS)})")
@@ -32,6 +43,10 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--duration-s", type=float, help="simulated seconds (default: the scenario's)")
     run.add_argument("--seed", type=int, help="random seed (default: the scenario's)")
     run.add_argument("--metrics", metavar="PATH.json", help="write the metrics JSON here")
+    run.add_argument("--save", metavar="PATH.rrd", help="write a Rerun recording (headless) here")
+    run.add_argument(
+        "--from-recording", metavar="RUN.rrd", help="re-run the scenario and controller recorded in RUN.rrd"
+    )
     run.add_argument("--quiet", action="store_true", help="print nothing but errors")
     return parser
 
@@ -39,7 +54,14 @@ def build_parser() -> argparse.ArgumentParser:
 def cmd_run(args: argparse.Namespace) -> int:
     from fosc_mj.runner import run_scenario
 
-    scenario = get_scenario(args.scenario)
+    if args.from_recording:
+        from fosc_mj.scenario import from_dict
+        from fosc_mj.viz import readback
+
+        recorded = readback.read(args.from_recording).scenario_json()
+        scenario = from_dict(recorded["scenario"]).replace(controller=recorded["controller"])
+    else:
+        scenario = get_scenario(args.scenario)
     changes = {}
     if args.controller:
         changes["controller"] = args.controller
@@ -51,12 +73,17 @@ def cmd_run(args: argparse.Namespace) -> int:
     run = run_scenario(scenario)
     if args.metrics:
         metrics.write_json(run.metrics, args.metrics)
+    if args.save:
+        run.save_recording(args.save)
     if not args.quiet:
         print(format_metrics(scenario.name, scenario.controller, run.metrics))
-        if run.result.diverged:
+        if run.result.stop_reason:
             print(f"stopped: {run.result.stop_reason}")
-        if args.metrics:
-            print(f"metrics written to {args.metrics}")
+        for label, path in (("metrics", args.metrics), ("recording", args.save)):
+            if path:
+                print(f"{label} written to {path}")
+    if run.result.interrupted:
+        return _INTERRUPT_EXIT.get(_received_signal[0], 130)
     return EXIT_DIVERGED if run.result.diverged else EXIT_OK
 
 
@@ -73,6 +100,8 @@ def format_metrics(scenario: str, controller: str, m: dict) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    if argv is None:  # the console script: SIGTERM behaves like Ctrl-C
+        signal.signal(signal.SIGTERM, _terminate)
     try:
         if args.command == "run":
             return cmd_run(args)
@@ -81,7 +110,7 @@ def main(argv: list[str] | None = None) -> int:
         return exc.exit_code
     except KeyboardInterrupt:
         print("fosc-mj: interrupted", file=sys.stderr)
-        return 130
+        return _INTERRUPT_EXIT.get(_received_signal[0], 130)
     return EXIT_BAD_INPUT
 
 

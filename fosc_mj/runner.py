@@ -2,28 +2,97 @@
 
 from __future__ import annotations
 
+import dataclasses
+import json
 from dataclasses import dataclass
+from pathlib import Path
 
-from fosc_mj import metrics
+import mujoco
+
+from fosc_mj import __version__, metrics
 from fosc_mj.plant import Plant
-from fosc_mj.scenario import Scenario, build_controller
+from fosc_mj.scenario import Scenario, build_controller, to_dict
 from fosc_mj.simulation import Simulation, SimulationResult
 
 
 @dataclass
 class Run:
     scenario: Scenario
+    controller: str
     result: SimulationResult
     metrics: dict
 
+    def provenance(self) -> dict[str, dict]:
+        """Everything needed to understand and reproduce the run, grouped for the recording."""
+        import rerun
+
+        s = self.scenario
+        return {
+            "scenario": {
+                "name": s.name,
+                "description": s.description,
+                "controller": self.controller,
+                "duration_s": s.duration_s,
+                "control_period_s": s.control_period_s,
+                "final_window_s": s.final_window_s,
+                "seed": s.seed,
+                "reference": type(s.reference).__name__,
+                "stop_reason": self.result.stop_reason or "completed",
+                # the exact scenario, for `fosc-mj run --from-recording` (json keeps every float's bits)
+                "json": json.dumps({"controller": self.controller, "scenario": to_dict(s)}),
+            },
+            "plant": s.plant.as_dict(),
+            "engine": dataclasses.asdict(s.engine),
+            "gains": _gains(s, self.controller),
+            "theta_bounds": dataclasses.asdict(s.theta_bounds),
+            "versions": {"fosc_mj": __version__, "mujoco": mujoco.__version__, "rerun_sdk": rerun.__version__},
+            "metrics": dict(self.metrics),
+        }
+
+    def save_recording(self, path: str | Path) -> Path:
+        from fosc_mj.viz import recording
+
+        s = self.scenario
+        lyapunov = None
+        bounds = s.theta_bounds
+        theta_reference = {"lower": bounds.lower, "upper": bounds.upper}
+        if self.controller in ("arc", "drc", "arc_paper"):
+            gains = s.arc_paper if self.controller == "arc_paper" else s.arc
+            if gains.robust != "linear":  # eps_V exists only for robust terms that satisfy condition i
+                lyapunov = (gains.lambda_v, gains.epsilon_v)
+            p = s.plant
+            theta_reference["true"] = (
+                p.damping_cart1_n_s_per_m,
+                p.coulomb_cart1_n,
+                p.disturbance_cart1_n,
+                p.damping_cart2_n_s_per_m,
+                p.coulomb_cart2_n,
+                p.disturbance_cart2_n,
+            )
+        return recording.write(
+            self.result, path, properties=self.provenance(), lyapunov=lyapunov, theta_reference=theta_reference
+        )
+
+
+def _gains(scenario: Scenario, controller: str) -> dict:
+    source = {
+        "arc": scenario.arc,
+        "drc": scenario.arc,
+        "arc_paper": scenario.arc_paper,
+        "pid": scenario.pid,
+        "lqr": scenario.lqr,
+    }[controller]
+    return dataclasses.asdict(source)
+
 
 def run_scenario(scenario: Scenario, controller: str | None = None) -> Run:
+    name = controller or scenario.controller
     plant = Plant(scenario.plant, scenario.engine)  # compiled before any callback is installed
-    ctrl = build_controller(scenario, controller)
+    ctrl = build_controller(scenario, name)
     sim = Simulation(
         plant, ctrl, scenario.reference, duration_s=scenario.duration_s, control_period_s=scenario.control_period_s
     )
     result = sim.run()
     bounds = scenario.theta_bounds
     values = metrics.compute(result, final_window_s=scenario.final_window_s, theta_bounds=(bounds.lower, bounds.upper))
-    return Run(scenario, result, values)
+    return Run(scenario, name, result, values)

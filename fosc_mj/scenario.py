@@ -144,3 +144,53 @@ def get_scenario(name: str) -> Scenario:
     if name not in SCENARIOS:
         raise unknown_name("scenario", name, SCENARIOS)
     return SCENARIOS[name]
+
+
+def to_dict(scenario: Scenario) -> dict:
+    """A plain, JSON-able description of the scenario (the inverse of `from_dict`)."""
+    data = dataclasses.asdict(scenario)
+    data["reference"] = {"type": _reference_name(scenario.reference), **dataclasses.asdict(scenario.reference)}
+    return data
+
+
+def from_dict(data: dict) -> Scenario:
+    """Rebuild a scenario from `to_dict` output; unknown or bad fields raise a one-line `ConfigError`."""
+    data = dict(data)
+    reference = dict(data.pop("reference", {"type": "point_to_point"}))
+    kind = reference.pop("type", "point_to_point")
+    if kind not in REFERENCES:
+        raise unknown_name("reference", str(kind), REFERENCES)
+    sections = {
+        "plant": PlantParams,
+        "engine": EngineOptions,
+        "arc": ArcGains,
+        "arc_paper": ArcGains,
+        "theta_bounds": ThetaBounds,
+        "pid": PidGains,
+        "lqr": LqrWeights,
+    }
+    kwargs = {"reference": _build(REFERENCES[kind], reference, f"reference ({kind})")}
+    for key, value in data.items():
+        if key in sections:
+            kwargs[key] = _build(sections[key], value, key)
+        elif key in {f.name for f in dataclasses.fields(Scenario)}:
+            kwargs[key] = value
+        else:
+            raise unknown_name("scenario field", key, [f.name for f in dataclasses.fields(Scenario)])
+    return Scenario(**kwargs)
+
+
+def _build(cls, values: dict, section: str):
+    names = {f.name for f in dataclasses.fields(cls)}
+    for key in values:
+        if key not in names:
+            raise unknown_name(f"field of {section}", key, names)
+    converted = {k: tuple(v) if isinstance(v, list) else v for k, v in values.items()}
+    return cls(**converted)
+
+
+def _reference_name(reference: object) -> str:
+    for name, cls in REFERENCES.items():
+        if type(reference) is cls:
+            return name
+    raise unknown_name("reference type", type(reference).__name__, REFERENCES)

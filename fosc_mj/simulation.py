@@ -60,6 +60,7 @@ class SimulationResult:
     steps: int = 0
     wall_time_s: float = 0.0
     diverged: bool = False
+    interrupted: bool = False
     stop_reason: str = ""
     extras: dict = field(default_factory=dict)
 
@@ -166,7 +167,8 @@ class Simulation:
         res.signals[row] = sig
 
     def run(self) -> SimulationResult:
-        """Run to the end or until divergence (result.diverged); controller errors propagate."""
+        """Run to the end, until divergence (result.diverged) or Ctrl-C (result.interrupted); an error
+        raised by the controller propagates as `ControllerFault` after the callback is restored."""
         plant, model, data = self.plant, self.plant.model, self.plant.data
         plant.reset(*self.initial_state)
         self.controller.reset()
@@ -187,6 +189,9 @@ class Simulation:
                         break
         except FoscError:
             raise
+        except KeyboardInterrupt:  # Ctrl-C (or SIGTERM, mapped by the CLI): keep what was computed
+            result.interrupted = True
+            result.stop_reason = f"interrupted at t = {done * self.control_period_s:.4f} s"
         except Exception as exc:  # raised inside the callback, out of mj_step
             self._truncate(result, done)
             raise ControllerFault(

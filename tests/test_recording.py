@@ -1,0 +1,92 @@
+"""Recordings hold exactly the simulation buffers, a blueprint and provenance; nothing is lost."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from fosc_mj.runner import run_scenario
+from fosc_mj.scenario import Scenario
+from fosc_mj.viz import readback
+
+RERUN = Path(sys.executable).with_name("rerun")
+ENV = dict(os.environ, RERUN_ANALYTICS="0")
+
+
+def rrd(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([str(RERUN), "rrd", *args], capture_output=True, text=True, env=ENV, timeout=120)
+
+
+@pytest.fixture(scope="module")
+def recorded(tmp_path_factory):
+    run = run_scenario(Scenario().replace(duration_s=2.0))
+    path = run.save_recording(tmp_path_factory.mktemp("rec") / "run.rrd")
+    return run, path
+
+
+def test_recorded_series_equal_the_simulation_buffers_exactly(recorded):
+    run, path = recorded
+    r = run.result
+    entities = ["/tracking/position", "/tracking/error", "/control/voltage", "/adaptation/theta_hat", "/lyapunov/V4"]
+    back = readback.read(path, entities)
+    t, position = back.series["/tracking/position"]
+    np.testing.assert_allclose(t, r.t_s, rtol=0, atol=1e-9)  # the timeline is stored in nanoseconds
+    np.testing.assert_array_equal(position, np.column_stack([r.ref[:, 0], r.x[:, 0], r.x[:, 2]]))
+    np.testing.assert_array_equal(back.series["/tracking/error"][1][:, 0], r.tracking_error_m)
+    np.testing.assert_array_equal(back.series["/control/voltage"][1], np.column_stack([r.u_v, r.u_command_v]))
+    np.testing.assert_array_equal(back.series["/adaptation/theta_hat"][1], r.signals[:, -6:])
+    v4 = back.series["/lyapunov/V4"][1]
+    np.testing.assert_array_equal(v4[:, 0], r.signal("V4"))
+    assert np.all(np.isfinite(v4[:, 1]))  # Theorem 1's bound drawn beside V4
+
+
+def test_provenance_properties_describe_the_run(recorded):
+    run, path = recorded
+    props = readback.read(path).properties
+    assert props["plant:mass_cart1_kg"] == 1.039
+    assert props["scenario:controller"] == "arc"
+    assert props["metrics:e_rms_m"] == run.metrics["e_rms_m"]
+    for key in ("versions:fosc_mj", "versions:mujoco", "versions:rerun_sdk", "gains:k1", "engine:integrator"):
+        assert key in props
+    assert json.loads(props["scenario:json"])["scenario"]["duration_s"] == 2.0
+
+
+def test_the_file_verifies_and_carries_its_blueprint(recorded):
+    _, path = recorded
+    assert rrd("verify", str(path)).returncode == 0
+    stats = rrd("stats", str(path)).stdout
+    assert "/viewport" in stats and "/container/" in stats
+
+
+def test_from_recording_reproduces_the_metrics_exactly(recorded, tmp_path):
+    run, path = recorded
+    out = tmp_path / "again.json"
+    cmd = [sys.executable, "-m", "fosc_mj", "run", "--from-recording", str(path), "--metrics", str(out), "--quiet"]
+    subprocess.run(cmd, check=True, env=ENV, timeout=300)
+    again = json.loads(out.read_text())
+    for key, value in run.metrics.items():
+        if key != "wall_time_s":
+            assert again[key] == value, key
+
+
+@pytest.mark.parametrize(("sig", "code"), [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_an_interrupted_run_leaves_a_valid_recording_up_to_the_interruption(tmp_path, sig, code):
+    path = tmp_path / "long.rrd"
+    cmd = [sys.executable, "-m", "fosc_mj", "run", "--duration-s", "600", "--save", str(path)]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV)
+    time.sleep(6.0)  # past start-up (imports, model compile): inside the simulation loop
+    proc.send_signal(sig)
+    out, err = proc.communicate(timeout=120)
+    assert proc.returncode == code, err
+    assert "stopped: interrupted at t =" in out
+    assert rrd("verify", str(path)).returncode == 0
+    t, position = readback.read(path, ["/tracking/position"]).series["/tracking/position"]
+    assert 0.5 < t[-1] < 600.0 and np.all(np.isfinite(position))
