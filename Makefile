@@ -16,7 +16,7 @@ $(STAMP): pyproject.toml
 install: $(STAMP)
 
 demo: $(STAMP)
-	$(BIN)/fosc-mj run --metrics runs/paper_experiment.json
+	$(BIN)/fosc-mj run --metrics runs/paper_experiment.json --save runs/paper_experiment.rrd --plot runs/paper_experiment.png
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q

@@ -7,7 +7,7 @@ import signal
 import sys
 
 from fosc_mj import metrics
-from fosc_mj.errors import FoscError
+from fosc_mj.errors import ConfigError, FoscError
 from fosc_mj.scenario import CONTROLLERS, SCENARIOS, get_scenario
 
 EXIT_OK, EXIT_BAD_INPUT, EXIT_DIVERGED = 0, 2, 3
@@ -44,11 +44,40 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--seed", type=int, help="random seed (default: the scenario's)")
     run.add_argument("--metrics", metavar="PATH.json", help="write the metrics JSON here")
     run.add_argument("--save", metavar="PATH.rrd", help="write a Rerun recording (headless) here")
+    run.add_argument("--plot", metavar="PATH.png", help="draw the paper's Fig. 2 and 3 and theta_hat here")
     run.add_argument(
         "--from-recording", metavar="RUN.rrd", help="re-run the scenario and controller recorded in RUN.rrd"
     )
     run.add_argument("--quiet", action="store_true", help="print nothing but errors")
+    plot = sub.add_parser(
+        "plot",
+        help="draw the paper's figures from a recording",
+        description="Draw Fig. 2 (reference, y1, tracking error), Fig. 3 (voltage) and theta_hat from a recording.",
+        epilog="example:\n  fosc-mj plot runs/arc.rrd --out runs/arc.png",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    plot.add_argument("recording", metavar="RUN.rrd")
+    plot.add_argument("--out", metavar="PATH.png", help="output image (default: RUN.png beside the recording)")
     return parser
+
+
+def cmd_plot(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from fosc_mj.viz import figures, readback
+
+    entities = ["/tracking/position", "/control/voltage", "/adaptation/theta_hat"]
+    rec = readback.read(args.recording, entities)
+    if "/tracking/position" not in rec.series:
+        raise ConfigError(f"recording {args.recording!r} holds no tracking signals; allowed: a fosc-mj recording")
+    t, position = rec.series["/tracking/position"]
+    _, voltage = rec.series["/control/voltage"]
+    theta = rec.series.get("/adaptation/theta_hat", (None, None))[1]
+    out = Path(args.out) if args.out else Path(args.recording).with_suffix(".png")
+    title = f"{rec.properties.get('scenario:name', '')} / {rec.properties.get('scenario:controller', '')}"
+    figures.plot(out, t, position[:, 0], position[:, 1], voltage[:, 0], theta, title=title)
+    print(f"figure written to {out}")
+    return EXIT_OK
 
 
 def cmd_run(args: argparse.Namespace) -> int:
@@ -75,11 +104,13 @@ def cmd_run(args: argparse.Namespace) -> int:
         metrics.write_json(run.metrics, args.metrics)
     if args.save:
         run.save_recording(args.save)
+    if args.plot:
+        run.save_figure(args.plot)
     if not args.quiet:
         print(format_metrics(scenario.name, scenario.controller, run.metrics))
         if run.result.stop_reason:
             print(f"stopped: {run.result.stop_reason}")
-        for label, path in (("metrics", args.metrics), ("recording", args.save)):
+        for label, path in (("metrics", args.metrics), ("recording", args.save), ("figure", args.plot)):
             if path:
                 print(f"{label} written to {path}")
     if run.result.interrupted:
@@ -105,6 +136,8 @@ def main(argv: list[str] | None = None) -> int:
     try:
         if args.command == "run":
             return cmd_run(args)
+        if args.command == "plot":
+            return cmd_plot(args)
     except FoscError as exc:
         print(f"fosc-mj: error: {exc}", file=sys.stderr)
         return exc.exit_code

@@ -73,6 +73,14 @@ class Run:
             self.result, path, properties=self.provenance(), lyapunov=lyapunov, theta_reference=theta_reference
         )
 
+    def save_figure(self, path: str | Path) -> Path:
+        from fosc_mj.viz import figures
+
+        r = self.result
+        theta = r.signals[:, -6:] if r.signal_names[-6:] and r.signal_names[-1].startswith("theta_hat_") else None
+        title = f"{self.scenario.name} / {self.controller}"
+        return figures.plot(path, r.t_s, r.ref[:, 0], r.x[:, 0], r.u_v, theta, title=title)
+
 
 def _gains(scenario: Scenario, controller: str) -> dict:
     source = {

@@ -90,3 +90,17 @@ def test_an_interrupted_run_leaves_a_valid_recording_up_to_the_interruption(tmp_
     assert rrd("verify", str(path)).returncode == 0
     t, position = readback.read(path, ["/tracking/position"]).series["/tracking/position"]
     assert 0.5 < t[-1] < 600.0 and np.all(np.isfinite(position))
+
+
+def test_figures_from_a_run_and_from_its_recording_are_real_images(recorded, tmp_path):
+    import matplotlib.image
+
+    run, path = recorded
+    direct = run.save_figure(tmp_path / "run.png")
+    cmd = [sys.executable, "-m", "fosc_mj", "plot", str(path), "--out", str(tmp_path / "from_rrd.png")]
+    subprocess.run(cmd, check=True, env=ENV, timeout=300, capture_output=True)
+    for png in (direct, tmp_path / "from_rrd.png"):
+        image = matplotlib.image.imread(png)
+        assert image.shape[:2] == (1000, 900)
+        ink = (image[..., :3] < 0.5).any(axis=2).mean()  # dark pixels: axes, labels, curves
+        assert 0.01 < ink < 0.5

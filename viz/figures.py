@@ -1,0 +1,70 @@
+"""Report figures with matplotlib: the paper's Fig. 2 (reference and y1; tracking error), Fig. 3
+(control voltage) and the parameter estimates. Headless (Agg); reads buffers only."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from fosc_mj.errors import ConfigError
+
+THETA_LABELS = ("b1 [N s/m]", "Ff1 [N]", "Delta1n [N]", "b2 [N s/m]", "Ff2 [N]", "Delta2n [N]")
+SIZE_IN = (9.0, 10.0)
+DPI = 100
+
+
+def plot(
+    path: str | Path,
+    t_s: np.ndarray,
+    y_d_m: np.ndarray,
+    y1_m: np.ndarray,
+    u_v: np.ndarray,
+    theta_hat: np.ndarray | None = None,
+    *,
+    title: str = "",
+) -> Path:
+    """Write the figure to `path` (PNG, 900 x 1000 px) and return the path."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    rows = 4 if theta_hat is not None and theta_hat.size else 3
+    fig, axes = plt.subplots(rows, 1, figsize=SIZE_IN, dpi=DPI, sharex=True)
+    ax = axes[0]
+    ax.plot(t_s, 1e3 * y_d_m, color="0.45", lw=1.5, label="reference y_d")
+    ax.plot(t_s, 1e3 * y1_m, color="tab:blue", lw=1.0, ls="--", label="free mass y1")
+    ax.set_ylabel("position [mm]")
+    ax.set_title("Fig. 2 (top): reference and free-mass position")
+    ax.legend(loc="upper right")
+    ax = axes[1]
+    ax.plot(t_s, 1e3 * (y1_m - y_d_m), color="tab:red", lw=0.8)
+    ax.set_ylabel("z1 = y1 - y_d [mm]")
+    ax.set_title("Fig. 2 (bottom): tracking error")
+    ax = axes[2]
+    ax.plot(t_s, u_v, color="k", lw=0.8)
+    ax.set_ylabel("u [V]")
+    ax.set_title("Fig. 3: control voltage")
+    if rows == 4:
+        ax = axes[3]
+        for i in range(theta_hat.shape[1]):
+            ax.plot(t_s, theta_hat[:, i], lw=1.0, label=THETA_LABELS[i])
+        ax.set_ylabel("theta_hat")
+        ax.set_title("parameter estimates")
+        ax.legend(loc="upper right", ncol=3, fontsize=8)
+    axes[-1].set_xlabel("time [s]")
+    for a in axes:
+        a.grid(True, alpha=0.3)
+    if title:
+        fig.suptitle(title)
+    fig.tight_layout()
+    path = Path(path)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fig.savefig(path)
+    except OSError as exc:
+        raise ConfigError(f"cannot write figure {str(path)!r}: {exc.strerror}; allowed: a writable path") from None
+    finally:
+        plt.close(fig)
+    return path
