@@ -26,3 +26,6 @@ lint: $(STAMP)
 
 clean:
 	rm -rf $(VENV) build dist *.egg-info runs
+
+bench: $(STAMP)
+	$(BIN)/python -m fosc_mj.bench --json runs/bench.json

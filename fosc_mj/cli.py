@@ -10,6 +10,8 @@ from fosc_mj import metrics
 from fosc_mj.errors import ConfigError, FoscError
 from fosc_mj.scenario import CONTROLLERS, SCENARIOS, get_scenario
 
+DEFAULT_URL = "rerun+http://127.0.0.1:9876/proxy"
+
 EXIT_OK, EXIT_BAD_INPUT, EXIT_DIVERGED = 0, 2, 3
 _INTERRUPT_EXIT = {signal.SIGINT: 130, signal.SIGTERM: 143}
 _received_signal = [signal.SIGINT]
@@ -44,6 +46,13 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--seed", type=int, help="random seed (default: the scenario's)")
     run.add_argument("--metrics", metavar="PATH.json", help="write the metrics JSON here")
     run.add_argument("--save", metavar="PATH.rrd", help="write a Rerun recording (headless) here")
+    live = run.add_argument_group("live viewing (streams in chunks of 0.1 s of simulated time)")
+    live.add_argument(
+        "--connect", nargs="?", const=DEFAULT_URL, metavar="URL", help=f"stream to a viewer ({DEFAULT_URL})"
+    )
+    live.add_argument("--serve-web", action="store_true", help="serve a web viewer (on 127.0.0.1 unless --bind)")
+    live.add_argument("--bind", default="127.0.0.1", metavar="ADDR", help="address --serve-web binds to")
+    live.add_argument("--spawn", action="store_true", help="spawn a native Rerun viewer")
     run.add_argument("--plot", metavar="PATH.png", help="draw the paper's Fig. 2 and 3 and theta_hat here")
     run.add_argument(
         "--from-recording", metavar="RUN.rrd", help="re-run the scenario and controller recorded in RUN.rrd"
@@ -99,7 +108,18 @@ def cmd_run(args: argparse.Namespace) -> int:
     if args.seed is not None:
         changes["seed"] = args.seed
     scenario = scenario.replace(**changes)
-    run = run_scenario(scenario)
+    stream = None
+    if args.connect or args.serve_web or args.spawn:
+        from fosc_mj.runner import lyapunov_rate
+        from fosc_mj.viz.live import LiveSink, LiveStream
+
+        sink = LiveSink(connect_url=args.connect, serve_web=args.serve_web, spawn=args.spawn, bind=args.bind)
+        stream = LiveStream(sink, lyapunov=lyapunov_rate(scenario, scenario.controller))
+    run = run_scenario(scenario, progress=stream)
+    if stream is not None:
+        from fosc_mj.runner import theta_reference
+
+        stream.finish(run.result, run.provenance(), theta_reference(scenario))
     if args.metrics:
         metrics.write_json(run.metrics, args.metrics)
     if args.save:

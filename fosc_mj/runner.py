@@ -52,25 +52,12 @@ class Run:
     def save_recording(self, path: str | Path) -> Path:
         from fosc_mj.viz import recording
 
-        s = self.scenario
-        lyapunov = None
-        bounds = s.theta_bounds
-        theta_reference = {"lower": bounds.lower, "upper": bounds.upper}
-        if self.controller in ("arc", "drc", "arc_paper"):
-            gains = s.arc_paper if self.controller == "arc_paper" else s.arc
-            if gains.robust != "linear":  # eps_V exists only for robust terms that satisfy condition i
-                lyapunov = (gains.lambda_v, gains.epsilon_v)
-            p = s.plant
-            theta_reference["true"] = (
-                p.damping_cart1_n_s_per_m,
-                p.coulomb_cart1_n,
-                p.disturbance_cart1_n,
-                p.damping_cart2_n_s_per_m,
-                p.coulomb_cart2_n,
-                p.disturbance_cart2_n,
-            )
         return recording.write(
-            self.result, path, properties=self.provenance(), lyapunov=lyapunov, theta_reference=theta_reference
+            self.result,
+            path,
+            properties=self.provenance(),
+            lyapunov=lyapunov_rate(self.scenario, self.controller),
+            theta_reference=theta_reference(self.scenario),
         )
 
     def save_figure(self, path: str | Path) -> Path:
@@ -80,6 +67,28 @@ class Run:
         theta = r.signals[:, -6:] if r.signal_names[-6:] and r.signal_names[-1].startswith("theta_hat_") else None
         title = f"{self.scenario.name} / {self.controller}"
         return figures.plot(path, r.t_s, r.ref[:, 0], r.x[:, 0], r.u_v, theta, title=title)
+
+
+def lyapunov_rate(scenario: Scenario, controller: str) -> tuple[float, float] | None:
+    """(lambda_V, eps_V) of Theorem 1 for ARC-family controllers whose robust terms define an eps_V."""
+    if controller not in ("arc", "drc", "arc_paper"):
+        return None
+    gains = scenario.arc_paper if controller == "arc_paper" else scenario.arc
+    return None if gains.robust == "linear" else (gains.lambda_v, gains.epsilon_v)
+
+
+def theta_reference(scenario: Scenario) -> dict[str, tuple[float, ...]]:
+    """Flat lines drawn beside theta_hat: the bounds and the plant's true values."""
+    b, p = scenario.theta_bounds, scenario.plant
+    true = (
+        p.damping_cart1_n_s_per_m,
+        p.coulomb_cart1_n,
+        p.disturbance_cart1_n,
+        p.damping_cart2_n_s_per_m,
+        p.coulomb_cart2_n,
+        p.disturbance_cart2_n,
+    )
+    return {"lower": b.lower, "upper": b.upper, "true": true}
 
 
 def _gains(scenario: Scenario, controller: str) -> dict:
@@ -93,12 +102,18 @@ def _gains(scenario: Scenario, controller: str) -> dict:
     return dataclasses.asdict(source)
 
 
-def run_scenario(scenario: Scenario, controller: str | None = None) -> Run:
+def run_scenario(scenario: Scenario, controller: str | None = None, *, progress=None) -> Run:
+    """Run `controller` (default: the scenario's); `progress(result, rows)` sees the buffers fill."""
     name = controller or scenario.controller
     plant = Plant(scenario.plant, scenario.engine)  # compiled before any callback is installed
     ctrl = build_controller(scenario, name)
     sim = Simulation(
-        plant, ctrl, scenario.reference, duration_s=scenario.duration_s, control_period_s=scenario.control_period_s
+        plant,
+        ctrl,
+        scenario.reference,
+        duration_s=scenario.duration_s,
+        control_period_s=scenario.control_period_s,
+        progress=progress,
     )
     result = sim.run()
     bounds = scenario.theta_bounds

@@ -92,6 +92,8 @@ class Simulation:
         control_period_s: float = 1e-3,
         plant_forces: PlantForces | None = None,
         initial_state: State = (0.0, 0.0, 0.0, 0.0),
+        progress: Callable[[SimulationResult, int], None] | None = None,
+        progress_every_s: float = 0.1,
     ):
         timestep = plant.model.opt.timestep
         require(
@@ -119,6 +121,10 @@ class Simulation:
         self.substeps = round(ratio)
         self.control_period_s = self.substeps * timestep
         self.samples = max(1, round(duration_s / self.control_period_s))
+        # progress(result, rows) is called between control periods (never inside the callback), every
+        # progress_every_s of simulated time: a live recording streams the new rows from there.
+        self.progress = progress
+        self.progress_every = max(1, round(progress_every_s / self.control_period_s))
         self._armed = False
         self._row = 0
 
@@ -187,6 +193,8 @@ class Simulation:
                     if reason:
                         result.diverged, result.stop_reason = True, reason
                         break
+                    if self.progress is not None and done % self.progress_every == 0:
+                        self.progress(result, done)
         except FoscError:
             raise
         except KeyboardInterrupt:  # Ctrl-C (or SIGTERM, mapped by the CLI): keep what was computed

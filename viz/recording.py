@@ -58,13 +58,61 @@ def write(
     rec = rr.RecordingStream("fosc_mj", recording_id=recording_id, send_properties=True)
     rec.save(path, default_blueprint=blueprint(result.signal_names))
     try:
-        _send_properties(rec, properties)
-        _send_series(rec, result, lyapunov, theta_reference)
-        _send_scene(rec, result, geometry or {})
+        send_static(rec, geometry or {})
+        send_rows(rec, result, 0, result.samples, lyapunov=lyapunov, geometry=geometry or {}, first=True)
+        send_final(rec, result, properties, theta_reference)
     finally:
         rec.flush()
         rec.disconnect()
     return path
+
+
+def send_static(rec: rr.RecordingStream, geometry: Mapping[str, float]) -> None:
+    """The parts of the 3D scene that do not move."""
+    rec.log(
+        "/world/rail",
+        rr.Boxes3D(half_sizes=[[0.6, 0.02, 0.01]], centers=[[0.1, 0, -0.01]], colors=[[140, 145, 153]]),
+        static=True,
+    )
+    rec.log(
+        "/world/cart1",
+        rr.Boxes3D(half_sizes=[[0.04, 0.03, 0.02]], colors=[[38, 115, 217]], fill_mode="solid"),
+        static=True,
+    )
+    rec.log(
+        "/world/cart2",
+        rr.Boxes3D(half_sizes=[[0.05, 0.035, 0.025]], colors=[[217, 89, 38]], fill_mode="solid"),
+        static=True,
+    )
+
+
+def send_rows(
+    rec: rr.RecordingStream,
+    result: SimulationResult,
+    start: int,
+    end: int,
+    *,
+    lyapunov: tuple[float, float] | None,
+    geometry: Mapping[str, float],
+    first: bool,
+) -> None:
+    """Send samples [start, end) of every series and of the 3D scene; `first` also sends the legends."""
+    if end <= start:
+        return
+    _send_series(rec, result, slice(start, end), lyapunov, first)
+    _send_scene(rec, result, start, end, geometry)
+
+
+def send_final(rec, result: SimulationResult, properties, theta_reference) -> None:
+    """What is known only at the end: provenance with the metrics, the flat reference lines."""
+    _send_properties(rec, properties)
+    theta_cols = [n for n in result.signal_names if n.startswith("theta_hat_")]
+    if theta_cols and result.samples:
+        labels = [n.removeprefix("theta_hat_") for n in theta_cols]
+        ends = np.array([result.t_s[0], result.t_s[-1]])
+        for key, values in (theta_reference or {}).items():
+            flat = np.tile(np.asarray(values, float), (ends.size, 1))
+            _columns(rec, f"/adaptation/{key}", ends, flat, [f"{label} {key}" for label in labels], first=True)
 
 
 def _send_properties(rec: rr.RecordingStream, properties: Mapping[str, Mapping[str, object]]) -> None:
@@ -88,83 +136,68 @@ def _property_value(value: object) -> object:
     return json.dumps(value, default=str)
 
 
-def _columns(rec, entity: str, t: np.ndarray, values: np.ndarray, names, colors=None) -> None:
-    rec.log(entity, rr.SeriesLines(names=list(names), colors=colors), static=True)
+def _columns(rec, entity: str, t: np.ndarray, values: np.ndarray, names, colors=None, *, first: bool) -> None:
+    if first:  # legends are static: logged once, never per chunk
+        rec.log(entity, rr.SeriesLines(names=list(names), colors=colors), static=True)
     rec.send_columns(entity, indexes=[rr.TimeColumn(TIMELINE, duration=t)], columns=rr.Scalars.columns(scalars=values))
 
 
-def _send_series(rec, result: SimulationResult, lyapunov, theta_reference) -> None:
-    t, x, ref = result.t_s, result.x, result.ref
+def _send_series(rec, result: SimulationResult, rows: slice, lyapunov, first: bool) -> None:
+    t, x, ref = result.t_s[rows], result.x[rows], result.ref[rows]
     blocks = {
         "/tracking/position": np.column_stack([ref[:, 0], x[:, 0], x[:, 2]]),
-        "/tracking/error": result.tracking_error_m[:, None],
+        "/tracking/error": (x[:, 0] - ref[:, 0])[:, None],
         "/states/velocity": x[:, [1, 3]],
         "/reference/derivatives": ref[:, 1:],
-        "/control/voltage": np.column_stack([result.u_v, result.u_command_v]),
+        "/control/voltage": np.column_stack([result.u_v[rows], result.u_command_v[rows]]),
     }
     for entity, values in blocks.items():
         names, colors = SERIES[entity]
-        _columns(rec, entity, t, values, names, colors)
+        _columns(rec, entity, t, values, names, colors, first=first)
     names = result.signal_names
+
+    def sig(name: str) -> np.ndarray:
+        return result.signal(name)[rows]
+
     z = [n for n in ("z1", "z2", "z3", "z4") if n in names]
     if z:
         units = {"z1": "m", "z2": "m/s", "z3": "m", "z4": "m/s"}
-        cols = np.column_stack([result.signal(n) for n in z])
-        _columns(rec, "/backstepping/z", t, cols, [f"{n} [{units[n]}]" for n in z])
+        cols = np.column_stack([sig(n) for n in z])
+        _columns(rec, "/backstepping/z", t, cols, [f"{n} [{units[n]}]" for n in z], first=first)
     if "alpha2" in names:
-        cols = np.column_stack([result.signal("alpha2"), x[:, 2], result.signal("alpha3"), x[:, 3]])
-        _columns(
-            rec, "/backstepping/virtual_controls", t, cols, ["alpha2 [m]", "x3 = y2 [m]", "alpha3 [m/s]", "x4 [m/s]"]
-        )
+        cols = np.column_stack([sig("alpha2"), x[:, 2], sig("alpha3"), x[:, 3]])
+        labels = ["alpha2 [m]", "x3 = y2 [m]", "alpha3 [m/s]", "x4 [m/s]"]
+        _columns(rec, "/backstepping/virtual_controls", t, cols, labels, first=first)
     if "ua" in names:
-        cols = np.column_stack([result.signal("ua"), result.signal("us")])
-        _columns(rec, "/control/parts", t, cols, ["ua (model compensation) [V]", "us (robust) [V]"])
+        cols = np.column_stack([sig("ua"), sig("us")])
+        _columns(rec, "/control/parts", t, cols, ["ua (model compensation) [V]", "us (robust) [V]"], first=first)
     theta_cols = [n for n in names if n.startswith("theta_hat_")]
     if theta_cols:
         labels = [n.removeprefix("theta_hat_") for n in theta_cols]
-        _columns(rec, "/adaptation/theta_hat", t, np.column_stack([result.signal(n) for n in theta_cols]), labels)
-        ends = np.array([t[0], t[-1]]) if t.size else np.zeros(0)
-        for key, values in (theta_reference or {}).items():
-            flat = np.tile(np.asarray(values, float), (ends.size, 1))
-            _columns(rec, f"/adaptation/{key}", ends, flat, [f"{label} {key}" for label in labels])
+        _columns(rec, "/adaptation/theta_hat", t, np.column_stack([sig(n) for n in theta_cols]), labels, first=first)
     if "V4" in names:
-        v4 = result.signal("V4")
-        cols = [v4]
+        cols = [sig("V4")]
         labels = ["V4"]
-        if lyapunov is not None and v4.size:
+        if lyapunov is not None and result.samples:
             lam, eps_v = lyapunov
-            tt = t - t[0]
-            cols.append(np.exp(-lam * tt) * v4[0] + eps_v / lam * (1 - np.exp(-lam * tt)))
+            v0, t0 = result.signal("V4")[0], result.t_s[0]
+            tt = t - t0
+            cols.append(np.exp(-lam * tt) * v0 + eps_v / lam * (1 - np.exp(-lam * tt)))
             labels.append("Theorem 1 bound")
-        _columns(rec, "/lyapunov/V4", t, np.column_stack(cols), labels)
+        _columns(rec, "/lyapunov/V4", t, np.column_stack(cols), labels, first=first)
 
 
-def _send_scene(rec, result: SimulationResult, geometry: Mapping[str, float]) -> None:
-    cart1_x0 = geometry.get("cart1_x_m", 0.0)
-    cart2_x0 = geometry.get("cart2_x_m", 0.2)
-    rec.log(
-        "/world/rail",
-        rr.Boxes3D(half_sizes=[[0.6, 0.02, 0.01]], centers=[[0.1, 0, -0.01]], colors=[[140, 145, 153]]),
-        static=True,
-    )
-    rec.log(
-        "/world/cart1",
-        rr.Boxes3D(half_sizes=[[0.04, 0.03, 0.02]], colors=[[38, 115, 217]], fill_mode="solid"),
-        static=True,
-    )
-    rec.log(
-        "/world/cart2",
-        rr.Boxes3D(half_sizes=[[0.05, 0.035, 0.025]], colors=[[217, 89, 38]], fill_mode="solid"),
-        static=True,
-    )
-    if not result.samples:
-        return
+def _send_scene(rec, result: SimulationResult, start: int, end: int, geometry: Mapping[str, float]) -> None:
     stride = max(1, round(1.0 / (SCENE_RATE_HZ * result.control_period_s)))
-    t = result.t_s[::stride]
-    y1, y2 = result.x[::stride, 0], result.x[::stride, 2]
+    first = -(-start // stride) * stride  # the first multiple of stride at or after start
+    rows = slice(first, end, stride)
+    t = result.t_s[rows]
     n = t.size
-    p1 = np.column_stack([cart1_x0 + y1, np.zeros(n), np.full(n, 0.03)])
-    p2 = np.column_stack([cart2_x0 + y2, np.zeros(n), np.full(n, 0.03)])
+    if n == 0:
+        return
+    y1, y2 = result.x[rows, 0], result.x[rows, 2]
+    p1 = np.column_stack([geometry.get("cart1_x_m", 0.0) + y1, np.zeros(n), np.full(n, 0.03)])
+    p2 = np.column_stack([geometry.get("cart2_x_m", 0.2) + y2, np.zeros(n), np.full(n, 0.03)])
     index = [rr.TimeColumn(TIMELINE, duration=t)]
     rec.send_columns("/world/cart1", indexes=index, columns=rr.Transform3D.columns(translation=p1))
     rec.send_columns("/world/cart2", indexes=index, columns=rr.Transform3D.columns(translation=p2))

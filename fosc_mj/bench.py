@@ -1,0 +1,79 @@
+"""`make bench`: costs measured side by side in one process, printed as ratios and saved as JSON.
+
+    python -m fosc_mj.bench [--smoke] [--json PATH]
+
+--smoke runs tiny sizes (the test suite uses it so the script cannot rot); its numbers mean nothing.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import tempfile
+import time
+from pathlib import Path
+
+import mujoco
+
+from fosc_mj.plant import Plant
+from fosc_mj.runner import run_scenario
+from fosc_mj.scenario import Scenario
+
+
+def _median_time(fn, repeats: int) -> float:
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - start)
+    return statistics.median(times)
+
+
+def measure(duration_s: float, repeats: int) -> dict[str, float]:
+    scenario = Scenario().replace(duration_s=duration_s)
+    workdir = Path(tempfile.mkdtemp(prefix="fosc-mj-bench-"))
+    rrd = workdir / "bench.rrd"
+    run_scenario(scenario).save_recording(rrd)  # warm-up: kernel cache, rerun's first use
+    unrecorded = _median_time(lambda: run_scenario(scenario), repeats)
+    recorded = _median_time(lambda: run_scenario(scenario).save_recording(rrd), repeats)
+
+    plant = Plant(scenario.plant, scenario.engine)
+    steps = round(duration_s / plant.model.opt.timestep)
+
+    def bare():
+        plant.reset()
+        mujoco.mj_step(plant.model, plant.data, steps)
+
+    bare_s = _median_time(bare, repeats)
+    closed_loop_s = _median_time(lambda: run_scenario(scenario), repeats)
+    return {
+        "duration_s": duration_s,
+        "repeats": repeats,
+        "recorded_over_unrecorded": recorded / unrecorded,
+        "recording_size_bytes": rrd.stat().st_size,
+        "unrecorded_run_s": unrecorded,
+        "recorded_run_s": recorded,
+        "closed_loop_us_per_step": 1e6 * closed_loop_s / steps,
+        "bare_mj_step_us_per_step": 1e6 * bare_s / steps,
+        "closed_loop_over_bare_step": closed_loop_s / bare_s,
+    }
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m fosc_mj.bench", description=__doc__.splitlines()[0])
+    parser.add_argument("--smoke", action="store_true", help="tiny sizes, to check the script runs")
+    parser.add_argument("--json", metavar="PATH", default="runs/bench.json", help="where to write the figures")
+    args = parser.parse_args(argv)
+    figures = measure(0.2, 1) if args.smoke else measure(20.0, 5)
+    for key, value in figures.items():
+        print(f"{key:28s} {value:.4g}" if isinstance(value, float) else f"{key:28s} {value}")
+    path = Path(args.json)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(figures, indent=2) + "\n")
+    print(f"written to {path}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
