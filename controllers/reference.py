@@ -25,12 +25,14 @@ def _poly_derivs(coeffs: tuple[int, ...], s: float) -> tuple[float, ...]:
 
 @dataclass(frozen=True)
 class Sinusoid:
-    """y_d = offset + amplitude sin(2 pi f t + phase)."""
+    """y_d = offset + amplitude sin(2 pi f t + phase), faded in over `ramp_s` (0: no ramp) by a
+    9th-order rest-to-rest ramp, so that with a ramp it starts at rest and V4(0) = 0 (Remark 2)."""
 
     amplitude_m: float = 0.02
     frequency_hz: float = 0.5
     phase_rad: float = 0.0
     offset_m: float = 0.0
+    ramp_s: float = 0.0
 
     def __post_init__(self) -> None:
         require(_finite(self.amplitude_m), "reference.amplitude_m", self.amplitude_m, "a finite number")
@@ -40,21 +42,24 @@ class Sinusoid:
             self.frequency_hz,
             "a finite number > 0",
         )
+        require(_finite(self.ramp_s) and self.ramp_s >= 0, "reference.ramp_s", self.ramp_s, "a number >= 0 s")
 
     def __call__(self, t: float) -> Reference:
         w = 2 * math.pi * self.frequency_hz
         a, ph = self.amplitude_m, w * t + self.phase_rad
         s, c = math.sin(ph), math.cos(ph)
-        return (self.offset_m + a * s, a * w * c, -a * w**2 * s, -a * w**3 * c, a * w**4 * s)
+        r = (self.offset_m + a * s, a * w * c, -a * w**2 * s, -a * w**3 * c, a * w**4 * s)
+        return _ramped(r, t, self.ramp_s)
 
 
 @dataclass(frozen=True)
 class MultiSine:
-    """A sum of sinusoids (amplitudes in m, frequencies in Hz, phases in rad)."""
+    """A sum of sinusoids (amplitudes in m, frequencies in Hz, phases in rad), faded in over ramp_s."""
 
     amplitudes_m: tuple[float, ...] = (0.015, 0.006, 0.002)
     frequencies_hz: tuple[float, ...] = (0.25, 0.7, 1.6)
     phases_rad: tuple[float, ...] = (0.0, 0.5, 1.0)
+    ramp_s: float = 0.0
 
     def __post_init__(self) -> None:
         n = len(self.amplitudes_m)
@@ -65,6 +70,7 @@ class MultiSine:
             "three lists of the same non-zero length",
         )
         _ = self.parts  # validates each component
+        require(_finite(self.ramp_s) and self.ramp_s >= 0, "reference.ramp_s", self.ramp_s, "a number >= 0 s")
 
     @property
     def parts(self) -> tuple[Sinusoid, ...]:
@@ -77,7 +83,7 @@ class MultiSine:
         for part in self.parts:
             for i, v in enumerate(part(t)):
                 total[i] += v
-        return tuple(total)  # type: ignore[return-value]
+        return _ramped(tuple(total), t, self.ramp_s)  # type: ignore[arg-type]
 
 
 @dataclass(frozen=True)
@@ -172,3 +178,12 @@ class FilteredStep:
 
 def _finite(value: object) -> bool:
     return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+
+
+def _ramped(r: Reference, t: float, ramp_s: float) -> Reference:
+    """r multiplied by a 9th-order rest-to-rest ramp from 0 to 1 over ramp_s (Leibniz's rule)."""
+    if ramp_s <= 0 or t >= ramp_s:
+        return r
+    p = _poly_derivs(_P9, max(t, 0.0) / ramp_s)
+    ramp = [p[i] / ramp_s**i for i in range(5)]
+    return tuple(sum(math.comb(n, k) * ramp[k] * r[n - k] for k in range(n + 1)) for n in range(5))  # type: ignore[return-value]

@@ -1,20 +1,22 @@
-"""The `fosc-mj` command line. Errors are one line on stderr: exit 2 bad input, 3 diverged."""
+"""The `fosc-mj` command line. Errors are one line on stderr: exit 2 bad input, 3 diverged,
+130 / 143 interrupted (what was computed is still written)."""
 
 from __future__ import annotations
 
 import argparse
+import json
 import signal
 import sys
+import time
 
 from fosc_mj import metrics
 from fosc_mj.errors import ConfigError, FoscError
-from fosc_mj.scenario import CONTROLLERS, SCENARIOS, get_scenario
-
-DEFAULT_URL = "rerun+http://127.0.0.1:9876/proxy"
+from fosc_mj.scenario import CONTROLLERS, SCENARIOS
 
 EXIT_OK, EXIT_BAD_INPUT, EXIT_DIVERGED = 0, 2, 3
 _INTERRUPT_EXIT = {signal.SIGINT: 130, signal.SIGTERM: 143}
 _received_signal = [signal.SIGINT]
+DEFAULT_URL = "rerun+http://127.0.0.1:9876/proxy"
 
 
 def _terminate(signum, frame):  # SIGTERM stops a run like Ctrl-C does: what exists is kept
@@ -27,25 +29,47 @@ class _Parser(argparse.ArgumentParser):
         self.exit(EXIT_BAD_INPUT, f"fosc-mj: error: {message}\n")
 
 
+def _add_scenario_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "scenario", nargs="?", default="paper", help=f"a name ({', '.join(SCENARIOS)}) or a scenario .toml file"
+    )
+    p.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="SECTION.KEY=VALUE",
+        help="override any field, e.g. --set arc.k1=25 --set plant.coulomb_cart1_n=1.5 --set duration_s=5",
+    )
+    p.add_argument("--duration-s", type=float, help="simulated seconds (default: the scenario's)")
+    p.add_argument("--seed", type=int, help="random seed (default: the scenario's)")
+    p.add_argument("--quiet", action="store_true", help="print nothing but errors")
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="fosc-mj", description="Adaptive robust control of the floating oscillator in MuJoCo.")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    raw = argparse.RawDescriptionHelpFormatter
+
     run = sub.add_parser(
         "run",
         help="run one scenario and print Yao's indices",
         description="Run one scenario (default: the paper's experiment) and print Yao's indices.",
         epilog=(
             "examples:\n  fosc-mj run\n  fosc-mj run --controller lqr --duration-s 10 --metrics out.json\n"
-            "  fosc-mj run --save runs/arc.rrd\n  fosc-mj run --from-recording runs/arc.rrd --metrics again.json"
+            "  fosc-mj run sinusoid --set arc.k1=25 --save runs/arc.rrd --plot runs/arc.png\n"
+            "  fosc-mj run my_scenario.toml\n  fosc-mj run --from-recording runs/arc.rrd --metrics again.json"
         ),
-        formatter_class=argparse.RawDescriptionHelpFormatter,
+        formatter_class=raw,
     )
-    run.add_argument("scenario", nargs="?", default="paper", help=f"scenario name ({', '.join(SCENARIOS)})")
+    _add_scenario_arguments(run)
     run.add_argument("--controller", choices=CONTROLLERS, help="controller (default: the scenario's)")
-    run.add_argument("--duration-s", type=float, help="simulated seconds (default: the scenario's)")
-    run.add_argument("--seed", type=int, help="random seed (default: the scenario's)")
     run.add_argument("--metrics", metavar="PATH.json", help="write the metrics JSON here")
+    run.add_argument("--json", action="store_true", help="print the metrics JSON instead of the summary")
     run.add_argument("--save", metavar="PATH.rrd", help="write a Rerun recording (headless) here")
+    run.add_argument("--plot", metavar="PATH.png", help="draw the paper's Fig. 2 and 3 and theta_hat here")
+    run.add_argument(
+        "--from-recording", metavar="RUN.rrd", help="re-run the scenario and controller recorded in RUN.rrd"
+    )
     live = run.add_argument_group("live viewing (streams in chunks of 0.1 s of simulated time)")
     live.add_argument(
         "--connect", nargs="?", const=DEFAULT_URL, metavar="URL", help=f"stream to a viewer ({DEFAULT_URL})"
@@ -53,21 +77,202 @@ def build_parser() -> argparse.ArgumentParser:
     live.add_argument("--serve-web", action="store_true", help="serve a web viewer (on 127.0.0.1 unless --bind)")
     live.add_argument("--bind", default="127.0.0.1", metavar="ADDR", help="address --serve-web binds to")
     live.add_argument("--spawn", action="store_true", help="spawn a native Rerun viewer")
-    run.add_argument("--plot", metavar="PATH.png", help="draw the paper's Fig. 2 and 3 and theta_hat here")
-    run.add_argument(
-        "--from-recording", metavar="RUN.rrd", help="re-run the scenario and controller recorded in RUN.rrd"
+
+    compare = sub.add_parser(
+        "compare",
+        help="run several controllers on one scenario and tabulate Yao's indices",
+        description=(
+            "Run controllers on the same scenario; print L2[e], e_M, e_F, L2[u], u_M, c_u, saturation and wall time."
+        ),
+        epilog=(
+            "examples:\n  fosc-mj compare\n  fosc-mj compare p2p_fast --controllers arc,lqr --table runs/fast.csv\n"
+            "  fosc-mj compare --json > table.json\n  fosc-mj compare --save runs/all.rrd --plot runs/all.png"
+        ),
+        formatter_class=raw,
     )
-    run.add_argument("--quiet", action="store_true", help="print nothing but errors")
+    _add_scenario_arguments(compare)
+    compare.add_argument("--controllers", default="arc,drc,pid,lqr", help="comma list (default: arc,drc,pid,lqr)")
+    compare.add_argument("--json", action="store_true", help="print a JSON list, one object per controller")
+    compare.add_argument("--table", metavar="PATH.csv|PATH.json", help="also write the table as CSV or JSON")
+    compare.add_argument("--save", metavar="PATH.rrd", help="one recording with every run side by side")
+    compare.add_argument("--plot", metavar="PATH.png", help="overlay figure of errors and voltages")
+
+    lister = sub.add_parser("list", help="list the built-in scenarios", description="List the built-in scenarios.")
+    lister.add_argument("--json", action="store_true", help="print names and descriptions as JSON")
+
+    show = sub.add_parser(
+        "show",
+        help="print a scenario as TOML (a starting point for your own file)",
+        description="Print every field of a scenario as TOML; edit it and pass the file to run or compare.",
+        epilog="example:\n  fosc-mj show sinusoid > mine.toml && fosc-mj run mine.toml",
+        formatter_class=raw,
+    )
+    _add_scenario_arguments(show)
+
     plot = sub.add_parser(
         "plot",
         help="draw the paper's figures from a recording",
         description="Draw Fig. 2 (reference, y1, tracking error), Fig. 3 (voltage) and theta_hat from a recording.",
         epilog="example:\n  fosc-mj plot runs/arc.rrd --out runs/arc.png",
-        formatter_class=argparse.RawDescriptionHelpFormatter,
+        formatter_class=raw,
     )
     plot.add_argument("recording", metavar="RUN.rrd")
     plot.add_argument("--out", metavar="PATH.png", help="output image (default: RUN.png beside the recording)")
     return parser
+
+
+def _scenario(args: argparse.Namespace):
+    from fosc_mj.scenario import apply_settings, resolve
+
+    scenario = resolve(args.scenario)
+    scenario = apply_settings(scenario, args.set)
+    changes = {}
+    if args.duration_s is not None:
+        changes["duration_s"] = args.duration_s
+    if args.seed is not None:
+        changes["seed"] = args.seed
+    return scenario.replace(**changes) if changes else scenario
+
+
+class _ProgressBar:
+    """A one-line progress bar on stderr, for a terminal only, shown once a run takes over 1 s."""
+
+    def __init__(self, label: str, duration_s: float):
+        self.label, self.duration_s, self.start = label, duration_s, time.perf_counter()
+        self.enabled = sys.stderr.isatty()
+
+    def __call__(self, result, rows: int) -> None:
+        elapsed = time.perf_counter() - self.start
+        if not self.enabled or elapsed < 1.0:
+            return
+        t = rows * result.control_period_s
+        done = min(1.0, t / self.duration_s)
+        eta = elapsed * (1 - done) / max(done, 1e-9)
+        bar = "#" * int(30 * done)
+        sys.stderr.write(f"\r{self.label:10s} [{bar:30s}] {100 * done:5.1f} %  t = {t:6.2f} s  eta {eta:4.1f} s")
+        sys.stderr.flush()
+
+    def close(self) -> None:
+        if self.enabled and time.perf_counter() - self.start >= 1.0:
+            sys.stderr.write("\r" + " " * 80 + "\r")
+
+
+def _chain(*callbacks):
+    active = [c for c in callbacks if c is not None]
+    if not active:
+        return None
+
+    def progress(result, rows):
+        for callback in active:
+            callback(result, rows)
+
+    return progress
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    from fosc_mj.runner import run_scenario
+
+    if args.from_recording:
+        from fosc_mj.scenario import from_dict
+        from fosc_mj.viz import readback
+
+        recorded = readback.read(args.from_recording).scenario_json()
+        scenario = from_dict(recorded["scenario"]).replace(controller=recorded["controller"])
+        if args.duration_s is not None:
+            scenario = scenario.replace(duration_s=args.duration_s)
+    else:
+        scenario = _scenario(args)
+    if args.controller:
+        scenario = scenario.replace(controller=args.controller)
+    stream = None
+    if args.connect or args.serve_web or args.spawn:
+        from fosc_mj.runner import lyapunov_rate
+        from fosc_mj.viz.live import LiveSink, LiveStream
+
+        sink = LiveSink(connect_url=args.connect, serve_web=args.serve_web, spawn=args.spawn, bind=args.bind)
+        stream = LiveStream(sink, lyapunov=lyapunov_rate(scenario, scenario.controller))
+    bar = None if args.quiet or args.json else _ProgressBar(scenario.controller, scenario.duration_s)
+    try:
+        run = run_scenario(scenario, progress=_chain(stream, bar))
+    finally:
+        if bar is not None:
+            bar.close()
+    if stream is not None:
+        from fosc_mj.runner import theta_reference
+
+        stream.finish(run.result, run.provenance(), theta_reference(scenario))
+    if args.metrics:
+        metrics.write_json(run.metrics, args.metrics)
+    if args.save:
+        run.save_recording(args.save)
+    if args.plot:
+        run.save_figure(args.plot)
+    if args.json:
+        print(json.dumps(metrics._jsonable(run.metrics), indent=2))
+    elif not args.quiet:
+        print(format_metrics(scenario.name, scenario.controller, run.metrics))
+        if run.result.stop_reason:
+            print(f"stopped: {run.result.stop_reason}")
+        for label, path in (("metrics", args.metrics), ("recording", args.save), ("figure", args.plot)):
+            if path:
+                print(f"{label} written to {path}")
+    if run.result.interrupted:
+        return _INTERRUPT_EXIT.get(_received_signal[0], 130)
+    return EXIT_DIVERGED if run.result.diverged else EXIT_OK
+
+
+def cmd_compare(args: argparse.Namespace) -> int:
+    from fosc_mj import compare
+
+    scenario = _scenario(args)
+    names = compare.parse_controllers(args.controllers)
+    runs = {}
+    for name in names:
+        bar = None if args.quiet or args.json else _ProgressBar(name, scenario.duration_s)
+        try:
+            runs.update(compare.compare(scenario, (name,), progress=bar))
+        finally:
+            if bar is not None:
+                bar.close()
+        if runs[name].result.interrupted:
+            break
+    if args.table:
+        compare.write_table(runs, args.table)
+    if args.save:
+        compare.save_recording(runs, args.save)
+    if args.plot:
+        compare.save_figure(runs, args.plot, title=f"{scenario.name}: {', '.join(runs)}")
+    if args.json:
+        print(json.dumps([metrics._jsonable(r) for r in compare.rows(runs)], indent=2))
+    elif not args.quiet:
+        print(f"{scenario.name}: {scenario.description}")
+        print(compare.markdown(runs, color=sys.stdout.isatty()))
+        for name, run in runs.items():
+            if run.result.stop_reason:
+                print(f"{name} stopped: {run.result.stop_reason}")
+        for label, path in (("table", args.table), ("recording", args.save), ("figure", args.plot)):
+            if path:
+                print(f"{label} written to {path}")
+    if any(run.result.interrupted for run in runs.values()):
+        return _INTERRUPT_EXIT.get(_received_signal[0], 130)
+    return EXIT_DIVERGED if any(run.result.diverged for run in runs.values()) else EXIT_OK
+
+
+def cmd_list(args: argparse.Namespace) -> int:
+    if args.json:
+        print(json.dumps([{"name": s.name, "description": s.description} for s in SCENARIOS.values()], indent=2))
+        return EXIT_OK
+    width = max(len(name) for name in SCENARIOS)
+    for name, scenario in SCENARIOS.items():
+        print(f"{name:{width}s}  {scenario.description}")
+    return EXIT_OK
+
+
+def cmd_show(args: argparse.Namespace) -> int:
+    from fosc_mj.scenario import to_toml
+
+    print(to_toml(_scenario(args)), end="")
+    return EXIT_OK
 
 
 def cmd_plot(args: argparse.Namespace) -> int:
@@ -89,55 +294,6 @@ def cmd_plot(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-def cmd_run(args: argparse.Namespace) -> int:
-    from fosc_mj.runner import run_scenario
-
-    if args.from_recording:
-        from fosc_mj.scenario import from_dict
-        from fosc_mj.viz import readback
-
-        recorded = readback.read(args.from_recording).scenario_json()
-        scenario = from_dict(recorded["scenario"]).replace(controller=recorded["controller"])
-    else:
-        scenario = get_scenario(args.scenario)
-    changes = {}
-    if args.controller:
-        changes["controller"] = args.controller
-    if args.duration_s is not None:
-        changes["duration_s"] = args.duration_s
-    if args.seed is not None:
-        changes["seed"] = args.seed
-    scenario = scenario.replace(**changes)
-    stream = None
-    if args.connect or args.serve_web or args.spawn:
-        from fosc_mj.runner import lyapunov_rate
-        from fosc_mj.viz.live import LiveSink, LiveStream
-
-        sink = LiveSink(connect_url=args.connect, serve_web=args.serve_web, spawn=args.spawn, bind=args.bind)
-        stream = LiveStream(sink, lyapunov=lyapunov_rate(scenario, scenario.controller))
-    run = run_scenario(scenario, progress=stream)
-    if stream is not None:
-        from fosc_mj.runner import theta_reference
-
-        stream.finish(run.result, run.provenance(), theta_reference(scenario))
-    if args.metrics:
-        metrics.write_json(run.metrics, args.metrics)
-    if args.save:
-        run.save_recording(args.save)
-    if args.plot:
-        run.save_figure(args.plot)
-    if not args.quiet:
-        print(format_metrics(scenario.name, scenario.controller, run.metrics))
-        if run.result.stop_reason:
-            print(f"stopped: {run.result.stop_reason}")
-        for label, path in (("metrics", args.metrics), ("recording", args.save), ("figure", args.plot)):
-            if path:
-                print(f"{label} written to {path}")
-    if run.result.interrupted:
-        return _INTERRUPT_EXIT.get(_received_signal[0], 130)
-    return EXIT_DIVERGED if run.result.diverged else EXIT_OK
-
-
 def format_metrics(scenario: str, controller: str, m: dict) -> str:
     mm = 1e3
     return (
@@ -149,22 +305,21 @@ def format_metrics(scenario: str, controller: str, m: dict) -> str:
     )
 
 
+COMMANDS = {"run": cmd_run, "compare": cmd_compare, "list": cmd_list, "show": cmd_show, "plot": cmd_plot}
+
+
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     if argv is None:  # the console script: SIGTERM behaves like Ctrl-C
         signal.signal(signal.SIGTERM, _terminate)
     try:
-        if args.command == "run":
-            return cmd_run(args)
-        if args.command == "plot":
-            return cmd_plot(args)
+        return COMMANDS[args.command](args)
     except FoscError as exc:
         print(f"fosc-mj: error: {exc}", file=sys.stderr)
         return exc.exit_code
     except KeyboardInterrupt:
         print("fosc-mj: interrupted", file=sys.stderr)
         return _INTERRUPT_EXIT.get(_received_signal[0], 130)
-    return EXIT_BAD_INPUT
 
 
 if __name__ == "__main__":

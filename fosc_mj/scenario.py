@@ -8,13 +8,14 @@ point-to-point move (40 mm in 1 s, 1 s holds).
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass, field
 
 from fosc_mj.controllers.arc import ArcController, ArcGains, ThetaBounds
 from fosc_mj.controllers.base import Controller, DesignModel
 from fosc_mj.controllers.linear import LqrController, LqrWeights, PidController, PidGains
 from fosc_mj.controllers.reference import FilteredStep, MultiSine, PointToPoint, Sinusoid
-from fosc_mj.errors import require, unknown_name
+from fosc_mj.errors import ConfigError, require, unknown_name
 from fosc_mj.model import EngineOptions
 from fosc_mj.params import PlantParams
 
@@ -86,6 +87,20 @@ class Scenario:
     seed: int = 0
 
     def __post_init__(self) -> None:
+        for name in ("duration_s", "control_period_s"):
+            value = getattr(self, name)
+            require(
+                isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value) and value > 0,
+                name,
+                value,
+                "a finite number > 0 s",
+            )
+        require(
+            isinstance(self.reference, tuple(REFERENCES.values())),
+            "reference",
+            type(self.reference).__name__,
+            ", ".join(REFERENCES),
+        )
         if self.controller not in CONTROLLERS:
             raise unknown_name("controller", str(self.controller), CONTROLLERS)
         require(
@@ -137,7 +152,39 @@ def build_controller(scenario: Scenario, name: str | None = None) -> Controller:
     raise unknown_name("controller", name, CONTROLLERS)
 
 
-SCENARIOS: dict[str, Scenario] = {"paper": Scenario()}
+SCENARIOS: dict[str, Scenario] = {
+    s.name: s
+    for s in (
+        Scenario(),
+        Scenario(
+            name="sinusoid",
+            description="A 20 mm, 0.5 Hz sinusoid faded in over 1 s: friction reverses at every peak",
+            reference=Sinusoid(amplitude_m=0.02, frequency_hz=0.5, ramp_s=1.0),
+        ),
+        Scenario(
+            name="multisine",
+            description="Three sinusoids (0.25, 0.7, 1.6 Hz; 23 mm in all) faded in over 1 s",
+            reference=MultiSine(ramp_s=1.0),
+        ),
+        Scenario(
+            name="filtered_step",
+            description="A 20 mm step at 0.5 s through a 5th-order low-pass (Remark 2: V4(0) = 0), 10 s",
+            reference=FilteredStep(amplitude_m=0.02, step_time_s=0.5, cutoff_rad_per_s=8.0),
+            duration_s=10.0,
+        ),
+        Scenario(
+            name="p2p_slow",
+            description="20 mm moves in 2 s with 1 s holds: long creeping approaches into stiction",
+            reference=PointToPoint(distance_m=0.02, move_s=2.0, hold_s=1.0),
+            duration_s=24.0,
+        ),
+        Scenario(
+            name="p2p_fast",
+            description="40 mm moves in 0.5 s with 0.5 s holds: near the 6 V limit",
+            reference=PointToPoint(distance_m=0.04, move_s=0.5, hold_s=0.5),
+        ),
+    )
+}
 
 
 def get_scenario(name: str) -> Scenario:
@@ -153,40 +200,56 @@ def to_dict(scenario: Scenario) -> dict:
     return data
 
 
-def from_dict(data: dict) -> Scenario:
-    """Rebuild a scenario from `to_dict` output; unknown or bad fields raise a one-line `ConfigError`."""
+SECTIONS = {
+    "plant": PlantParams,
+    "engine": EngineOptions,
+    "arc": ArcGains,
+    "arc_paper": ArcGains,
+    "theta_bounds": ThetaBounds,
+    "pid": PidGains,
+    "lqr": LqrWeights,
+}
+
+
+def from_dict(data: dict, base: Scenario | None = None) -> Scenario:
+    """Rebuild a scenario from `to_dict` output, or from a partial document laid over `base`
+    (default: the paper's experiment; a document may name one with `base = "NAME"`). Unknown or
+    bad fields raise a one-line `ConfigError`."""
     data = dict(data)
-    reference = dict(data.pop("reference", {"type": "point_to_point"}))
-    kind = reference.pop("type", "point_to_point")
-    if kind not in REFERENCES:
-        raise unknown_name("reference", str(kind), REFERENCES)
-    sections = {
-        "plant": PlantParams,
-        "engine": EngineOptions,
-        "arc": ArcGains,
-        "arc_paper": ArcGains,
-        "theta_bounds": ThetaBounds,
-        "pid": PidGains,
-        "lqr": LqrWeights,
-    }
-    kwargs = {"reference": _build(REFERENCES[kind], reference, f"reference ({kind})")}
+    if "base" in data:
+        base = get_scenario(str(data.pop("base")))
+    base = base or Scenario()
+    kwargs: dict = {}
+    if "reference" in data:
+        reference = dict(data.pop("reference"))
+        kind = reference.pop("type", _reference_name(base.reference))
+        if kind not in REFERENCES:
+            raise unknown_name("reference type", str(kind), REFERENCES)
+        start = base.reference if type(base.reference) is REFERENCES[kind] else REFERENCES[kind]()
+        kwargs["reference"] = _build(start, reference, f"reference ({kind})")
+    top_level = {f.name for f in dataclasses.fields(Scenario)}
     for key, value in data.items():
-        if key in sections:
-            kwargs[key] = _build(sections[key], value, key)
-        elif key in {f.name for f in dataclasses.fields(Scenario)}:
+        if key in SECTIONS:
+            if not isinstance(value, dict):
+                raise ConfigError(f"{key} = {value!r} is invalid; allowed: a table of {SECTIONS[key].__name__} fields")
+            kwargs[key] = _build(getattr(base, key), value, key)
+        elif key in top_level and key != "reference":
             kwargs[key] = value
         else:
-            raise unknown_name("scenario field", key, [f.name for f in dataclasses.fields(Scenario)])
-    return Scenario(**kwargs)
+            raise unknown_name("scenario field", key, sorted(top_level | {"base"}))
+    return dataclasses.replace(base, **kwargs)
 
 
-def _build(cls, values: dict, section: str):
-    names = {f.name for f in dataclasses.fields(cls)}
+def _build(start, values: dict, section: str):
+    names = {f.name for f in dataclasses.fields(start)}
     for key in values:
         if key not in names:
-            raise unknown_name(f"field of {section}", key, names)
+            raise unknown_name(f"field of [{section}]", key, names)
     converted = {k: tuple(v) if isinstance(v, list) else v for k, v in values.items()}
-    return cls(**converted)
+    try:
+        return dataclasses.replace(start, **converted)
+    except TypeError as exc:  # e.g. a list where a number belongs, caught by a comparison
+        raise ConfigError(f"[{section}] has a value of the wrong type ({exc}); allowed: see `fosc-mj show`") from None
 
 
 def _reference_name(reference: object) -> str:
@@ -194,3 +257,63 @@ def _reference_name(reference: object) -> str:
         if type(reference) is cls:
             return name
     raise unknown_name("reference type", type(reference).__name__, REFERENCES)
+
+
+def load_toml(path: str) -> Scenario:
+    """A scenario from a TOML file: any subset of `to_dict`'s fields, over `base` (default: paper)."""
+    import tomllib
+    from pathlib import Path
+
+    file = Path(path)
+    try:
+        text = file.read_text()
+    except OSError as exc:
+        raise ConfigError(
+            f"cannot read scenario file {path!r}: {exc.strerror}; allowed: a readable TOML file"
+        ) from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"scenario file {path!r} is not valid TOML: {exc}") from None
+    data.setdefault("name", file.stem)
+    return from_dict(data)
+
+
+def to_toml(scenario: Scenario) -> str:
+    import tomli_w
+
+    return tomli_w.dumps(to_dict(scenario))
+
+
+def resolve(name_or_path: str) -> Scenario:
+    """A registered scenario by name, or a TOML file by path."""
+    if name_or_path.endswith(".toml"):
+        return load_toml(name_or_path)
+    return get_scenario(name_or_path)
+
+
+def apply_settings(scenario: Scenario, settings: list[str]) -> Scenario:
+    """`--set section.key=value` (or `key=value` for top-level fields); values are TOML literals,
+    and a bare word is taken as a string."""
+    import tomllib
+
+    data = to_dict(scenario)
+    for item in settings:
+        if "=" not in item:
+            raise ConfigError(f"--set {item!r} is invalid; allowed: section.key=value, e.g. arc.k1=25")
+        dotted, raw = item.split("=", 1)
+        try:
+            value = tomllib.loads(f"v = {raw}")["v"]
+        except tomllib.TOMLDecodeError:
+            value = raw
+        parts = dotted.strip().split(".")
+        if len(parts) == 1:
+            data[parts[0]] = value
+        elif len(parts) == 2:
+            section, key = parts
+            if section not in data or not isinstance(data[section], dict):
+                raise unknown_name("section", section, [*SECTIONS, "reference"])
+            data[section][key] = value
+        else:
+            raise ConfigError(f"--set {item!r} is invalid; allowed: section.key=value with one dot")
+    return from_dict(data, base=scenario)

@@ -8,7 +8,15 @@ import pytest
 from fosc_mj.controllers.reference import FilteredStep, MultiSine, PointToPoint, Sinusoid
 from fosc_mj.errors import ConfigError
 
-REFERENCES = [Sinusoid(), MultiSine(), PointToPoint(), FilteredStep(), FilteredStep(order=7, cutoff_rad_per_s=3.0)]
+REFERENCES = [
+    Sinusoid(),
+    MultiSine(),
+    PointToPoint(),
+    FilteredStep(),
+    FilteredStep(order=7, cutoff_rad_per_s=3.0),
+    Sinusoid(ramp_s=1.5),
+    MultiSine(ramp_s=1.0),
+]
 
 
 @pytest.mark.parametrize("reference", REFERENCES, ids=lambda r: type(r).__name__)
@@ -57,3 +65,9 @@ def test_filtered_step_starts_at_rest_and_settles_at_the_amplitude():
 def test_references_not_smooth_to_4th_order_or_malformed_are_rejected(factory, message):
     with pytest.raises(ConfigError, match=message):
         factory()
+
+
+def test_a_ramped_sinusoid_starts_at_rest_and_joins_the_plain_one():
+    ref = Sinusoid(phase_rad=0.3, ramp_s=1.0)
+    assert ref(0.0) == (0.0, 0.0, 0.0, 0.0, 0.0)
+    assert ref(2.5) == Sinusoid(phase_rad=0.3)(2.5)

@@ -68,3 +68,36 @@ def plot(
     finally:
         plt.close(fig)
     return path
+
+
+def plot_comparison(path: str | Path, series: dict, *, title: str = "") -> Path:
+    """Tracking error and voltage of several runs overlaid; `series` maps a name to (t, z1, u)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (ax_e, ax_u) = plt.subplots(2, 1, figsize=(9.0, 7.0), dpi=DPI, sharex=True)
+    for name, (t, e, u) in series.items():
+        ax_e.plot(t, 1e3 * e, lw=0.9, label=name)
+        ax_u.plot(t, u, lw=0.7, label=name)
+    ax_e.set_ylabel("z1 = y1 - y_d [mm]")
+    ax_e.set_title("tracking error")
+    ax_e.legend(loc="upper right")
+    ax_u.set_ylabel("u [V]")
+    ax_u.set_xlabel("time [s]")
+    ax_u.set_title("control voltage")
+    for a in (ax_e, ax_u):
+        a.grid(True, alpha=0.3)
+    if title:
+        fig.suptitle(title)
+    fig.tight_layout()
+    path = Path(path)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fig.savefig(path)
+    except OSError as exc:
+        raise ConfigError(f"cannot write figure {str(path)!r}: {exc.strerror}; allowed: a writable path") from None
+    finally:
+        plt.close(fig)
+    return path

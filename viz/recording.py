@@ -48,13 +48,7 @@ def write(
     """Write `result` to `path`. `properties` groups (scenario, plant, gains, versions, metrics) become
     recording properties and a static text document; `lyapunov` = (lambda, eps_V) draws Theorem 1's
     bound beside V4; `theta_reference` maps 'true', 'lower', 'upper' to 6 values drawn as flat series."""
-    path = Path(path)
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        with open(path, "ab"):
-            pass
-    except OSError as exc:
-        raise ConfigError(f"cannot write recording {str(path)!r}: {exc.strerror}; allowed: a writable path") from None
+    path = _writable(path)
     rec = rr.RecordingStream("fosc_mj", recording_id=recording_id, send_properties=True)
     rec.save(path, default_blueprint=blueprint(result.signal_names))
     try:
@@ -67,20 +61,20 @@ def write(
     return path
 
 
-def send_static(rec: rr.RecordingStream, geometry: Mapping[str, float]) -> None:
+def send_static(rec: rr.RecordingStream, geometry: Mapping[str, float], prefix: str = "") -> None:
     """The parts of the 3D scene that do not move."""
     rec.log(
-        "/world/rail",
+        f"{prefix}/world/rail",
         rr.Boxes3D(half_sizes=[[0.6, 0.02, 0.01]], centers=[[0.1, 0, -0.01]], colors=[[140, 145, 153]]),
         static=True,
     )
     rec.log(
-        "/world/cart1",
+        f"{prefix}/world/cart1",
         rr.Boxes3D(half_sizes=[[0.04, 0.03, 0.02]], colors=[[38, 115, 217]], fill_mode="solid"),
         static=True,
     )
     rec.log(
-        "/world/cart2",
+        f"{prefix}/world/cart2",
         rr.Boxes3D(half_sizes=[[0.05, 0.035, 0.025]], colors=[[217, 89, 38]], fill_mode="solid"),
         static=True,
     )
@@ -95,36 +89,41 @@ def send_rows(
     lyapunov: tuple[float, float] | None,
     geometry: Mapping[str, float],
     first: bool,
+    prefix: str = "",
 ) -> None:
-    """Send samples [start, end) of every series and of the 3D scene; `first` also sends the legends."""
+    """Send samples [start, end) of every series and of the 3D scene; `first` also sends the legends.
+    `prefix` puts the run under its own entity subtree (several runs in one recording)."""
     if end <= start:
         return
-    _send_series(rec, result, slice(start, end), lyapunov, first)
-    _send_scene(rec, result, start, end, geometry)
+    _send_series(rec, result, slice(start, end), lyapunov, first, prefix)
+    _send_scene(rec, result, start, end, geometry, prefix)
 
 
-def send_final(rec, result: SimulationResult, properties, theta_reference) -> None:
+def send_final(rec, result: SimulationResult, properties, theta_reference, prefix: str = "") -> None:
     """What is known only at the end: provenance with the metrics, the flat reference lines."""
-    _send_properties(rec, properties)
+    _send_properties(rec, properties, prefix)
     theta_cols = [n for n in result.signal_names if n.startswith("theta_hat_")]
     if theta_cols and result.samples:
         labels = [n.removeprefix("theta_hat_") for n in theta_cols]
         ends = np.array([result.t_s[0], result.t_s[-1]])
         for key, values in (theta_reference or {}).items():
             flat = np.tile(np.asarray(values, float), (ends.size, 1))
-            _columns(rec, f"/adaptation/{key}", ends, flat, [f"{label} {key}" for label in labels], first=True)
+            _columns(rec, f"{prefix}/adaptation/{key}", ends, flat, [f"{label} {key}" for label in labels], first=True)
 
 
-def _send_properties(rec: rr.RecordingStream, properties: Mapping[str, Mapping[str, object]]) -> None:
+def _send_properties(rec: rr.RecordingStream, properties: Mapping[str, Mapping[str, object]], prefix: str = "") -> None:
+    tag = prefix.strip("/").replace("/", "_")
     for group, values in properties.items():
         flat = {k: _property_value(v) for k, v in values.items()}
-        rec.send_property(group, rr.AnyValues(**flat))
+        rec.send_property(f"{tag}_{group}" if tag else group, rr.AnyValues(**flat))
     text = "\n\n".join(
         f"## {group}\n\n```json\n{json.dumps(values, indent=2, default=str)}\n```"
         for group, values in properties.items()
     )
     rec.log(
-        "/provenance", rr.TextDocument("# How this run was made\n\n" + text, media_type="text/markdown"), static=True
+        f"{prefix}/provenance",
+        rr.TextDocument("# How this run was made\n\n" + text, media_type="text/markdown"),
+        static=True,
     )
 
 
@@ -142,7 +141,7 @@ def _columns(rec, entity: str, t: np.ndarray, values: np.ndarray, names, colors=
     rec.send_columns(entity, indexes=[rr.TimeColumn(TIMELINE, duration=t)], columns=rr.Scalars.columns(scalars=values))
 
 
-def _send_series(rec, result: SimulationResult, rows: slice, lyapunov, first: bool) -> None:
+def _send_series(rec, result: SimulationResult, rows: slice, lyapunov, first: bool, prefix: str) -> None:
     t, x, ref = result.t_s[rows], result.x[rows], result.ref[rows]
     blocks = {
         "/tracking/position": np.column_stack([ref[:, 0], x[:, 0], x[:, 2]]),
@@ -153,7 +152,7 @@ def _send_series(rec, result: SimulationResult, rows: slice, lyapunov, first: bo
     }
     for entity, values in blocks.items():
         names, colors = SERIES[entity]
-        _columns(rec, entity, t, values, names, colors, first=first)
+        _columns(rec, prefix + entity, t, values, names, colors, first=first)
     names = result.signal_names
 
     def sig(name: str) -> np.ndarray:
@@ -163,18 +162,22 @@ def _send_series(rec, result: SimulationResult, rows: slice, lyapunov, first: bo
     if z:
         units = {"z1": "m", "z2": "m/s", "z3": "m", "z4": "m/s"}
         cols = np.column_stack([sig(n) for n in z])
-        _columns(rec, "/backstepping/z", t, cols, [f"{n} [{units[n]}]" for n in z], first=first)
+        _columns(rec, prefix + "/backstepping/z", t, cols, [f"{n} [{units[n]}]" for n in z], first=first)
     if "alpha2" in names:
         cols = np.column_stack([sig("alpha2"), x[:, 2], sig("alpha3"), x[:, 3]])
         labels = ["alpha2 [m]", "x3 = y2 [m]", "alpha3 [m/s]", "x4 [m/s]"]
-        _columns(rec, "/backstepping/virtual_controls", t, cols, labels, first=first)
+        _columns(rec, prefix + "/backstepping/virtual_controls", t, cols, labels, first=first)
     if "ua" in names:
         cols = np.column_stack([sig("ua"), sig("us")])
-        _columns(rec, "/control/parts", t, cols, ["ua (model compensation) [V]", "us (robust) [V]"], first=first)
+        _columns(
+            rec, prefix + "/control/parts", t, cols, ["ua (model compensation) [V]", "us (robust) [V]"], first=first
+        )
     theta_cols = [n for n in names if n.startswith("theta_hat_")]
     if theta_cols:
         labels = [n.removeprefix("theta_hat_") for n in theta_cols]
-        _columns(rec, "/adaptation/theta_hat", t, np.column_stack([sig(n) for n in theta_cols]), labels, first=first)
+        _columns(
+            rec, prefix + "/adaptation/theta_hat", t, np.column_stack([sig(n) for n in theta_cols]), labels, first=first
+        )
     if "V4" in names:
         cols = [sig("V4")]
         labels = ["V4"]
@@ -184,10 +187,12 @@ def _send_series(rec, result: SimulationResult, rows: slice, lyapunov, first: bo
             tt = t - t0
             cols.append(np.exp(-lam * tt) * v0 + eps_v / lam * (1 - np.exp(-lam * tt)))
             labels.append("Theorem 1 bound")
-        _columns(rec, "/lyapunov/V4", t, np.column_stack(cols), labels, first=first)
+        _columns(rec, prefix + "/lyapunov/V4", t, np.column_stack(cols), labels, first=first)
 
 
-def _send_scene(rec, result: SimulationResult, start: int, end: int, geometry: Mapping[str, float]) -> None:
+def _send_scene(
+    rec, result: SimulationResult, start: int, end: int, geometry: Mapping[str, float], prefix: str = ""
+) -> None:
     stride = max(1, round(1.0 / (SCENE_RATE_HZ * result.control_period_s)))
     first = -(-start // stride) * stride  # the first multiple of stride at or after start
     rows = slice(first, end, stride)
@@ -199,11 +204,40 @@ def _send_scene(rec, result: SimulationResult, start: int, end: int, geometry: M
     p1 = np.column_stack([geometry.get("cart1_x_m", 0.0) + y1, np.zeros(n), np.full(n, 0.03)])
     p2 = np.column_stack([geometry.get("cart2_x_m", 0.2) + y2, np.zeros(n), np.full(n, 0.03)])
     index = [rr.TimeColumn(TIMELINE, duration=t)]
-    rec.send_columns("/world/cart1", indexes=index, columns=rr.Transform3D.columns(translation=p1))
-    rec.send_columns("/world/cart2", indexes=index, columns=rr.Transform3D.columns(translation=p2))
+    rec.send_columns(f"{prefix}/world/cart1", indexes=index, columns=rr.Transform3D.columns(translation=p1))
+    rec.send_columns(f"{prefix}/world/cart2", indexes=index, columns=rr.Transform3D.columns(translation=p2))
     strips = np.stack([p1 + [0.04, 0, 0], p2 - [0.05, 0, 0]], axis=1)  # (n, 2, 3): one strip per row
     rec.send_columns(
-        "/world/spring",
+        f"{prefix}/world/spring",
         indexes=index,
         columns=rr.LineStrips3D.columns(strips=strips, colors=np.tile([51, 179, 77], (n, 1))).partition([1] * n),
     )
+
+
+def write_many(runs: Mapping[str, tuple], path: str | Path, *, blueprint_override=None) -> Path:
+    """Several runs side by side in one recording, each under `/<name>/...`.
+    `runs` maps a name to (result, properties, lyapunov, theta_reference)."""
+    path = _writable(path)
+    rec = rr.RecordingStream("fosc_mj", send_properties=True)
+    rec.save(path, default_blueprint=blueprint_override)
+    try:
+        for name, (result, properties, lyapunov, theta_reference) in runs.items():
+            prefix = f"/{name}"
+            send_static(rec, {}, prefix)
+            send_rows(rec, result, 0, result.samples, lyapunov=lyapunov, geometry={}, first=True, prefix=prefix)
+            send_final(rec, result, properties, theta_reference, prefix)
+    finally:
+        rec.flush()
+        rec.disconnect()
+    return path
+
+
+def _writable(path: str | Path) -> Path:
+    path = Path(path)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        with open(path, "ab"):
+            pass
+    except OSError as exc:
+        raise ConfigError(f"cannot write recording {str(path)!r}: {exc.strerror}; allowed: a writable path") from None
+    return path

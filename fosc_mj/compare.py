@@ -1,0 +1,124 @@
+"""`fosc-mj compare`: several controllers on one scenario, as a table of Yao's indices."""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+from pathlib import Path
+
+from fosc_mj.errors import ConfigError, unknown_name
+from fosc_mj.metrics import METRIC_KEYS
+from fosc_mj.runner import Run, lyapunov_rate, run_scenario, theta_reference
+from fosc_mj.scenario import CONTROLLERS, Scenario
+
+DEFAULT_CONTROLLERS = ("arc", "drc", "pid", "lqr")
+# (metric key, column title, scale, format); lower is better for every one of them
+COLUMNS = (
+    ("e_rms_m", "L2[e] mm", 1e3, "{:.4f}"),
+    ("e_max_m", "e_M mm", 1e3, "{:.4f}"),
+    ("e_final_max_m", "e_F mm", 1e3, "{:.4f}"),
+    ("u_rms_v", "L2[u] V", 1.0, "{:.3f}"),
+    ("u_max_v", "u_M V", 1.0, "{:.3f}"),
+    ("c_u", "c_u", 1.0, "{:.4f}"),
+    ("saturation_fraction", "sat %", 100.0, "{:.1f}"),
+    ("wall_time_s", "wall s", 1.0, "{:.2f}"),
+)
+RANKED = {"e_rms_m", "e_max_m", "e_final_max_m", "u_rms_v", "c_u", "saturation_fraction"}
+
+
+def parse_controllers(text: str) -> tuple[str, ...]:
+    names = tuple(n.strip() for n in text.split(",") if n.strip())
+    if not names:
+        raise ConfigError(f"--controllers {text!r} is empty; allowed: a comma list of {', '.join(CONTROLLERS)}")
+    for name in names:
+        if name not in CONTROLLERS:
+            raise unknown_name("controller", name, CONTROLLERS)
+    return names
+
+
+def compare(scenario: Scenario, controllers: tuple[str, ...], progress=None) -> dict[str, Run]:
+    return {name: run_scenario(scenario, name, progress=progress) for name in controllers}
+
+
+def rows(runs: dict[str, Run]) -> list[dict]:
+    """One object per controller: `controller` plus the run metrics JSON keys."""
+    return [{"controller": name, **{k: run.metrics[k] for k in METRIC_KEYS}} for name, run in runs.items()]
+
+
+def markdown(runs: dict[str, Run], *, color: bool = False) -> str:
+    table = rows(runs)
+    window = table[0]["e_final_window_s"] if table else 0.0
+    best = {key: min(r[key] for r in table) for key, *_ in COLUMNS if key in RANKED}
+    titles = ["controller"] + [t.replace("e_F", f"e_F({window:g} s)") for _, t, _, _ in COLUMNS]
+    body = []
+    for r in table:
+        cells = [r["controller"]]
+        for key, _, scale, fmt in COLUMNS:
+            text = fmt.format(r[key] * scale)
+            if color and key in best and r[key] == best[key]:
+                text = f"\033[1;32m{text}\033[0m"
+            cells.append(text)
+        body.append(cells)
+    widths = [max(len(_plain(c)) for c in col) for col in zip(titles, *body, strict=True)]
+
+    def line(cells):
+        return "| " + " | ".join(c + " " * (w - len(_plain(c))) for c, w in zip(cells, widths, strict=True)) + " |"
+
+    rule = "|" + "|".join("-" * (w + 2) for w in widths) + "|"
+    return "\n".join([line(titles), rule, *(line(c) for c in body)])
+
+
+def _plain(text: str) -> str:
+    return text.replace("\033[1;32m", "").replace("\033[0m", "")
+
+
+def write_table(runs: dict[str, Run], path: str | Path) -> Path:
+    """CSV or JSON by the file's suffix."""
+    path = Path(path)
+    table = rows(runs)
+    if path.suffix == ".json":
+        text = json.dumps(table, indent=2) + "\n"
+    elif path.suffix == ".csv":
+        buffer = io.StringIO()
+        writer = csv.DictWriter(buffer, fieldnames=list(table[0]))
+        writer.writeheader()
+        writer.writerows(table)
+        text = buffer.getvalue()
+    else:
+        raise ConfigError(f"table file {str(path)!r} has an unknown type; allowed: a .csv or .json path")
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(text)
+    except OSError as exc:
+        raise ConfigError(f"cannot write table {str(path)!r}: {exc.strerror}; allowed: a writable path") from None
+    return path
+
+
+def save_recording(runs: dict[str, Run], path: str | Path) -> Path:
+    """All runs side by side in one .rrd, each under /<controller>/."""
+    import rerun.blueprint as rrb
+
+    from fosc_mj.viz import recording
+
+    names = list(runs)
+    bp = rrb.Blueprint(
+        rrb.Vertical(
+            rrb.TimeSeriesView(origin="/", contents=[f"/{n}/tracking/error" for n in names], name="z1, all"),
+            rrb.TimeSeriesView(origin="/", contents=[f"/{n}/control/voltage" for n in names], name="voltage, all"),
+            rrb.Tabs(*(rrb.TimeSeriesView(origin=f"/{n}/tracking/position", name=f"{n}: y1 vs y_d") for n in names)),
+        ),
+        collapse_panels=True,
+    )
+    payload = {
+        name: (run.result, run.provenance(), lyapunov_rate(run.scenario, name), theta_reference(run.scenario))
+        for name, run in runs.items()
+    }
+    return recording.write_many(payload, path, blueprint_override=bp)
+
+
+def save_figure(runs: dict[str, Run], path: str | Path, title: str) -> Path:
+    from fosc_mj.viz import figures
+
+    series = {name: (run.result.t_s, run.result.tracking_error_m, run.result.u_v) for name, run in runs.items()}
+    return figures.plot_comparison(path, series, title=title)
