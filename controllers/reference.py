@@ -187,3 +187,16 @@ def _ramped(r: Reference, t: float, ramp_s: float) -> Reference:
     p = _poly_derivs(_P9, max(t, 0.0) / ramp_s)
     ramp = [p[i] / ramp_s**i for i in range(5)]
     return tuple(sum(math.comb(n, k) * ramp[k] * r[n - k] for k in range(n + 1)) for n in range(5))  # type: ignore[return-value]
+
+
+@dataclass(frozen=True)
+class Setpoint:
+    """A constant y_d (regulation, e.g. the Wie-Bernstein benchmark): all derivatives are zero."""
+
+    position_m: float = 0.0
+
+    def __post_init__(self) -> None:
+        require(_finite(self.position_m), "reference.position_m", self.position_m, "a finite number")
+
+    def __call__(self, t: float) -> Reference:
+        return (self.position_m, 0.0, 0.0, 0.0, 0.0)

@@ -43,14 +43,29 @@ def compare(scenario: Scenario, controllers: tuple[str, ...], progress=None) -> 
 
 def rows(runs: dict[str, Run]) -> list[dict]:
     """One object per controller: `controller` plus the run metrics JSON keys."""
-    return [{"controller": name, **{k: run.metrics[k] for k in METRIC_KEYS}} for name, run in runs.items()]
+    extra = ("settling_time_s",)
+    return [
+        {"controller": name, **{k: run.metrics[k] for k in (*METRIC_KEYS, *extra) if k in run.metrics}}
+        for name, run in runs.items()
+    ]
+
+
+def meets_spec(row: dict, spec_s: float) -> bool:
+    """Settled (within the scenario's band, for good) no later than `spec_s` and did not diverge."""
+    ts = row.get("settling_time_s", float("nan"))
+    return not row["diverged"] and ts == ts and ts <= spec_s
 
 
 def markdown(runs: dict[str, Run], *, color: bool = False) -> str:
     table = rows(runs)
+    first = next(iter(runs.values()), None)
+    spec_s = first.scenario.settling_spec_s if first is not None and first.scenario.settling_spec_s > 0 else None
     window = table[0]["e_final_window_s"] if table else 0.0
     best = {key: min(r[key] for r in table) for key, *_ in COLUMNS if key in RANKED}
     titles = ["controller"] + [t.replace("e_F", f"e_F({window:g} s)") for _, t, _, _ in COLUMNS]
+    settling = spec_s is not None and all("settling_time_s" in r for r in table)
+    if settling:
+        titles += ["settle s", f"<= {spec_s:g} s"]
     body = []
     for r in table:
         cells = [r["controller"]]
@@ -59,6 +74,9 @@ def markdown(runs: dict[str, Run], *, color: bool = False) -> str:
             if color and key in best and r[key] == best[key]:
                 text = f"\033[1;32m{text}\033[0m"
             cells.append(text)
+        if settling:
+            ts = r["settling_time_s"]
+            cells += ["never" if ts != ts else f"{ts:.2f}", "yes" if meets_spec(r, spec_s) else "no"]
         body.append(cells)
     widths = [max(len(_plain(c)) for c in col) for col in zip(titles, *body, strict=True)]
 

@@ -62,15 +62,28 @@ def theta_hat_in_bounds(result: SimulationResult, lower, upper) -> bool:
     return bool(np.all(theta >= np.asarray(lower)) and np.all(theta <= np.asarray(upper)))
 
 
+def settling_time(t_s: np.ndarray, e: np.ndarray, band: float) -> float:
+    """The first time after which |e| stays within `band` (nan if it never does)."""
+    outside = np.flatnonzero(np.abs(e) > band)
+    if outside.size == 0:
+        return float(t_s[0]) if t_s.size else math.nan
+    last = outside[-1]
+    return float(t_s[last + 1]) if last + 1 < t_s.size else math.nan
+
+
 def compute(
-    result: SimulationResult, *, final_window_s: float = 5.0, theta_bounds: tuple | None = None
+    result: SimulationResult,
+    *,
+    final_window_s: float = 5.0,
+    theta_bounds: tuple | None = None,
+    settling_band_m: float = 0.0,
 ) -> dict[str, float | bool | int]:
-    """The metrics dict, keys in `METRIC_KEYS` order."""
+    """The metrics dict, keys in `METRIC_KEYS` order (plus `settling_time_s` when a band is given)."""
     e, u = result.tracking_error_m, result.u_v
     in_bounds = theta_hat_in_bounds(result, *theta_bounds) if theta_bounds else True
     sim_time = float(result.t_s[-1] + result.control_period_s) if result.samples else 0.0
     saturated = np.abs(result.u_command_v) > result.voltage_limit_v
-    return {
+    values = {
         "e_rms_m": l2(e),
         "e_max_m": float(np.max(np.abs(e))) if e.size else math.nan,
         "e_final_max_m": final_max(result.t_s, e, final_window_s),
@@ -85,6 +98,9 @@ def compute(
         "sim_time_s": sim_time,
         "wall_time_s": float(result.wall_time_s),
     }
+    if settling_band_m > 0:
+        values["settling_time_s"] = settling_time(result.t_s, e, settling_band_m)
+    return values
 
 
 def write_json(metrics: dict, path: str | Path) -> Path:

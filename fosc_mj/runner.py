@@ -42,6 +42,7 @@ class Run:
                 "json": json.dumps({"controller": self.controller, "scenario": to_dict(s)}),
             },
             "plant": s.plant.as_dict(),
+            "engine_plant": s.engine_plant.as_dict(),
             "engine": dataclasses.asdict(s.engine),
             "gains": _gains(s, self.controller),
             "theta_bounds": dataclasses.asdict(s.theta_bounds),
@@ -79,7 +80,7 @@ def lyapunov_rate(scenario: Scenario, controller: str) -> tuple[float, float] | 
 
 def theta_reference(scenario: Scenario) -> dict[str, tuple[float, ...]]:
     """Flat lines drawn beside theta_hat: the bounds and the plant's true values."""
-    b, p = scenario.theta_bounds, scenario.plant
+    b, p = scenario.theta_bounds, scenario.engine_plant
     true = (
         p.damping_cart1_n_s_per_m,
         p.coulomb_cart1_n,
@@ -105,7 +106,7 @@ def _gains(scenario: Scenario, controller: str) -> dict:
 def run_scenario(scenario: Scenario, controller: str | None = None, *, progress=None) -> Run:
     """Run `controller` (default: the scenario's); `progress(result, rows)` sees the buffers fill."""
     name = controller or scenario.controller
-    plant = Plant(scenario.plant, scenario.engine)  # compiled before any callback is installed
+    plant = Plant(scenario.engine_plant, scenario.engine)  # compiled before any callback is installed
     ctrl = build_controller(scenario, name)
     sim = Simulation(
         plant,
@@ -114,8 +115,15 @@ def run_scenario(scenario: Scenario, controller: str | None = None, *, progress=
         duration_s=scenario.duration_s,
         control_period_s=scenario.control_period_s,
         progress=progress,
+        initial_state=scenario.initial_state,
+        position_limit_m=scenario.divergence_limit_m,
     )
     result = sim.run()
     bounds = scenario.theta_bounds
-    values = metrics.compute(result, final_window_s=scenario.final_window_s, theta_bounds=(bounds.lower, bounds.upper))
+    values = metrics.compute(
+        result,
+        final_window_s=scenario.final_window_s,
+        theta_bounds=(bounds.lower, bounds.upper),
+        settling_band_m=scenario.settling_band_m,
+    )
     return Run(scenario, name, result, values)

@@ -14,10 +14,15 @@ from dataclasses import dataclass, field
 from fosc_mj.controllers.arc import ArcController, ArcGains, ThetaBounds
 from fosc_mj.controllers.base import Controller, DesignModel
 from fosc_mj.controllers.linear import LqrController, LqrWeights, PidController, PidGains
-from fosc_mj.controllers.reference import FilteredStep, MultiSine, PointToPoint, Sinusoid
+from fosc_mj.controllers.reference import FilteredStep, MultiSine, PointToPoint, Setpoint, Sinusoid
 from fosc_mj.errors import ConfigError, require, unknown_name
 from fosc_mj.model import EngineOptions
 from fosc_mj.params import PlantParams
+
+
+def _is_number(value: object) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
+
 
 CONTROLLERS = ("arc", "drc", "pid", "lqr", "arc_paper")
 
@@ -65,6 +70,7 @@ REFERENCES = {
     "sinusoid": Sinusoid,
     "multisine": MultiSine,
     "filtered_step": FilteredStep,
+    "setpoint": Setpoint,
 }
 
 
@@ -85,6 +91,15 @@ class Scenario:
     duration_s: float = 20.0
     final_window_s: float = 5.0
     seed: int = 0
+    # y1, y1', y2, y2' at t = 0 (SI); a unit impulse on cart 1 at t = 0 is y1'(0) = 1/m1
+    initial_state: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
+    # plant parameter -> factor: the engine's plant differs from `plant`, which the controllers assume
+    mismatch: dict = field(default_factory=dict)
+    # settling: the time after which |z1| stays within the band; a spec (s) to judge it by (0: none)
+    settling_band_m: float = 0.0
+    settling_spec_s: float = 0.0
+    # |y| beyond this (and |y'| beyond 10x it per second) stops the run as diverged
+    divergence_limit_m: float = 1.0
 
     def __post_init__(self) -> None:
         for name in ("duration_s", "control_period_s"):
@@ -104,6 +119,26 @@ class Scenario:
         if self.controller not in CONTROLLERS:
             raise unknown_name("controller", str(self.controller), CONTROLLERS)
         require(
+            len(self.initial_state) == 4 and all(_is_number(v) and math.isfinite(v) for v in self.initial_state),
+            "initial_state",
+            self.initial_state,
+            "four finite numbers (y1 m, y1' m/s, y2 m, y2' m/s)",
+        )
+        require(isinstance(self.mismatch, dict), "mismatch", self.mismatch, "a table of plant parameter = factor")
+        for key, factor in self.mismatch.items():
+            if key not in PlantParams.field_names():
+                raise unknown_name("mismatch parameter", str(key), PlantParams.field_names())
+            require(_is_number(factor) and math.isfinite(factor) and factor > 0, f"mismatch.{key}", factor, "> 0")
+        require(
+            _is_number(self.divergence_limit_m) and self.divergence_limit_m > 0,
+            "divergence_limit_m",
+            self.divergence_limit_m,
+            "a number > 0 m",
+        )
+        for name in ("settling_band_m", "settling_spec_s"):
+            value = getattr(self, name)
+            require(_is_number(value) and math.isfinite(value) and value >= 0, name, value, "a number >= 0")
+        require(
             isinstance(self.seed, int) and not isinstance(self.seed, bool) and self.seed >= 0,
             "seed",
             self.seed,
@@ -115,6 +150,11 @@ class Scenario:
             self.final_window_s,
             "a number > 0 s",
         )
+
+    @property
+    def engine_plant(self) -> PlantParams:
+        """The plant MuJoCo simulates: `plant` with the `mismatch` factors applied."""
+        return self.plant.with_overrides(**{k: getattr(self.plant, k) * f for k, f in self.mismatch.items()})
 
     def replace(self, **changes) -> Scenario:
         return dataclasses.replace(self, **changes)
@@ -152,6 +192,52 @@ def build_controller(scenario: Scenario, name: str | None = None) -> Controller:
     raise unknown_name("controller", name, CONTROLLERS)
 
 
+# Wie & Bernstein's benchmark (the paper's reference [1]) on the same MJCF: m1 = m2 = k = 1, a bare
+# force actuator (a1 = 1 N/V, no back-EMF), |u| <= 1, no friction nor damping; a unit impulse on the
+# free mass at t = 0 (y1'(0) = 1 m/s); settle within 0.1 m in about 15 s, for k in [0.5, 2] while the
+# controllers assume k = 1. Gains chosen by a small grid over the three k (README "Wie-Bernstein").
+WIE_BERNSTEIN_PLANT = PlantParams(
+    mass_cart1_kg=1.0,
+    mass_cart2_kg=1.0,
+    spring_stiffness_n_per_m=1.0,
+    damping_cart1_n_s_per_m=0.0,
+    damping_cart2_n_s_per_m=0.0,
+    coulomb_cart1_n=0.0,
+    coulomb_cart2_n=0.0,
+    motor_force_per_volt_n_per_v=1.0,
+    motor_back_emf_damping_n_s_per_m=0.0,
+    voltage_limit_v=1.0,
+)
+WIE_BERNSTEIN_ARC = ArcGains(
+    k1=0.5,
+    k2=0.5,
+    k3=0.5,
+    k4=0.5,
+    w3=1.0,
+    w4=1.0,
+    gamma=(0.5,) * 6,
+    friction_sign_width_m_per_s=0.05,
+    robust="tanh",
+    compensation="desired",
+    anti_windup_rate_per_s=1.0,
+    **_tanh_robust(h2=0.3, h3=0.3, h4=0.3, small_signal_gain=1.0, w3=1.0, w4=1.0),
+)
+WIE_BERNSTEIN = Scenario(
+    name="wie_bernstein",
+    description="Wie-Bernstein benchmark: m1 = m2 = k = 1, |u| <= 1, unit impulse; settle to 0.1 m in 15 s",
+    plant=WIE_BERNSTEIN_PLANT,
+    reference=Setpoint(),
+    arc=WIE_BERNSTEIN_ARC,
+    theta_bounds=ThetaBounds(lower=(0.0, 0.0, -0.2, 0.0, 0.0, -0.2), upper=(0.5, 0.2, 0.2, 0.5, 0.2, 0.2)),
+    pid=PidGains(kp_v_per_m=0.1, ki_v_per_m_s=0.02, kd_v_s_per_m=0.5),
+    lqr=LqrWeights(q_state=(10.0, 1.0, 1.0, 1.0), q_integral=0.01, r=1.0),
+    duration_s=30.0,
+    initial_state=(0.0, 1.0, 0.0, 0.0),
+    settling_band_m=0.1,
+    settling_spec_s=15.0,
+    divergence_limit_m=50.0,
+)
+
 SCENARIOS: dict[str, Scenario] = {
     s.name: s
     for s in (
@@ -182,6 +268,17 @@ SCENARIOS: dict[str, Scenario] = {
             name="p2p_fast",
             description="40 mm moves in 0.5 s with 0.5 s holds: near the 6 V limit",
             reference=PointToPoint(distance_m=0.04, move_s=0.5, hold_s=0.5),
+        ),
+        WIE_BERNSTEIN,
+        WIE_BERNSTEIN.replace(
+            name="wie_bernstein_soft",
+            description="Wie-Bernstein with the true k = 0.5 (controllers assume k = 1)",
+            mismatch={"spring_stiffness_n_per_m": 0.5},
+        ),
+        WIE_BERNSTEIN.replace(
+            name="wie_bernstein_stiff",
+            description="Wie-Bernstein with the true k = 2 (controllers assume k = 1)",
+            mismatch={"spring_stiffness_n_per_m": 2.0},
         ),
     )
 }
@@ -234,7 +331,7 @@ def from_dict(data: dict, base: Scenario | None = None) -> Scenario:
                 raise ConfigError(f"{key} = {value!r} is invalid; allowed: a table of {SECTIONS[key].__name__} fields")
             kwargs[key] = _build(getattr(base, key), value, key)
         elif key in top_level and key != "reference":
-            kwargs[key] = value
+            kwargs[key] = tuple(value) if isinstance(value, list) else value
         else:
             raise unknown_name("scenario field", key, sorted(top_level | {"base"}))
     return dataclasses.replace(base, **kwargs)

@@ -22,8 +22,8 @@ from fosc_mj.controllers.base import Controller, Reference, State
 from fosc_mj.errors import ConfigError, FoscError, require
 from fosc_mj.plant import Plant
 
-# Beyond these the run is called diverged: the rail is ~1 m long and the carts move at cm/s.
-DIVERGENCE_LIMITS = (1.0, 10.0, 1.0, 10.0)  # |y1| m, |y1dot| m/s, |y2| m, |y2dot| m/s
+# Beyond |y| > limit or |y'| > 10 limit / s the run is called diverged: the testbed's rail is ~1 m.
+DEFAULT_POSITION_LIMIT_M = 1.0
 
 PlantForces = Callable[[float, State], tuple[float, float]]  # (t, x) -> extra force on cart 1, 2 (N)
 
@@ -94,6 +94,7 @@ class Simulation:
         initial_state: State = (0.0, 0.0, 0.0, 0.0),
         progress: Callable[[SimulationResult, int], None] | None = None,
         progress_every_s: float = 0.1,
+        position_limit_m: float = DEFAULT_POSITION_LIMIT_M,
     ):
         timestep = plant.model.opt.timestep
         require(
@@ -124,6 +125,7 @@ class Simulation:
         # progress(result, rows) is called between control periods (never inside the callback), every
         # progress_every_s of simulated time: a live recording streams the new rows from there.
         self.progress = progress
+        self.limits = (position_limit_m, 10 * position_limit_m, position_limit_m, 10 * position_limit_m)
         self.progress_every = max(1, round(progress_every_s / self.control_period_s))
         self._armed = False
         self._row = 0
@@ -214,7 +216,7 @@ class Simulation:
     def _divergence(self, data: mujoco.MjData, result: SimulationResult, row: int) -> str:
         q, v = data.qpos, data.qvel
         x = (q[0], v[0], q[1], v[1])
-        if not all(math.isfinite(s) and abs(s) <= lim for s, lim in zip(x, DIVERGENCE_LIMITS, strict=True)):
+        if not all(math.isfinite(s) and abs(s) <= lim for s, lim in zip(x, self.limits, strict=True)):
             return f"state left its sane range at t = {data.time:.4f} s: x = {tuple(float(s) for s in x)}"
         if not math.isfinite(result.u_command_v[row]):
             return f"control became non-finite at t = {result.t_s[row]:.4f} s"

@@ -25,7 +25,8 @@ def test_every_registered_scenario_runs_with_finite_signals_and_metrics(name, co
     assert r.samples == 1000 and not r.diverged
     for buffer in (r.x, r.ref, r.u_v, r.u_command_v, r.signals):
         assert np.all(np.isfinite(buffer))
-    assert all(math.isfinite(v) for v in run.metrics.values() if isinstance(v, float))
+    # settling_time_s is nan by design for a 1 s run that has not settled yet
+    assert all(math.isfinite(v) for k, v in run.metrics.items() if isinstance(v, float) and k != "settling_time_s")
 
 
 def test_a_scenario_written_to_toml_and_read_back_runs_identically(tmp_path):
@@ -111,3 +112,14 @@ def test_a_compare_recording_holds_every_run_side_by_side(tmp_path):
             back.series[f"/{name}/tracking/error"][1][:, 0], runs[name].result.tracking_error_m
         )
     assert back.properties["arc_scenario:controller"] == "arc"
+
+
+@pytest.mark.parametrize("name", ["wie_bernstein", "wie_bernstein_soft", "wie_bernstein_stiff"])
+def test_wie_bernstein_settling_specification(name):
+    """Settle within 0.1 m in 15 s after a unit impulse, for k = 1, 0.5, 2 (controllers assume k = 1)."""
+    scenario = SCENARIOS[name]
+    runs = compare.compare(scenario, compare.DEFAULT_CONTROLLERS)
+    verdict = {r["controller"]: compare.meets_spec(r, scenario.settling_spec_s) for r in compare.rows(runs)}
+    assert verdict == {"arc": True, "drc": True, "lqr": True, "pid": False}
+    assert all(r.metrics["u_max_v"] <= 1.0 for r in runs.values())
+    assert "<= 15 s" in compare.markdown(runs).splitlines()[0]
