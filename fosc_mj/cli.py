@@ -17,6 +17,12 @@ EXIT_OK, EXIT_BAD_INPUT, EXIT_DIVERGED = 0, 2, 3
 _INTERRUPT_EXIT = {signal.SIGINT: 130, signal.SIGTERM: 143}
 _received_signal = [signal.SIGINT]
 DEFAULT_URL = "rerun+http://127.0.0.1:9876/proxy"
+AUTO = "<auto>"  # an output flag given without a path: a name from the scenario and controller
+
+
+def _output(value: str | None, stem: str, suffix: str) -> str | None:
+    """The path the user named, or runs/<stem><suffix> for a flag given without one."""
+    return f"runs/{stem}{suffix}" if value == AUTO else value
 
 
 def _terminate(signum, frame):  # SIGTERM stops a run like Ctrl-C does: what exists is kept
@@ -63,10 +69,16 @@ def build_parser() -> argparse.ArgumentParser:
     )
     _add_scenario_arguments(run)
     run.add_argument("--controller", choices=CONTROLLERS, help="controller (default: the scenario's)")
-    run.add_argument("--metrics", metavar="PATH.json", help="write the metrics JSON here")
+    run.add_argument(
+        "--metrics", nargs="?", const=AUTO, metavar="PATH.json", help="write the metrics JSON (default name: runs/…)"
+    )
     run.add_argument("--json", action="store_true", help="print the metrics JSON instead of the summary")
-    run.add_argument("--save", metavar="PATH.rrd", help="write a Rerun recording (headless) here")
-    run.add_argument("--plot", metavar="PATH.png", help="draw the paper's Fig. 2 and 3 and theta_hat here")
+    run.add_argument(
+        "--save", nargs="?", const=AUTO, metavar="PATH.rrd", help="write a Rerun recording (default name: runs/…)"
+    )
+    run.add_argument(
+        "--plot", nargs="?", const=AUTO, metavar="PATH.png", help="draw Fig. 2, Fig. 3 and theta_hat (default: runs/…)"
+    )
     run.add_argument(
         "--from-recording", metavar="RUN.rrd", help="re-run the scenario and controller recorded in RUN.rrd"
     )
@@ -93,9 +105,17 @@ def build_parser() -> argparse.ArgumentParser:
     _add_scenario_arguments(compare)
     compare.add_argument("--controllers", default="arc,drc,pid,lqr", help="comma list (default: arc,drc,pid,lqr)")
     compare.add_argument("--json", action="store_true", help="print a JSON list, one object per controller")
-    compare.add_argument("--table", metavar="PATH.csv|PATH.json", help="also write the table as CSV or JSON")
-    compare.add_argument("--save", metavar="PATH.rrd", help="one recording with every run side by side")
-    compare.add_argument("--plot", metavar="PATH.png", help="overlay figure of errors and voltages")
+    compare.add_argument(
+        "--table",
+        nargs="?",
+        const=AUTO,
+        metavar="PATH.csv|PATH.json",
+        help="also write the table (default: runs/….csv)",
+    )
+    compare.add_argument(
+        "--save", nargs="?", const=AUTO, metavar="PATH.rrd", help="one recording with every run side by side"
+    )
+    compare.add_argument("--plot", nargs="?", const=AUTO, metavar="PATH.png", help="overlay of errors and voltages")
 
     lister = sub.add_parser("list", help="list the built-in scenarios", description="List the built-in scenarios.")
     lister.add_argument("--json", action="store_true", help="print names and descriptions as JSON")
@@ -201,6 +221,10 @@ def cmd_run(args: argparse.Namespace) -> int:
         from fosc_mj.runner import theta_reference
 
         stream.finish(run.result, run.provenance(), theta_reference(scenario))
+    stem = f"{scenario.name}_{scenario.controller}"
+    args.metrics = _output(args.metrics, stem, ".json")
+    args.save = _output(args.save, stem, ".rrd")
+    args.plot = _output(args.plot, stem, ".png")
     if args.metrics:
         metrics.write_json(run.metrics, args.metrics)
     if args.save:
@@ -236,6 +260,10 @@ def cmd_compare(args: argparse.Namespace) -> int:
                 bar.close()
         if runs[name].result.interrupted:
             break
+    stem = f"{scenario.name}_compare"
+    args.table = _output(args.table, stem, ".csv")
+    args.save = _output(args.save, stem, ".rrd")
+    args.plot = _output(args.plot, stem, ".png")
     if args.table:
         compare.write_table(runs, args.table)
     if args.save:

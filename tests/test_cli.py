@@ -76,3 +76,24 @@ def test_a_diverging_run_exits_3_and_says_where_it_stopped(monkeypatch, tmp_path
     assert cli.main(["run", "unstable", "--metrics", str(out)]) == 3
     assert json.loads(out.read_text())["diverged"] is True
     assert "stopped: state left its sane range at t =" in capsys.readouterr().out
+
+
+def test_output_flags_without_paths_get_sensible_names_and_a_rerun_overwrites(tmp_path):
+    from fosc_mj.viz import readback
+
+    cmd = [sys.executable, "-m", "fosc_mj", "run", "sinusoid", "--duration-s", "0.5", "--save", "--metrics", "--plot"]
+    for _ in range(2):
+        result = subprocess.run(cmd, capture_output=True, text=True, timeout=300, cwd=tmp_path)
+        assert result.returncode == 0, result.stderr
+    names = sorted(p.name for p in (tmp_path / "runs").iterdir())
+    assert names == ["sinusoid_arc.json", "sinusoid_arc.png", "sinusoid_arc.rrd"]
+    series = readback.read(tmp_path / "runs" / "sinusoid_arc.rrd", ["/tracking/position"]).series
+    assert series["/tracking/position"][1].shape == (500, 3)  # overwritten, not appended
+
+
+def test_compare_to_an_unwritable_table_exits_2(tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    result = fosc("compare", "--duration-s", "0.1", "--table", str(blocker / "t.csv"))
+    assert result.returncode == 2 and "cannot write table" in result.stderr
+    assert len(result.stderr.strip().splitlines()) == 1
