@@ -117,7 +117,13 @@ def build_parser() -> argparse.ArgumentParser:
     )
     compare.add_argument("--plot", nargs="?", const=AUTO, metavar="PATH.png", help="overlay of errors and voltages")
 
-    lister = sub.add_parser("list", help="list the built-in scenarios", description="List the built-in scenarios.")
+    lister = sub.add_parser(
+        "list",
+        help="list the built-in scenarios",
+        description="List the built-in scenarios with a one-line description each.",
+        epilog="examples:\n  fosc-mj list\n  fosc-mj list --json",
+        formatter_class=raw,
+    )
     lister.add_argument("--json", action="store_true", help="print names and descriptions as JSON")
 
     show = sub.add_parser(
@@ -232,7 +238,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     if args.plot:
         run.save_figure(args.plot)
     if args.json:
-        print(json.dumps(metrics._jsonable(run.metrics), indent=2))
+        print(json.dumps(metrics.jsonable(run.metrics), indent=2))
     elif not args.quiet:
         print(format_metrics(scenario.name, scenario.controller, run.metrics))
         if run.result.stop_reason:
@@ -271,7 +277,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
     if args.plot:
         compare.save_figure(runs, args.plot, title=f"{scenario.name}: {', '.join(runs)}")
     if args.json:
-        print(json.dumps([metrics._jsonable(r) for r in compare.rows(runs)], indent=2))
+        print(json.dumps([metrics.jsonable(r) for r in compare.rows(runs)], indent=2))
     elif not args.quiet:
         print(f"{scenario.name}: {scenario.description}")
         print(compare.markdown(runs, color=sys.stdout.isatty()))

@@ -107,12 +107,12 @@ def write_json(metrics: dict, path: str | Path) -> Path:
     path = Path(path)
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(json.dumps(_jsonable(metrics), indent=2) + "\n")
+        path.write_text(json.dumps(jsonable(metrics), indent=2) + "\n")
     except OSError as exc:
         raise ConfigError(f"cannot write metrics to {str(path)!r}: {exc.strerror}; allowed: a writable path") from None
     return path
 
 
-def _jsonable(metrics: dict) -> dict:
+def jsonable(metrics: dict) -> dict:
     # JSON has no NaN: a quantity that does not exist (e.g. no samples) is written as null.
     return {k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in metrics.items()}

@@ -163,21 +163,11 @@ def _id(model: mujoco.MjModel, kind: mujoco.mjtObj, name: str) -> int:
     return index
 
 
-def engine_from_model(model: mujoco.MjModel) -> EngineOptions:
-    names = {v: k for k, v in INTEGRATORS.items()}
-    return EngineOptions(
-        timestep_s=float(model.opt.timestep),
-        integrator=names[mujoco.mjtIntegrator(model.opt.integrator)],
-        noslip_iterations=int(model.opt.noslip_iterations),
-    )
-
-
 __all__ = [
     "EngineOptions",
     "apply_engine",
     "apply_params",
     "default_model_path",
-    "engine_from_model",
     "load",
     "load_spec",
     "params_from_model",

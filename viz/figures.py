@@ -58,16 +58,7 @@ def plot(
         a.grid(True, alpha=0.3)
     if title:
         fig.suptitle(title)
-    fig.tight_layout()
-    path = Path(path)
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fig.savefig(path)
-    except OSError as exc:
-        raise ConfigError(f"cannot write figure {str(path)!r}: {exc.strerror}; allowed: a writable path") from None
-    finally:
-        plt.close(fig)
-    return path
+    return _save(fig, path)
 
 
 def plot_comparison(path: str | Path, series: dict, *, title: str = "") -> Path:
@@ -91,6 +82,13 @@ def plot_comparison(path: str | Path, series: dict, *, title: str = "") -> Path:
         a.grid(True, alpha=0.3)
     if title:
         fig.suptitle(title)
+    return _save(fig, path)
+
+
+def _save(fig, path: str | Path) -> Path:
+    """Write `fig` as PNG (a one-line error for an unwritable path) and free it."""
+    import matplotlib.pyplot as plt
+
     fig.tight_layout()
     path = Path(path)
     try:
