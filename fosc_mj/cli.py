@@ -135,6 +135,20 @@ def build_parser() -> argparse.ArgumentParser:
     )
     _add_scenario_arguments(show)
 
+    demo = sub.add_parser(
+        "demo",
+        help="teaching demos that write a recording and a figure",
+        description="Run a teaching demo headless; it writes runs/demo_NAME.rrd (with notes) and runs/demo_NAME.png.",
+        epilog="examples:\n  fosc-mj demo --list\n  fosc-mj demo why_adapt\n  fosc-mj demo friction --viewer",
+        formatter_class=raw,
+    )
+    demo.add_argument("name", nargs="?", help="the demo to run (see --list)")
+    demo.add_argument("--list", action="store_true", help="list the demos")
+    demo.add_argument("--out", default="runs", metavar="DIR", help="output folder (default: runs)")
+    demo.add_argument("--duration-s", type=float, help="simulated seconds per run (default: the demo's)")
+    demo.add_argument("--viewer", action="store_true", help="also show MuJoCo's passive viewer (needs a display)")
+    demo.add_argument("--quiet", action="store_true", help="print nothing but errors")
+
     plot = sub.add_parser(
         "plot",
         help="draw the paper's figures from a recording",
@@ -309,6 +323,25 @@ def cmd_show(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def cmd_demo(args: argparse.Namespace) -> int:
+    from fosc_mj.demos import DEMOS, PassiveViewer, run_demo, summary_lines
+
+    if args.list or not args.name:
+        width = max(len(n) for n in DEMOS)
+        for name, demo in DEMOS.items():
+            print(f"{name:{width}s}  {demo.summary}")
+        return EXIT_OK
+    viewer = PassiveViewer() if args.viewer else None
+    output = run_demo(args.name, out_dir=args.out, duration_s=args.duration_s, progress=viewer)
+    if not args.quiet:
+        print(f"demo {args.name}: {DEMOS[args.name].summary}")
+        for line in summary_lines(output):
+            print("  " + line)
+        print(f"recording written to {output.recording} (open it with: rerun {output.recording})")
+        print(f"figure written to {output.figure}")
+    return EXIT_OK
+
+
 def cmd_plot(args: argparse.Namespace) -> int:
     from pathlib import Path
 
@@ -339,7 +372,14 @@ def format_metrics(scenario: str, controller: str, m: dict) -> str:
     )
 
 
-COMMANDS = {"run": cmd_run, "compare": cmd_compare, "list": cmd_list, "show": cmd_show, "plot": cmd_plot}
+COMMANDS = {
+    "run": cmd_run,
+    "compare": cmd_compare,
+    "list": cmd_list,
+    "show": cmd_show,
+    "demo": cmd_demo,
+    "plot": cmd_plot,
+}
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -113,26 +113,29 @@ def write_table(runs: dict[str, Run], path: str | Path) -> Path:
     return path
 
 
-def save_recording(runs: dict[str, Run], path: str | Path) -> Path:
-    """All runs side by side in one .rrd, each under /<controller>/."""
+def save_recording(
+    runs: dict[str, Run], path: str | Path, *, explanation: str | None = None, extra_views: tuple = ()
+) -> Path:
+    """All runs side by side in one .rrd, each under /<name>/ (a controller, or a variant's label)."""
     import rerun.blueprint as rrb
 
     from fosc_mj.viz import recording
 
     names = list(runs)
-    bp = rrb.Blueprint(
-        rrb.Vertical(
-            rrb.TimeSeriesView(origin="/", contents=[f"/{n}/tracking/error" for n in names], name="z1, all"),
-            rrb.TimeSeriesView(origin="/", contents=[f"/{n}/control/voltage" for n in names], name="voltage, all"),
-            rrb.Tabs(*(rrb.TimeSeriesView(origin=f"/{n}/tracking/position", name=f"{n}: y1 vs y_d") for n in names)),
-        ),
-        collapse_panels=True,
-    )
+    views = [
+        rrb.TimeSeriesView(origin="/", contents=[f"/{n}/tracking/error" for n in names], name="z1, all"),
+        rrb.TimeSeriesView(origin="/", contents=[f"/{n}/control/voltage" for n in names], name="voltage, all"),
+        *extra_views,
+        rrb.Tabs(*(rrb.TimeSeriesView(origin=f"/{n}/tracking/position", name=f"{n}: y1 vs y_d") for n in names)),
+    ]
+    if explanation:
+        views.insert(0, rrb.TextDocumentView(origin="/explanation", name="what to look at"))
+    bp = rrb.Blueprint(rrb.Vertical(*views), collapse_panels=True)
     payload = {
         name: (run.result, run.provenance(), lyapunov_rate(run.scenario, name), theta_reference(run.scenario))
         for name, run in runs.items()
     }
-    return recording.write_many(payload, path, blueprint_override=bp)
+    return recording.write_many(payload, path, blueprint_override=bp, explanation=explanation)
 
 
 def save_figure(runs: dict[str, Run], path: str | Path, title: str) -> Path:

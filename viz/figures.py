@@ -99,3 +99,26 @@ def _save(fig, path: str | Path) -> Path:
     finally:
         plt.close(fig)
     return path
+
+
+def plot_panels(path: str | Path, panels: list, *, title: str = "") -> Path:
+    """Stacked line plots: `panels` is a list of (title, ylabel, [(label, x, y), ...][, xlabel]);
+    the x label defaults to time [s]."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(len(panels), 1, figsize=(9.0, 2.6 * len(panels) + 0.8), dpi=DPI, squeeze=False)
+    for ax, (panel_title, ylabel, lines, *rest) in zip(axes[:, 0], panels, strict=True):
+        ax.set_xlabel(rest[0] if rest else "time [s]")
+        for label, x, y in lines:
+            ax.plot(x, y, lw=1.0, label=label)
+        ax.set_title(panel_title)
+        ax.set_ylabel(ylabel)
+        ax.grid(True, alpha=0.3)
+        if len(lines) > 1:
+            ax.legend(loc="upper right", fontsize=8)
+    if title:
+        fig.suptitle(title)
+    return _save(fig, path)

@@ -214,13 +214,18 @@ def _send_scene(
     )
 
 
-def write_many(runs: Mapping[str, tuple], path: str | Path, *, blueprint_override=None) -> Path:
+def write_many(
+    runs: Mapping[str, tuple], path: str | Path, *, blueprint_override=None, explanation: str | None = None
+) -> Path:
     """Several runs side by side in one recording, each under `/<name>/...`.
-    `runs` maps a name to (result, properties, lyapunov, theta_reference)."""
+    `runs` maps a name to (result, properties, lyapunov, theta_reference); `explanation` (markdown)
+    becomes a static text document at /explanation."""
     path = _writable(path)
     rec = rr.RecordingStream("fosc_mj", send_properties=True)
     rec.save(path, default_blueprint=blueprint_override)
     try:
+        if explanation:
+            rec.log("/explanation", rr.TextDocument(explanation, media_type="text/markdown"), static=True)
         for name, (result, properties, lyapunov, theta_reference) in runs.items():
             prefix = f"/{name}"
             send_static(rec, {}, prefix)
