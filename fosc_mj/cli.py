@@ -12,6 +12,7 @@ import time
 from fosc_mj import metrics
 from fosc_mj.errors import ConfigError, FoscError
 from fosc_mj.scenario import CONTROLLERS, SCENARIOS
+from fosc_mj.simulation import ControllerFault
 
 EXIT_OK, EXIT_BAD_INPUT, EXIT_DIVERGED = 0, 2, 3
 _INTERRUPT_EXIT = {signal.SIGINT: 130, signal.SIGTERM: 143}
@@ -232,8 +233,11 @@ def cmd_run(args: argparse.Namespace) -> int:
         sink = LiveSink(connect_url=args.connect, serve_web=args.serve_web, spawn=args.spawn, bind=args.bind)
         stream = LiveStream(sink, lyapunov=lyapunov_rate(scenario, scenario.controller))
     bar = None if args.quiet or args.json else _ProgressBar(scenario.controller, scenario.duration_s)
+    fault = None
     try:
         run = run_scenario(scenario, progress=_chain(stream, bar))
+    except ControllerFault as exc:  # write what exists, then report the fault (exit 4)
+        fault, run = exc, exc.run
     finally:
         if bar is not None:
             bar.close()
@@ -260,6 +264,8 @@ def cmd_run(args: argparse.Namespace) -> int:
         for label, path in (("metrics", args.metrics), ("recording", args.save), ("figure", args.plot)):
             if path:
                 print(f"{label} written to {path}")
+    if fault is not None:
+        raise fault
     if run.result.interrupted:
         return _INTERRUPT_EXIT.get(_received_signal[0], 130)
     return EXIT_DIVERGED if run.result.diverged else EXIT_OK

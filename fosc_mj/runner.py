@@ -12,7 +12,7 @@ import mujoco
 from fosc_mj import __version__, metrics
 from fosc_mj.plant import Plant
 from fosc_mj.scenario import Scenario, build_controller, to_dict
-from fosc_mj.simulation import Simulation, SimulationResult
+from fosc_mj.simulation import ControllerFault, Simulation, SimulationResult
 
 
 @dataclass
@@ -118,12 +118,19 @@ def run_scenario(scenario: Scenario, controller: str | None = None, *, progress=
         initial_state=scenario.initial_state,
         position_limit_m=scenario.divergence_limit_m,
     )
-    result = sim.run()
+    try:
+        result = sim.run()
+    except ControllerFault as fault:  # keep what was computed: the caller may still record it
+        fault.run = Run(scenario, name, fault.result, _metrics(scenario, fault.result))
+        raise
+    return Run(scenario, name, result, _metrics(scenario, result))
+
+
+def _metrics(scenario: Scenario, result: SimulationResult) -> dict:
     bounds = scenario.theta_bounds
-    values = metrics.compute(
+    return metrics.compute(
         result,
         final_window_s=scenario.final_window_s,
         theta_bounds=(bounds.lower, bounds.upper),
         settling_band_m=scenario.settling_band_m,
     )
-    return Run(scenario, name, result, values)

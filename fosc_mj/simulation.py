@@ -29,7 +29,12 @@ PlantForces = Callable[[float, State], tuple[float, float]]  # (t, x) -> extra f
 
 
 class ControllerFault(FoscError):
-    """The controller raised inside the control callback; the run stopped there."""
+    """The controller raised inside the control callback; the run stopped there. `result` holds
+    the buffers up to the last completed control period (and `run`, once the runner has it)."""
+
+    exit_code = 4
+    result: SimulationResult | None = None
+    run: object | None = None
 
 
 @contextmanager
@@ -204,9 +209,12 @@ class Simulation:
             result.stop_reason = f"interrupted at t = {done * self.control_period_s:.4f} s"
         except Exception as exc:  # raised inside the callback, out of mj_step
             self._truncate(result, done)
-            raise ControllerFault(
+            result.stop_reason = f"the controller raised {type(exc).__name__} at t = {data.time:.4f} s"
+            fault = ControllerFault(
                 f"{self.controller.name} raised {type(exc).__name__} at t = {data.time:.4f} s: {exc}"
-            ) from exc
+            )
+            fault.result = result
+            raise fault from exc
         finally:
             self._armed = False
             result.wall_time_s = time.perf_counter() - start
