@@ -26,6 +26,9 @@ class Plant:
         self._q1 = self.model.jnt_qposadr[self.model.joint("y1").id]
         self._q2 = self.model.jnt_qposadr[self.model.joint("y2").id]
         self._motor = self.model.actuator("motor").id
+        # where x = (y1, y1', y2, y2') and u live in qpos / qvel / ctrl: the loop reads them by index
+        self.state_index = (self._q1, self._dof1, self._q2, self._dof2)
+        self.motor_index = self._motor
         self._spring = self.model.tendon("spring").id
         self.reset()
 

@@ -156,7 +156,8 @@ class Simulation:
                 self._previous(model, data)  # another simulation's data: not ours to steer
             return
         q, v = data.qpos, data.qvel
-        x = (float(q[0]), float(v[0]), float(q[1]), float(v[1]))
+        i1, j1, i2, j2 = self._index
+        x = (float(q[i1]), float(v[j1]), float(q[i2]), float(v[j2]))
         t = float(data.time)
         if self.plant_forces is not None:  # plant-side forces are continuous in (t, x): every stage
             f1, f2 = self.plant_forces(t, x)
@@ -170,7 +171,7 @@ class Simulation:
         applied = limit if u > limit else -limit if u < -limit else u
         if not math.isfinite(u):
             applied = 0.0
-        data.ctrl[0] = applied
+        data.ctrl[self._motor] = applied
         row, res = self._row, self._result
         res.t_s[row] = t
         res.x[row] = x
@@ -187,6 +188,7 @@ class Simulation:
         self.controller.reset()
         self._result = result = self._allocate()
         self._limit = plant.params.voltage_limit_v
+        self._index, self._motor = plant.state_index, plant.motor_index
         self._previous = mujoco.get_mjcb_control()
         done = 0
         start = time.perf_counter()
@@ -223,7 +225,8 @@ class Simulation:
 
     def _divergence(self, data: mujoco.MjData, result: SimulationResult, row: int) -> str:
         q, v = data.qpos, data.qvel
-        x = (q[0], v[0], q[1], v[1])
+        i1, j1, i2, j2 = self._index
+        x = (q[i1], v[j1], q[i2], v[j2])
         if not all(math.isfinite(s) and abs(s) <= lim for s, lim in zip(x, self.limits, strict=True)):
             return f"state left its sane range at t = {data.time:.4f} s: x = {tuple(float(s) for s in x)}"
         if not math.isfinite(result.u_command_v[row]):
