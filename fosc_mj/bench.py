@@ -38,6 +38,17 @@ def measure(duration_s: float, repeats: int) -> dict[str, float]:
     unrecorded = _median_time(lambda: run_scenario(scenario), repeats)
     recorded = _median_time(lambda: run_scenario(scenario).save_recording(rrd), repeats)
 
+    def streamed():  # what `fosc-mj run --save` does: write in chunks while the run goes
+        from fosc_mj.cli import FILE_CHUNK_S
+        from fosc_mj.runner import lyapunov_rate, theta_reference
+        from fosc_mj.viz.live import LiveSink, LiveStream
+
+        stream = LiveStream(LiveSink(save_path=str(rrd), chunk_s=FILE_CHUNK_S), lyapunov=lyapunov_rate(scenario, "arc"))
+        run = run_scenario(scenario, progress=stream)
+        stream.finish(run.result, run.provenance(), theta_reference(scenario))
+
+    streamed_s = _median_time(streamed, repeats)
+
     plant = Plant(scenario.plant, scenario.engine)
     steps = round(duration_s / plant.model.opt.timestep)
 
@@ -51,6 +62,7 @@ def measure(duration_s: float, repeats: int) -> dict[str, float]:
         "duration_s": duration_s,
         "repeats": repeats,
         "recorded_over_unrecorded": recorded / unrecorded,
+        "streamed_save_over_unrecorded": streamed_s / unrecorded,
         "recording_size_bytes": rrd.stat().st_size,
         "unrecorded_run_s": unrecorded,
         "recorded_run_s": recorded,

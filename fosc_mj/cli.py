@@ -19,6 +19,7 @@ _INTERRUPT_EXIT = {signal.SIGINT: 130, signal.SIGTERM: 143}
 _received_signal = [signal.SIGINT]
 DEFAULT_URL = "rerun+http://127.0.0.1:9876/proxy"
 AUTO = "<auto>"  # an output flag given without a path: a name from the scenario and controller
+FILE_CHUNK_S = 10.0  # --save writes the recording in chunks of this much simulated time (cost: see bench)
 
 
 def _output(value: str | None, stem: str, suffix: str) -> str | None:
@@ -225,34 +226,37 @@ def cmd_run(args: argparse.Namespace) -> int:
         scenario = _scenario(args)
     if args.controller:
         scenario = scenario.replace(controller=args.controller)
-    stream = None
-    if args.connect or args.serve_web or args.spawn:
+    stem = f"{scenario.name}_{scenario.controller}"
+    args.metrics = _output(args.metrics, stem, ".json")
+    args.save = _output(args.save, stem, ".rrd")
+    args.plot = _output(args.plot, stem, ".png")
+    streams = []
+    if args.connect or args.serve_web or args.spawn or args.save:
         from fosc_mj.runner import lyapunov_rate
         from fosc_mj.viz.live import LiveSink, LiveStream
 
-        sink = LiveSink(connect_url=args.connect, serve_web=args.serve_web, spawn=args.spawn, bind=args.bind)
-        stream = LiveStream(sink, lyapunov=lyapunov_rate(scenario, scenario.controller))
+        lyapunov = lyapunov_rate(scenario, scenario.controller)
+        if args.connect or args.serve_web or args.spawn:
+            sink = LiveSink(connect_url=args.connect, serve_web=args.serve_web, spawn=args.spawn, bind=args.bind)
+            streams.append(LiveStream(sink, lyapunov=lyapunov))
+        if args.save:  # written while the run goes: a long or interrupted run keeps what it computed
+            streams.append(LiveStream(LiveSink(save_path=args.save, chunk_s=FILE_CHUNK_S), lyapunov=lyapunov))
     bar = None if args.quiet or args.json else _ProgressBar(scenario.controller, scenario.duration_s)
     fault = None
     try:
-        run = run_scenario(scenario, progress=_chain(stream, bar))
+        run = run_scenario(scenario, progress=_chain(*streams, bar))
     except ControllerFault as exc:  # write what exists, then report the fault (exit 4)
         fault, run = exc, exc.run
     finally:
         if bar is not None:
             bar.close()
-    if stream is not None:
+    if streams:
         from fosc_mj.runner import theta_reference
 
-        stream.finish(run.result, run.provenance(), theta_reference(scenario))
-    stem = f"{scenario.name}_{scenario.controller}"
-    args.metrics = _output(args.metrics, stem, ".json")
-    args.save = _output(args.save, stem, ".rrd")
-    args.plot = _output(args.plot, stem, ".png")
+        for stream in streams:
+            stream.finish(run.result, run.provenance(), theta_reference(scenario))
     if args.metrics:
         metrics.write_json(run.metrics, args.metrics)
-    if args.save:
-        run.save_recording(args.save)
     if args.plot:
         run.save_figure(args.plot)
     if args.json:

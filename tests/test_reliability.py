@@ -182,3 +182,30 @@ def test_two_simulations_in_one_process_never_share_controller_state():
     run_scenario(s.replace(plant=s.plant.with_overrides(coulomb_cart1_n=2.0)))  # a different run between
     again = run_scenario(s)
     np.testing.assert_array_equal(first.result.signals, again.result.signals)
+
+
+def test_soak_a_600_s_run_grows_memory_only_by_its_buffers(tmp_path):
+    """A 600 s run (600 000 steps) against a 60 s one: peak memory grows by about the buffers the
+    run keeps (216 bytes per sample), not by what it streams to its recording in chunks."""
+    probe = (
+        "import resource, sys; from fosc_mj import cli; "
+        "code = cli.main(['run', '--quiet', '--duration-s', sys.argv[1], '--save', sys.argv[2]]); "
+        "print(code, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)"
+    )
+    peaks = {}
+    for duration in (60, 600):
+        path = tmp_path / f"soak{duration}.rrd"
+        out = subprocess.run(
+            [sys.executable, "-c", probe, str(duration), str(path)],
+            capture_output=True,
+            text=True,
+            env=ENV,
+            timeout=600,
+        )
+        code, peak_kb = out.stdout.split()
+        assert code == "0", out.stderr
+        peaks[duration] = int(peak_kb) * 1024
+        t, _ = readback.read(path, ["/tracking/error"]).series["/tracking/error"]
+        assert t.size == duration * 1000
+    buffers = (600 - 60) * 1000 * 8 * (1 + 4 + 5 + 2 + 15)
+    assert peaks[600] - peaks[60] < 1.5 * buffers, (peaks, buffers)

@@ -50,10 +50,12 @@ class LiveSink:
     bind: str = "127.0.0.1"
     grpc_port: int = 9876
     web_port: int = 9090
+    save_path: str | None = None  # a file sink instead of a viewer: a long run is written as it goes
+    chunk_s: float = 0.1  # simulated seconds per chunk (live viewers: <= 0.1 s; files: larger is cheaper)
 
     @property
     def enabled(self) -> bool:
-        return bool(self.connect_url or self.serve_web or self.spawn)
+        return bool(self.connect_url or self.serve_web or self.spawn or self.save_path)
 
 
 class LiveStream:
@@ -63,6 +65,8 @@ class LiveStream:
         self.sink, self.lyapunov = sink, lyapunov
         if sink.connect_url and not sink.serve_web:
             _require_listener(sink.connect_url)  # before the run, not after its first chunk
+        if sink.save_path:
+            recording._writable(sink.save_path)
         self.rec: rr.RecordingStream | None = None
         self.sent = 0
         self.viewer_process: subprocess.Popen | None = None
@@ -72,7 +76,9 @@ class LiveStream:
         rec = rr.RecordingStream("fosc_mj", send_properties=True)
         bp = blueprint(result.signal_names)
         sink = self.sink
-        if sink.serve_web:
+        if sink.save_path:
+            rec.save(recording._writable(sink.save_path), default_blueprint=bp)
+        elif sink.serve_web:
             self.viewer_process = _start_web_viewer(sink)
             url = f"rerun+http://{sink.bind}:{sink.grpc_port}/proxy"
             rec.connect_grpc(url, default_blueprint=bp)
@@ -85,6 +91,8 @@ class LiveStream:
         return rec
 
     def __call__(self, result: SimulationResult, rows: int) -> None:
+        if (rows - self.sent) * result.control_period_s < self.sink.chunk_s - 1e-9:
+            return  # not a whole chunk yet
         if self.rec is None:
             self.rec = self._open(result)
         recording.send_rows(
