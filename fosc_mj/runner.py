@@ -10,6 +10,7 @@ from pathlib import Path
 import mujoco
 
 from fosc_mj import __version__, metrics
+from fosc_mj.errors import SimulationDiverged
 from fosc_mj.plant import Plant
 from fosc_mj.scenario import Scenario, build_controller, to_dict
 from fosc_mj.simulation import ControllerFault, Simulation, SimulationResult
@@ -103,8 +104,14 @@ def _gains(scenario: Scenario, controller: str) -> dict:
     return dataclasses.asdict(source)
 
 
-def run_scenario(scenario: Scenario, controller: str | None = None, *, progress=None) -> Run:
-    """Run `controller` (default: the scenario's); `progress(result, rows)` sees the buffers fill."""
+def run_scenario(
+    scenario: Scenario, controller: str | None = None, *, progress=None, raise_on_divergence: bool = False
+) -> Run:
+    """Run `controller` (default: the scenario's); `progress(result, rows)` sees the buffers fill.
+
+    A diverged run returns with `result.diverged` (the CLI's exit 3), or, with
+    `raise_on_divergence`, raises `SimulationDiverged` naming the time and the state, its `run`
+    holding the buffers up to that step."""
     name = controller or scenario.controller
     plant = Plant(scenario.engine_plant, scenario.engine)  # compiled before any callback is installed
     ctrl = build_controller(scenario, name)
@@ -123,7 +130,15 @@ def run_scenario(scenario: Scenario, controller: str | None = None, *, progress=
     except ControllerFault as fault:  # keep what was computed: the caller may still record it
         fault.run = Run(scenario, name, fault.result, _metrics(scenario, fault.result))
         raise
-    return Run(scenario, name, result, _metrics(scenario, result))
+    run = Run(scenario, name, result, _metrics(scenario, result))
+    if raise_on_divergence and result.diverged:
+        state = tuple(float(v) for v in result.x[-1]) if result.samples else scenario.initial_state
+        error = SimulationDiverged(
+            f"{name} diverged: {result.stop_reason}", time_s=float(result.steps * plant.model.opt.timestep), state=state
+        )
+        error.run = run
+        raise error
+    return run
 
 
 def _metrics(scenario: Scenario, result: SimulationResult) -> dict:

@@ -209,3 +209,52 @@ def test_soak_a_600_s_run_grows_memory_only_by_its_buffers(tmp_path):
         assert t.size == duration * 1000
     buffers = (600 - 60) * 1000 * 8 * (1 + 4 + 5 + 2 + 15)
     assert peaks[600] - peaks[60] < 1.5 * buffers, (peaks, buffers)
+
+
+def test_the_api_can_raise_simulation_diverged_naming_time_and_state():
+    from fosc_mj.controllers.linear import PidGains
+    from fosc_mj.errors import SimulationDiverged
+
+    unstable = SCENARIOS["paper"].replace(
+        controller="pid",
+        pid=PidGains(kp_v_per_m=1e7, ki_v_per_m_s=1.0, kd_v_s_per_m=1e4),
+        plant=SCENARIOS["paper"].plant.with_overrides(voltage_limit_v=1e9),
+        duration_s=5.0,
+    )
+    with pytest.raises(SimulationDiverged, match=r"pid diverged: state left its sane range at t = \d") as info:
+        run_scenario(unstable, raise_on_divergence=True)
+    error = info.value
+    assert error.exit_code == 3 and 0 < error.time_s < 5.0 and len(error.state) == 4
+    assert error.run.metrics["diverged"] is True and error.run.result.samples == error.run.metrics["steps"]
+
+
+def _listening_inodes() -> set[str]:
+    inodes = set()
+    for table in ("/proc/net/tcp", "/proc/net/tcp6"):
+        if Path(table).exists():
+            for line in Path(table).read_text().splitlines()[1:]:
+                fields = line.split()
+                if fields[3] == "0A":  # LISTEN
+                    inodes.add(fields[9])
+    return inodes
+
+
+@pytest.mark.skipif(not Path("/proc/net/tcp").exists(), reason="reads sockets from /proc")
+def test_a_run_listens_on_no_network_port(tmp_path):
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "fosc_mj", "run", "--duration-s", "60", "--save", str(tmp_path / "x.rrd"), "--quiet"],
+        env=ENV,
+    )
+    try:
+        import time
+
+        time.sleep(5.0)  # inside the simulation loop, recording open
+        own = {
+            os.readlink(f"/proc/{proc.pid}/fd/{fd}")[8:-1]
+            for fd in os.listdir(f"/proc/{proc.pid}/fd")
+            if os.readlink(f"/proc/{proc.pid}/fd/{fd}").startswith("socket:[")
+        }
+        assert not own & _listening_inodes()
+    finally:
+        proc.kill()
+        proc.wait()
