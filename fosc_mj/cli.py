@@ -54,8 +54,11 @@ def _add_scenario_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from fosc_mj import __version__
+
     parser = _Parser(prog="fosc-mj", description="Adaptive robust control of the floating oscillator in MuJoCo.")
-    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    parser.add_argument("--version", action="version", version=f"fosc-mj {__version__}")
+    sub = parser.add_subparsers(dest="command", parser_class=_Parser, metavar="COMMAND")
     raw = argparse.RawDescriptionHelpFormatter
 
     run = sub.add_parser(
@@ -393,7 +396,11 @@ COMMANDS = {
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.command is None:  # bare `fosc-mj`: show what there is to do
+        parser.print_help()
+        return EXIT_OK
     if argv is None:  # the console script: SIGTERM behaves like Ctrl-C
         signal.signal(signal.SIGTERM, _terminate)
     try:
