@@ -48,6 +48,13 @@ def _add_scenario_arguments(p: argparse.ArgumentParser) -> None:
         metavar="SECTION.KEY=VALUE",
         help="override any field, e.g. --set arc.k1=25 --set plant.coulomb_cart1_n=1.5 --set duration_s=5",
     )
+    p.add_argument(
+        "--effect",
+        action="append",
+        default=[],
+        metavar="NAME[:KEY=VALUE,...]",
+        help="add an engine effect, e.g. --effect hard_stiction --effect motor_lag:time_constant_s=0.01",
+    )
     p.add_argument("--duration-s", type=float, help="simulated seconds (default: the scenario's)")
     p.add_argument("--seed", type=int, help="random seed (default: the scenario's)")
     p.add_argument("--quiet", action="store_true", help="print nothing but errors")
@@ -122,6 +129,14 @@ def build_parser() -> argparse.ArgumentParser:
     )
     compare.add_argument("--plot", nargs="?", const=AUTO, metavar="PATH.png", help="overlay of errors and voltages")
 
+    sub.add_parser(
+        "effects",
+        help="list the engine effects, their parameters and ranges",
+        description="List the engine effects: what each breaks in the design model, its parameters and ranges.",
+        epilog="examples:\n  fosc-mj effects\n  fosc-mj compare --effect encoder --effect delay:periods=2",
+        formatter_class=raw,
+    )
+
     lister = sub.add_parser(
         "list",
         help="list the built-in scenarios",
@@ -171,12 +186,40 @@ def _scenario(args: argparse.Namespace):
 
     scenario = resolve(args.scenario)
     scenario = apply_settings(scenario, args.set)
+    if args.effect:
+        scenario = scenario.replace(effects={**scenario.effects, **_parse_effects(args.effect)})
     changes = {}
     if args.duration_s is not None:
         changes["duration_s"] = args.duration_s
     if args.seed is not None:
         changes["seed"] = args.seed
     return scenario.replace(**changes) if changes else scenario
+
+
+def _parse_effects(items: list[str]) -> dict:
+    import tomllib
+
+    effects = {}
+    for item in items:
+        name, _, params = item.partition(":")
+        values = {}
+        for pair in filter(None, params.split(",")):
+            key, sep, raw = pair.partition("=")
+            if not sep:
+                raise ConfigError(f"--effect {item!r} is invalid; allowed: NAME or NAME:key=value,key=value")
+            try:
+                values[key.strip()] = tomllib.loads(f"v = {raw}")["v"]
+            except tomllib.TOMLDecodeError:
+                values[key.strip()] = raw
+        effects[name.strip()] = values
+    return effects
+
+
+def cmd_effects(args: argparse.Namespace) -> int:
+    from fosc_mj.effects import describe
+
+    print(describe())
+    return EXIT_OK
 
 
 class _ProgressBar:
@@ -391,6 +434,7 @@ COMMANDS = {
     "list": cmd_list,
     "show": cmd_show,
     "demo": cmd_demo,
+    "effects": cmd_effects,
     "plot": cmd_plot,
 }
 

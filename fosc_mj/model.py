@@ -103,16 +103,20 @@ def load(
     engine: EngineOptions | None = None,
     *,
     model_path: str | Path | None = None,
+    edit=None,
     **overrides: float,
 ) -> mujoco.MjModel:
     """Compile the plant with `params` (default: the paper's) and any `PlantParams` field overrides.
 
-    Example: `load(mass_cart1_kg=1.2, engine=EngineOptions(noslip_iterations=3))`.
+    Example: `load(mass_cart1_kg=1.2, engine=EngineOptions(noslip_iterations=3))`. `edit(spec)`, if
+    given, changes the spec last (engine effects add bodies, dynamics, limits).
     """
     params = (params or PlantParams()).with_overrides(**overrides)
     spec = load_spec(model_path)
     apply_params(spec, params)
     apply_engine(spec, engine or EngineOptions())
+    if edit is not None:  # e.g. fosc_mj.effects.edit_spec: effects that change the model itself
+        edit(spec)
     return compile_spec(spec)
 
 

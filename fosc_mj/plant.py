@@ -16,10 +16,10 @@ class Plant:
     joint forces (`qfrc_applied`), re-applied on every `reset()` (MuJoCo's reset zeroes them).
     """
 
-    def __init__(self, params: PlantParams | None = None, engine: EngineOptions | None = None, **kw):
+    def __init__(self, params: PlantParams | None = None, engine: EngineOptions | None = None, *, edit=None, **kw):
         self.params = (params or PlantParams()).with_overrides(**kw)
         self.engine = engine or EngineOptions()
-        self.model = load(self.params, self.engine)
+        self.model = load(self.params, self.engine, edit=edit)
         self.data = mujoco.MjData(self.model)
         self._dof1 = self.model.jnt_dofadr[self.model.joint("y1").id]
         self._dof2 = self.model.jnt_dofadr[self.model.joint("y2").id]

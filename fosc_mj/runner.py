@@ -112,9 +112,13 @@ def run_scenario(
     A diverged run returns with `result.diverged` (the CLI's exit 3), or, with
     `raise_on_divergence`, raises `SimulationDiverged` naming the time and the state, its `run`
     holding the buffers up to that step."""
+    from fosc_mj import effects
+
     name = controller or scenario.controller
-    plant = Plant(scenario.engine_plant, scenario.engine)  # compiled before any callback is installed
+    edit = (lambda spec: effects.edit_spec(spec, scenario.effects)) if scenario.effects else None
+    plant = Plant(scenario.engine_plant, scenario.engine, edit=edit)  # compiled before any callback
     ctrl = build_controller(scenario, name)
+    loop = effects.LoopEffects(scenario.effects, scenario.control_period_s, seed=scenario.seed)
     sim = Simulation(
         plant,
         ctrl,
@@ -124,6 +128,8 @@ def run_scenario(
         progress=progress,
         initial_state=scenario.initial_state,
         position_limit_m=scenario.divergence_limit_m,
+        loop=loop if loop.active else None,
+        plant_forces=loop.forces(),
     )
     try:
         result = sim.run()

@@ -100,6 +100,8 @@ class Scenario:
     settling_spec_s: float = 0.0
     # |y| beyond this (and |y'| beyond 10x it per second) stops the run as diverged
     divergence_limit_m: float = 1.0
+    # engine effects by name -> parameters (fosc_mj.effects; `fosc-mj effects` lists them)
+    effects: dict = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         for name in ("duration_s", "control_period_s"):
@@ -135,6 +137,9 @@ class Scenario:
             self.divergence_limit_m,
             "a number > 0 m",
         )
+        from fosc_mj.effects import validate
+
+        object.__setattr__(self, "effects", validate(self.effects))
         for name in ("settling_band_m", "settling_spec_s"):
             value = getattr(self, name)
             require(_is_number(value) and math.isfinite(value) and value >= 0, name, value, "a number >= 0")
@@ -153,8 +158,12 @@ class Scenario:
 
     @property
     def engine_plant(self) -> PlantParams:
-        """The plant MuJoCo simulates: `plant` with the `mismatch` factors applied."""
-        return self.plant.with_overrides(**{k: getattr(self.plant, k) * f for k, f in self.mismatch.items()})
+        """The plant MuJoCo simulates: `plant` with the `mismatch` factors (and a lower voltage
+        limit, the `voltage_limit` effect) applied; the controllers keep `plant`."""
+        changes = {k: getattr(self.plant, k) * f for k, f in self.mismatch.items()}
+        if "voltage_limit" in self.effects:
+            changes["voltage_limit_v"] = self.effects["voltage_limit"]["volts"]
+        return self.plant.with_overrides(**changes)
 
     def replace(self, **changes) -> Scenario:
         return dataclasses.replace(self, **changes)

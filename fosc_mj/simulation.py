@@ -100,6 +100,7 @@ class Simulation:
         progress: Callable[[SimulationResult, int], None] | None = None,
         progress_every_s: float = 0.1,
         position_limit_m: float = DEFAULT_POSITION_LIMIT_M,
+        loop=None,
     ):
         timestep = plant.model.opt.timestep
         require(
@@ -123,6 +124,8 @@ class Simulation:
         )
         self.plant, self.controller, self.reference = plant, controller, reference
         self.plant_forces = plant_forces
+        # loop effects (fosc_mj.effects.LoopEffects): what the controller measures, when u arrives
+        self.loop = loop
         self.initial_state = initial_state
         self.substeps = round(ratio)
         self.control_period_s = self.substeps * timestep
@@ -166,10 +169,13 @@ class Simulation:
             return
         self._armed = False
         ref = self.reference(t)
-        u, sig = self.controller.sample(t, x, ref, self.control_period_s)
+        loop = self.loop
+        measured = loop.measure(x) if loop is not None else x
+        u, sig = self.controller.sample(t, measured, ref, self.control_period_s)
+        arriving = loop.actuate(u) if loop is not None else u
         limit = self._limit
-        applied = limit if u > limit else -limit if u < -limit else u
-        if not math.isfinite(u):
+        applied = limit if arriving > limit else -limit if arriving < -limit else arriving
+        if not math.isfinite(arriving):
             applied = 0.0
         data.ctrl[self._motor] = applied
         row, res = self._row, self._result
@@ -186,6 +192,8 @@ class Simulation:
         plant, model, data = self.plant, self.plant.model, self.plant.data
         plant.reset(*self.initial_state)
         self.controller.reset()
+        if self.loop is not None:
+            self.loop.reset()
         self._result = result = self._allocate()
         self._limit = plant.params.voltage_limit_v
         self._index, self._motor = plant.state_index, plant.motor_index

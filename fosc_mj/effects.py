@@ -1,0 +1,224 @@
+"""Engine effects: named, parameterised, composable departures of the plant from the design model.
+
+Each effect either edits the MJCF through `mujoco.MjSpec` (the model), or acts in the loop (what
+the controller measures, when its voltage arrives, extra forces). A scenario lists them under
+`effects` (TOML: `[effects.motor_lag] time_constant_s = 0.005`; CLI: `--effect motor_lag` or
+`--effect motor_lag:time_constant_s=0.01`). `fosc-mj effects` lists them with ranges.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from fosc_mj.errors import ConfigError, require, unknown_name
+
+
+@dataclass(frozen=True)
+class Parameter:
+    default: float
+    low: float
+    high: float
+    unit: str
+
+
+@dataclass(frozen=True)
+class Effect:
+    name: str
+    breaks: str  # the assumption of the design model it breaks
+    parameters: Mapping[str, Parameter]
+
+
+EFFECTS = {
+    e.name: e
+    for e in (
+        Effect(
+            "hard_stiction",
+            "S_f(v) friction: a stuck cart truly sticks (MuJoCo's noslip) instead of creeping",
+            {"noslip_iterations": Parameter(1, 1, 10, "")},
+        ),
+        Effect(
+            "motor_lag",
+            "F = a1 u - a2 y2' instantly (eq. 2): the voltage reaches the force through a first-order lag",
+            {"time_constant_s": Parameter(0.005, 1e-4, 0.2, "s")},
+        ),
+        Effect(
+            "voltage_limit",
+            "the controller's voltage limit: the amplifier saturates lower than the controller assumes",
+            {"volts": Parameter(4.0, 0.5, 6.0, "V")},
+        ),
+        Effect(
+            "flexible_mode",
+            "two rigid carts: an unmodelled mass on a spring rides on cart 1",
+            {
+                "mass_kg": Parameter(0.1, 0.01, 1.0, "kg"),
+                "frequency_hz": Parameter(20.0, 2.0, 200.0, "Hz"),
+                "damping_ratio": Parameter(0.02, 0.0, 1.0, ""),
+            },
+        ),
+        Effect(
+            "encoder",
+            "exact state feedback: positions quantised by an encoder, velocities differenced from them",
+            {"resolution_m": Parameter(22.75e-6, 1e-7, 1e-3, "m")},
+        ),
+        Effect(
+            "sensor_noise",
+            "exact state feedback: seeded Gaussian noise on measured positions and velocities",
+            {"std_m": Parameter(1e-6, 0.0, 1e-3, "m"), "std_m_per_s": Parameter(1e-4, 0.0, 0.1, "m/s")},
+        ),
+        Effect(
+            "delay",
+            "a voltage applied the instant it is computed: it arrives whole control periods later",
+            {"periods": Parameter(1, 1, 50, "control periods")},
+        ),
+        Effect(
+            "disturbance",
+            "Delta bounded and constant: an external force on a cart, a step (frequency 0) or a sinusoid",
+            {
+                "cart": Parameter(1, 1, 2, ""),
+                "amplitude_n": Parameter(0.5, -20.0, 20.0, "N"),
+                "frequency_hz": Parameter(0.0, 0.0, 50.0, "Hz"),
+                "start_s": Parameter(1.0, 0.0, 1e4, "s"),
+            },
+        ),
+        Effect(
+            "end_stops",
+            "an unbounded rail: both carts hit end stops at +-range",
+            {"range_m": Parameter(0.05, 1e-3, 1.0, "m")},
+        ),
+    )
+}
+
+INTEGER_PARAMETERS = {("hard_stiction", "noslip_iterations"), ("delay", "periods"), ("disturbance", "cart")}
+
+
+def validate(effects: Mapping) -> dict[str, dict[str, float]]:
+    """Effects with every parameter filled in from its default, or a one-line `ConfigError`."""
+    if not isinstance(effects, Mapping):
+        raise ConfigError(f"effects = {effects!r} is invalid; allowed: a table of effect name = parameters")
+    full = {}
+    for name, given in effects.items():
+        if name not in EFFECTS:
+            raise unknown_name("effect", str(name), EFFECTS)
+        given = given or {}
+        if not isinstance(given, Mapping):
+            raise ConfigError(f"effects.{name} = {given!r} is invalid; allowed: a table of its parameters")
+        params = EFFECTS[name].parameters
+        values = {}
+        for key in given:
+            if key not in params:
+                raise unknown_name(f"parameter of effect {name}", str(key), params)
+        for key, p in params.items():
+            value = given.get(key, p.default)
+            integer = (name, key) in INTEGER_PARAMETERS
+            ok = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+            ok = ok and p.low <= value <= p.high and (not integer or float(value).is_integer())
+            kind = "an integer" if integer else "a number"
+            require(ok, f"effects.{name}.{key}", value, f"{kind} in [{p.low:g}, {p.high:g}] {p.unit}".rstrip())
+            values[key] = int(value) if integer else float(value)
+        full[name] = values
+    return full
+
+
+def edit_spec(spec: mujoco.MjSpec, effects: Mapping[str, Mapping[str, float]]) -> None:
+    """Apply the model effects to the spec (after the plant's parameters are written)."""
+    if "hard_stiction" in effects:
+        spec.option.noslip_iterations = int(effects["hard_stiction"]["noslip_iterations"])
+    if "motor_lag" in effects:
+        motor = spec.actuator("motor")
+        motor.dyntype = mujoco.mjtDyn.mjDYN_FILTEREXACT  # exact for any time constant, even below dt
+        motor.dynprm[0] = effects["motor_lag"]["time_constant_s"]
+    # voltage_limit acts on the engine's plant parameters (Scenario.engine_plant), not here
+    if "flexible_mode" in effects:
+        p = effects["flexible_mode"]
+        mass, w = p["mass_kg"], 2 * math.pi * p["frequency_hz"]
+        body = spec.body("cart1").add_body(name="appendage", pos=[0.0, 0.0, 0.03])
+        body.add_joint(
+            name="appendage_slide",
+            type=mujoco.mjtJoint.mjJNT_SLIDE,
+            axis=[1.0, 0.0, 0.0],
+            stiffness=[mass * w * w, 0.0, 0.0],
+            damping=[2 * p["damping_ratio"] * mass * w, 0.0, 0.0],
+        )
+        body.add_geom(name="appendage_box", type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.01, 0.01, 0.01], mass=mass)
+    if "end_stops" in effects:
+        r = effects["end_stops"]["range_m"]
+        for joint in ("y1", "y2"):
+            j = spec.joint(joint)
+            j.range = [-r, r]
+            j.limited = mujoco.mjtLimited.mjLIMITED_TRUE
+            j.solref_limit = [0.005, 1.0]  # a stiff stop (MuJoCo's default 0.02 s lets a 6 V push sink ~1 mm)
+
+
+@dataclass
+class LoopEffects:
+    """What happens between the engine and the controller: measurement, delay, extra forces."""
+
+    effects: Mapping[str, Mapping[str, float]]
+    control_period_s: float
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        self.reset()
+
+    def reset(self) -> None:
+        self.rng = np.random.default_rng(self.seed)  # one generator per run, from the scenario seed
+        self._last_q: tuple[float, float] | None = None
+        periods = int(self.effects.get("delay", {}).get("periods", 0))
+        self._queue: deque[float] = deque([0.0] * periods)
+
+    @property
+    def active(self) -> bool:
+        return any(name in self.effects for name in ("encoder", "sensor_noise", "delay"))
+
+    def measure(self, x: tuple[float, float, float, float]) -> tuple[float, float, float, float]:
+        """The state as the controller sees it (called once per control period)."""
+        y1, v1, y2, v2 = x
+        if "encoder" in self.effects:
+            res = self.effects["encoder"]["resolution_m"]
+            q1, q2 = res * round(y1 / res), res * round(y2 / res)
+            last = self._last_q or (q1, q2)
+            v1, v2 = (q1 - last[0]) / self.control_period_s, (q2 - last[1]) / self.control_period_s
+            self._last_q = (q1, q2)
+            y1, y2 = q1, q2
+        if "sensor_noise" in self.effects:
+            n = self.effects["sensor_noise"]
+            e = self.rng.standard_normal(4)
+            y1, y2 = y1 + n["std_m"] * e[0], y2 + n["std_m"] * e[1]
+            v1, v2 = v1 + n["std_m_per_s"] * e[2], v2 + n["std_m_per_s"] * e[3]
+        return (y1, v1, y2, v2)
+
+    def actuate(self, u: float) -> float:
+        """The voltage that arrives now, given the one just computed (a FIFO of `periods`)."""
+        if not self._queue:
+            return u
+        self._queue.append(u)
+        return self._queue.popleft()
+
+    def forces(self) -> Callable[[float, tuple], tuple[float, float]] | None:
+        if "disturbance" not in self.effects:
+            return None
+        p = self.effects["disturbance"]
+        cart, amp, f, start = int(p["cart"]), p["amplitude_n"], p["frequency_hz"], p["start_s"]
+
+        def force(t: float, x) -> tuple[float, float]:
+            value = 0.0 if t < start else amp * (math.sin(2 * math.pi * f * (t - start)) if f > 0 else 1.0)
+            return (value, 0.0) if cart == 1 else (0.0, value)
+
+        return force
+
+
+def describe() -> str:
+    lines = []
+    for e in EFFECTS.values():
+        params = ", ".join(
+            f"{k}={p.default:g} [{p.low:g}, {p.high:g}]{' ' + p.unit if p.unit else ''}"
+            for k, p in e.parameters.items()
+        )
+        lines.append(f"{e.name:14s} {params}\n{'':14s} breaks: {e.breaks}")
+    return "\n".join(lines)

@@ -1,0 +1,133 @@
+"""Engine effects: each lands in the model or the loop and changes what it says it changes."""
+
+from __future__ import annotations
+
+import math
+import subprocess
+import sys
+
+import mujoco
+import numpy as np
+import pytest
+
+from fosc_mj import effects
+from fosc_mj.errors import ConfigError
+from fosc_mj.plant import Plant
+from fosc_mj.runner import run_scenario
+from fosc_mj.scenario import SCENARIOS, apply_settings, from_dict, to_dict
+
+PAPER = SCENARIOS["paper"]
+
+
+def with_effects(duration_s=2.0, **chosen):
+    return PAPER.replace(duration_s=duration_s, effects=chosen)
+
+
+def edited_plant(**chosen) -> Plant:
+    full = effects.validate(chosen)
+    return Plant(PAPER.plant, PAPER.engine, edit=lambda spec: effects.edit_spec(spec, full))
+
+
+@pytest.mark.parametrize("name", list(effects.EFFECTS))
+def test_every_effect_runs_with_its_defaults(name):
+    run = run_scenario(with_effects(1.0, **{name: {}}))
+    assert run.result.samples == 1000 and np.all(np.isfinite(run.result.x))
+
+
+def test_hard_stiction_sets_noslip():
+    assert edited_plant(hard_stiction={"noslip_iterations": 3}).model.opt.noslip_iterations == 3
+
+
+def test_motor_lag_is_a_first_order_lag_of_the_force():
+    tau = 0.01
+    plant = edited_plant(motor_lag={"time_constant_s": tau})
+    assert plant.model.actuator_dyntype[0] == mujoco.mjtDyn.mjDYN_FILTEREXACT
+    plant.voltage_v = 3.0
+    plant.step(round(tau / plant.model.opt.timestep))
+    mujoco.mj_forward(plant.model, plant.data)  # the force from the activation reached at t = tau
+    expected = plant.params.motor_force_per_volt_n_per_v * 3.0 * (1 - math.exp(-1))
+    back_emf = plant.params.motor_back_emf_damping_n_s_per_m * plant.y2dot_m_per_s
+    assert plant.motor_force_n == pytest.approx(expected - back_emf, rel=2e-2)
+
+
+def test_voltage_limit_is_lower_than_the_controller_assumes():
+    run = run_scenario(with_effects(2.0, voltage_limit={"volts": 2.0}))
+    assert np.max(np.abs(run.result.u_v)) <= 2.0
+    assert run.scenario.design_model.voltage_limit_v == 6.0
+    assert np.max(np.abs(run.result.u_command_v)) > 2.0
+
+
+def test_flexible_mode_adds_a_sprung_mass_of_the_requested_frequency():
+    plant = edited_plant(flexible_mode={"mass_kg": 0.2, "frequency_hz": 15.0})
+    m = plant.model
+    assert m.nq == 3 and m.nv == 3
+    joint = m.joint("appendage_slide")
+    assert m.jnt_stiffness[joint.id] == pytest.approx(0.2 * (2 * math.pi * 15.0) ** 2)
+    assert m.body("appendage").mass[0] == pytest.approx(0.2)
+
+
+def test_encoder_quantises_positions_and_differences_velocities():
+    loop = effects.LoopEffects(effects.validate({"encoder": {"resolution_m": 1e-4}}), 1e-3)
+    first = loop.measure((0.01234, 0.5, -0.00049, 0.0))
+    second = loop.measure((0.01236, 0.5, -0.00049, 0.0))
+    assert first[0] == pytest.approx(0.0123) and first[2] == pytest.approx(-0.0005)
+    assert first[1] == 0.0  # no previous sample yet
+    assert second[0] == pytest.approx(0.0124) and second[1] == pytest.approx(0.1)  # one count per 1 ms
+
+
+def test_sensor_noise_is_seeded_and_has_the_requested_spread():
+    chosen = effects.validate({"sensor_noise": {"std_m": 1e-3, "std_m_per_s": 0.0}})
+    a, b = (effects.LoopEffects(chosen, 1e-3, seed=5) for _ in range(2))
+    xs = np.array([a.measure((0.0, 0.0, 0.0, 0.0)) for _ in range(4000)])
+    ys = np.array([b.measure((0.0, 0.0, 0.0, 0.0)) for _ in range(4000)])
+    np.testing.assert_array_equal(xs, ys)
+    assert np.std(xs[:, 0]) == pytest.approx(1e-3, rel=0.05) and np.all(xs[:, 1] == 0.0)
+
+
+def test_delay_applies_each_voltage_whole_periods_later():
+    run = run_scenario(with_effects(1.0, delay={"periods": 3}))
+    r = run.result
+    np.testing.assert_array_equal(r.u_v[3:], np.clip(r.u_command_v[:-3], -6, 6))
+    assert np.all(r.u_v[:3] == 0.0)
+
+
+def test_disturbance_steps_in_at_its_start_time():
+    chosen = effects.validate({"disturbance": {"cart": 2, "amplitude_n": 0.7, "start_s": 0.5}})
+    force = effects.LoopEffects(chosen, 1e-3).forces()
+    assert force(0.4, None) == (0.0, 0.0) and force(0.6, None) == (0.0, 0.7)
+    sine = effects.LoopEffects(effects.validate({"disturbance": {"frequency_hz": 1.0, "start_s": 0.0}}), 1e-3)
+    assert sine.forces()(0.25, None)[0] == pytest.approx(0.5)
+
+
+def test_end_stops_hold_the_carts_inside_their_range():
+    run = run_scenario(with_effects(3.0, end_stops={"range_m": 0.01}))
+    x = run.result.x
+    assert np.max(np.abs(x[:, [0, 2]])) < 0.0105  # a stiff stop: a fraction of a millimetre at 6 V
+    assert np.max(x[:, 2]) > 0.0095  # the 40 mm move pressed the forced cart against its stop
+
+
+def test_effects_round_trip_through_the_scenario_document():
+    s = apply_settings(PAPER, []).replace(effects={"motor_lag": {"time_constant_s": 0.02}, "delay": {}})
+    back = from_dict(to_dict(s))
+    assert back.effects == {"motor_lag": {"time_constant_s": 0.02}, "delay": {"periods": 1}}
+
+
+@pytest.mark.parametrize(
+    ("chosen", "message"),
+    [
+        ({"warp": {}}, "unknown effect 'warp'"),
+        ({"motor_lag": {"tau": 1.0}}, "unknown parameter of effect motor_lag 'tau'"),
+        ({"motor_lag": {"time_constant_s": 5.0}}, "effects.motor_lag.time_constant_s = 5.0 is invalid"),
+        ({"delay": {"periods": 1.5}}, "an integer in [1, 50]"),
+        ({"encoder": 3}, "effects.encoder = 3 is invalid"),
+    ],
+)
+def test_bad_effects_are_one_line_errors(chosen, message):
+    with pytest.raises(ConfigError) as info:
+        PAPER.replace(effects=chosen)
+    assert message in str(info.value) and "\n" not in str(info.value)
+
+
+def test_effects_command_lists_every_effect():
+    out = subprocess.run([sys.executable, "-m", "fosc_mj", "effects"], capture_output=True, text=True).stdout
+    assert [line.split()[0] for line in out.splitlines() if not line.startswith(" ")] == list(effects.EFFECTS)
