@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import statistics
 import tempfile
 import time
@@ -57,6 +58,16 @@ def measure(duration_s: float, repeats: int) -> dict[str, float]:
         mujoco.mj_step(plant.model, plant.data, steps)
 
     bare_s = _median_time(bare, repeats)
+
+    from fosc_mj import stress
+
+    axes = [stress.parse_axis("mismatch.coulomb_cart1_n=0.8:1.2")]
+    n_runs = 2 * max(2, repeats)
+    serial_s = _median_time(lambda: stress.sweep(scenario, axes, ("arc",), samples=n_runs, seed=0, workers=1), 1)
+    workers = os.cpu_count() or 1
+    parallel_s = _median_time(
+        lambda: stress.sweep(scenario, axes, ("arc",), samples=n_runs, seed=0, workers=workers), 1
+    )
     closed_loop_s = _median_time(lambda: run_scenario(scenario), repeats)
     return {
         "duration_s": duration_s,
@@ -69,6 +80,10 @@ def measure(duration_s: float, repeats: int) -> dict[str, float]:
         "closed_loop_us_per_step": 1e6 * closed_loop_s / steps,
         "bare_mj_step_us_per_step": 1e6 * bare_s / steps,
         "closed_loop_over_bare_step": closed_loop_s / bare_s,
+        "sweep_serial_runs_per_s": n_runs / serial_s,
+        "sweep_parallel_runs_per_s": n_runs / parallel_s,
+        "sweep_workers": workers,
+        "sweep_scaling": serial_s / parallel_s,
     }
 
 

@@ -37,7 +37,7 @@ class _Parser(argparse.ArgumentParser):
         self.exit(EXIT_BAD_INPUT, f"fosc-mj: error: {message}\n")
 
 
-def _add_scenario_arguments(p: argparse.ArgumentParser) -> None:
+def _add_scenario_arguments(p: argparse.ArgumentParser, *, effects: bool = True) -> None:
     p.add_argument(
         "scenario", nargs="?", default="paper", help=f"a name ({', '.join(SCENARIOS)}) or a scenario .toml file"
     )
@@ -48,13 +48,14 @@ def _add_scenario_arguments(p: argparse.ArgumentParser) -> None:
         metavar="SECTION.KEY=VALUE",
         help="override any field, e.g. --set arc.k1=25 --set plant.coulomb_cart1_n=1.5 --set duration_s=5",
     )
-    p.add_argument(
-        "--effect",
-        action="append",
-        default=[],
-        metavar="NAME[:KEY=VALUE,...]",
-        help="add an engine effect, e.g. --effect hard_stiction --effect motor_lag:time_constant_s=0.01",
-    )
+    if effects:
+        p.add_argument(
+            "--effect",
+            action="append",
+            default=[],
+            metavar="NAME[:KEY=VALUE,...]",
+            help="add an engine effect, e.g. --effect hard_stiction --effect motor_lag:time_constant_s=0.01",
+        )
     p.add_argument("--duration-s", type=float, help="simulated seconds (default: the scenario's)")
     p.add_argument("--seed", type=int, help="random seed (default: the scenario's)")
     p.add_argument("--quiet", action="store_true", help="print nothing but errors")
@@ -129,6 +130,29 @@ def build_parser() -> argparse.ArgumentParser:
     )
     compare.add_argument("--plot", nargs="?", const=AUTO, metavar="PATH.png", help="overlay of errors and voltages")
 
+    stress = sub.add_parser(
+        "stress",
+        help="sweep effect magnitudes and parameter perturbations for several controllers",
+        description=(
+            "Grids (A,B,C) or Monte-Carlo draws (LOW:HIGH) over effect parameters and plant mismatch; a results "
+            "table, a figure per axis and the worst run's recording per controller. Without a scenario or an "
+            "axis: the paper's experiment over +-20 %% masses, spring and friction."
+        ),
+        epilog=(
+            "examples:\n  fosc-mj stress --samples 20\n"
+            "  fosc-mj stress paper --effect motor_lag.time_constant_s=0.001,0.01,0.03 --controllers arc,lqr\n"
+            "  fosc-mj stress --effect mismatch.coulomb_cart1_n=1:3 --samples 12 --out runs/friction --resume"
+        ),
+        formatter_class=raw,
+    )
+    _add_scenario_arguments(stress, effects=False)
+    stress.add_argument("--effect", action="append", default=[], metavar="SECTION.KEY=RANGE", help="a sweep axis")
+    stress.add_argument("--samples", type=int, default=16, help="Monte-Carlo draws (default 16; grids use all points)")
+    stress.add_argument("--controllers", default="arc,drc,lqr", help="comma list (default: arc,drc,lqr)")
+    stress.add_argument("--workers", type=int, help="processes (default: all cores)")
+    stress.add_argument("--out", default="runs/stress", metavar="DIR", help="output folder (default: runs/stress)")
+    stress.add_argument("--resume", action="store_true", help="keep the rows of an earlier sweep in DIR, run the rest")
+
     sub.add_parser(
         "effects",
         help="list the engine effects, their parameters and ranges",
@@ -186,7 +210,7 @@ def _scenario(args: argparse.Namespace):
 
     scenario = resolve(args.scenario)
     scenario = apply_settings(scenario, args.set)
-    if args.effect:
+    if getattr(args, "fixed_effects", True) and args.effect:
         scenario = scenario.replace(effects={**scenario.effects, **_parse_effects(args.effect)})
     changes = {}
     if args.duration_s is not None:
@@ -213,6 +237,69 @@ def _parse_effects(items: list[str]) -> dict:
                 values[key.strip()] = raw
         effects[name.strip()] = values
     return effects
+
+
+def cmd_stress(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from fosc_mj import compare, stress
+
+    args.fixed_effects = False
+    scenario = _scenario(args)
+    axes = [stress.parse_axis(a) for a in (args.effect or stress.DEFAULT_AXES)]
+    controllers = compare.parse_controllers(args.controllers)
+    if args.workers is not None and args.workers < 1:
+        raise ConfigError(f"--workers {args.workers} is invalid; allowed: an integer >= 1")
+    out = Path(args.out)
+    table = out / "stress_results.csv"
+    previous, done = stress.read_done(table) if args.resume else ([], set())
+    rows: list[dict] = []
+    start = time.perf_counter()
+
+    def on_row(row, n, total):
+        rows.append(row)
+        if sys.stderr.isatty() and not args.quiet:
+            elapsed = time.perf_counter() - start
+            eta = elapsed / n * (total - n)
+            sys.stderr.write(f"\rstress [{'#' * int(30 * n / total):30s}] {n}/{total} runs  eta {eta:5.1f} s")
+            sys.stderr.flush()
+
+    interrupted = False
+    try:
+        stress.sweep(
+            scenario, axes, controllers, samples=args.samples, seed=scenario.seed, workers=args.workers,
+            done=done, on_row=on_row,
+        )  # fmt: skip
+    except KeyboardInterrupt:  # keep every finished row; --resume runs the rest
+        interrupted = True
+    elapsed = time.perf_counter() - start
+    if sys.stderr.isatty() and not args.quiet:
+        sys.stderr.write("\r" + " " * 70 + "\r")
+    all_rows = previous + rows
+    stress.write_table(all_rows, table)
+    if interrupted:
+        print(f"stopped: interrupted after {len(rows)} runs; {table} holds {len(all_rows)} (use --resume)")
+        return _INTERRUPT_EXIT.get(_received_signal[0], 130)
+    finished = [r for r in all_rows if r.get("e_final_max_m") not in ("", None)]
+    figures = stress.summary_figures(_as_text(finished), axes, out)
+    worst = stress.worst_recordings(scenario, _as_text(all_rows), out)
+    if not args.quiet:
+        print(f"{len(rows)} runs in {elapsed:.1f} s ({len(rows) / max(elapsed, 1e-9):.2f} runs/s); table: {table}")
+        for c in controllers:
+            mine = [r for r in _as_text(all_rows) if r["controller"] == c]
+            bad = sum(1 for r in mine if r["error"] or r["diverged"] == "True")
+            e_f = sorted(float(r["e_final_max_m"]) * 1e3 for r in mine if r["e_final_max_m"] not in ("", "None"))
+            median = e_f[len(e_f) // 2] if e_f else float("nan")
+            print(f"  {c:9s} {len(mine)} runs, {bad} diverged or failed, e_F median {median:.4f} mm, max "
+                  f"{(e_f[-1] if e_f else float('nan')):.4f} mm")  # fmt: skip
+        for path in (*figures, *worst):
+            print(f"written: {path}")
+    return EXIT_OK
+
+
+def _as_text(rows: list[dict]) -> list[dict]:
+    """Rows as the CSV holds them (strings), whether fresh from a run or read back for --resume."""
+    return [{k: ("" if v is None else str(v)) for k, v in r.items()} for r in rows]
 
 
 def cmd_effects(args: argparse.Namespace) -> int:
@@ -435,6 +522,7 @@ COMMANDS = {
     "show": cmd_show,
     "demo": cmd_demo,
     "effects": cmd_effects,
+    "stress": cmd_stress,
     "plot": cmd_plot,
 }
 

@@ -11,5 +11,6 @@ def test_bench_smoke_produces_every_figure(tmp_path):
     out = tmp_path / "bench.json"
     assert bench.main(["--smoke", "--json", str(out)]) == 0
     figures = json.loads(out.read_text())
-    for key in ("recorded_over_unrecorded", "recording_size_bytes", "closed_loop_over_bare_step"):
+    keys = ("recorded_over_unrecorded", "recording_size_bytes", "closed_loop_over_bare_step", "sweep_scaling")
+    for key in keys:
         assert figures[key] > 0

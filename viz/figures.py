@@ -101,7 +101,7 @@ def _save(fig, path: str | Path) -> Path:
     return path
 
 
-def plot_panels(path: str | Path, panels: list, *, title: str = "") -> Path:
+def plot_panels(path: str | Path, panels: list, *, title: str = "", markers: bool = False) -> Path:
     """Stacked line plots: `panels` is a list of (title, ylabel, [(label, x, y), ...][, xlabel]);
     the x label defaults to time [s]."""
     import matplotlib
@@ -113,7 +113,7 @@ def plot_panels(path: str | Path, panels: list, *, title: str = "") -> Path:
     for ax, (panel_title, ylabel, lines, *rest) in zip(axes[:, 0], panels, strict=True):
         ax.set_xlabel(rest[0] if rest else "time [s]")
         for label, x, y in lines:
-            ax.plot(x, y, lw=1.0, label=label)
+            ax.plot(x, y, "o-" if markers else "-", lw=1.0, ms=3, label=label)
         ax.set_title(panel_title)
         ax.set_ylabel(ylabel)
         ax.grid(True, alpha=0.3)

@@ -1,0 +1,96 @@
+"""Stress sweeps: plans from a seed, identical tables whatever the worker count, failures recorded,
+--resume runs only what is missing."""
+
+from __future__ import annotations
+
+import csv
+import subprocess
+import sys
+
+import pytest
+
+from fosc_mj import stress
+from fosc_mj.errors import ConfigError
+from fosc_mj.scenario import SCENARIOS
+
+BASE = SCENARIOS["paper"].replace(duration_s=0.5)
+
+
+def fosc(*args, cwd):
+    return subprocess.run(
+        [sys.executable, "-m", "fosc_mj", *args], capture_output=True, text=True, cwd=cwd, timeout=600
+    )
+
+
+def test_plans_grid_products_and_seeded_uniform_draws():
+    grid = stress.plan(
+        [stress.parse_axis("motor_lag.time_constant_s=0.001,0.01"), stress.parse_axis("delay.periods=1,2,3")], 1, 0
+    )
+    assert len(grid) == 6 and {p["delay.periods"] for p in grid} == {1.0, 2.0, 3.0}
+    axis = stress.parse_axis("mismatch.spring_stiffness_n_per_m=0.5:2")
+    a, b = stress.plan([axis], 50, 7), stress.plan([axis], 50, 7)
+    assert a == b and all(0.5 <= p[axis.label] <= 2 for p in a) and len({p[axis.label] for p in a}) == 50
+
+
+def test_serial_and_parallel_sweeps_give_identical_rows():
+    axes = [stress.parse_axis("mismatch.coulomb_cart1_n=0.8:1.5")]
+    serial = stress.sweep(BASE, axes, ("arc", "lqr"), samples=3, seed=2, workers=1)
+    parallel = stress.sweep(BASE, axes, ("arc", "lqr"), samples=3, seed=2, workers=2)
+    strip = [{k: v for k, v in r.items() if k != "wall_time_s"} for r in serial]
+    assert strip == [{k: v for k, v in r.items() if k != "wall_time_s"} for r in parallel]
+
+
+def test_a_run_that_raises_is_a_row_and_the_sweep_goes_on(monkeypatch):
+    import fosc_mj.runner as runner
+
+    real = runner.run_scenario
+
+    def flaky(scenario, controller=None, **kw):
+        if controller == "lqr":
+            raise RuntimeError("solver exploded")
+        return real(scenario, controller, **kw)
+
+    monkeypatch.setattr(runner, "run_scenario", flaky)
+    rows = stress.sweep(BASE, [stress.parse_axis("delay.periods=1,2")], ("arc", "lqr"), samples=1, seed=0, workers=1)
+    assert [r["controller"] for r in rows] == ["arc", "lqr", "arc", "lqr"]
+    assert all(
+        r["error"] == "RuntimeError: solver exploded" and r["diverged"] for r in rows if r["controller"] == "lqr"
+    )
+    assert all(r["error"] == "" and r["steps"] == 500 for r in rows if r["controller"] == "arc")
+
+
+def test_cli_sweep_writes_table_figures_worst_runs_and_resumes(tmp_path):
+    args = ["stress", "--effect", "mismatch.spring_stiffness_n_per_m=0.7:1.3", "--duration-s", "0.5"]
+    args += ["--controllers", "arc,drc", "--out", "out"]
+    first = fosc(*args, "--samples", "2", cwd=tmp_path)
+    assert first.returncode == 0, first.stderr
+    table = tmp_path / "out" / "stress_results.csv"
+    assert len(list(csv.DictReader(table.open()))) == 4
+    assert (tmp_path / "out" / "stress_mismatch.spring_stiffness_n_per_m.png").is_file()
+    assert (tmp_path / "out" / "worst_arc.rrd").is_file() and (tmp_path / "out" / "worst_drc.rrd").is_file()
+    again = fosc(*args, "--samples", "3", "--resume", cwd=tmp_path)
+    assert again.returncode == 0, again.stderr
+    assert again.stdout.startswith("2 runs in")  # only run 2 of each controller was missing
+    rows = list(csv.DictReader(table.open()))
+    assert sorted((int(r["run"]), r["controller"]) for r in rows) == [(i, c) for i in range(3) for c in ("arc", "drc")]
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        ("warp.x=1:2", "unknown effect 'warp'"),
+        ("motor_lag.tau=1:2", "unknown parameter of effect motor_lag 'tau'"),
+        ("motor_lag.time_constant_s=0:5", "outside the allowed [0.0001, 0.2]"),
+        ("mismatch.masss=1:2", "unknown mismatch parameter 'masss'"),
+        ("motor_lag.time_constant_s", "allowed: SECTION.KEY=LOW:HIGH"),
+        ("delay.periods=a,b", "is not LOW:HIGH or a comma list"),
+    ],
+)
+def test_bad_axes_are_one_line_errors(text, message):
+    with pytest.raises(ConfigError, match=message.replace("[", r"\[").replace("(", r"\(")):
+        stress.parse_axis(text)
+
+
+def test_zero_samples_is_refused(tmp_path):
+    result = fosc("stress", "--samples", "0", cwd=tmp_path)
+    assert result.returncode == 2 and "--samples 0 is invalid" in result.stderr
