@@ -119,6 +119,8 @@ def _one(job: tuple) -> dict:
     row = {"run": index, "controller": controller, "axis_values": repr(point), "error": ""}
     try:
         run = run_scenario(scenario_at(base, point), controller)
+        if run.result.interrupted:  # Ctrl-C landed inside this run: stop the sweep, drop the partial row
+            raise KeyboardInterrupt
         row.update(run.metrics)
     except FoscError as exc:
         row.update(error=str(exc), diverged=True)

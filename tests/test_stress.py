@@ -94,3 +94,25 @@ def test_bad_axes_are_one_line_errors(text, message):
 def test_zero_samples_is_refused(tmp_path):
     result = fosc("stress", "--samples", "0", cwd=tmp_path)
     assert result.returncode == 2 and "--samples 0 is invalid" in result.stderr
+
+
+def test_sigint_during_a_sweep_keeps_the_finished_rows_and_resume_completes_it(tmp_path):
+    import os
+    import signal
+    import time
+
+    args = [sys.executable, "-m", "fosc_mj", "stress", "--effect", "delay.periods=1,2,3,4,5,6,7,8,9,10,11,12"]
+    args += ["--duration-s", "30", "--controllers", "arc", "--workers", "1", "--out", "out"]  # ~1 s a run
+    proc = subprocess.Popen(args, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env=dict(os.environ, RERUN_ANALYTICS="0"))  # fmt: skip
+    time.sleep(5.0)  # a few runs done, more to go
+    proc.send_signal(signal.SIGINT)
+    out, err = proc.communicate(timeout=300)
+    assert proc.returncode == 130, err
+    assert "stopped: interrupted after" in out
+    kept = list(csv.DictReader((tmp_path / "out" / "stress_results.csv").open()))
+    assert 1 <= len(kept) < 12
+    again = fosc(*args[3:], "--resume", cwd=tmp_path)
+    assert again.returncode == 0, again.stderr
+    assert again.stdout.startswith(f"{12 - len(kept)} runs in")
+    assert len(list(csv.DictReader((tmp_path / "out" / "stress_results.csv").open()))) == 12
