@@ -43,6 +43,11 @@ EFFECTS = {
             {"noslip_iterations": Parameter(1, 1, 10, "")},
         ),
         Effect(
+            "stiction_stiffness",
+            "soft frictionloss: how firmly a stuck cart sticks, from MuJoCo's creep (0.9) to nearly hard",
+            {"impedance": Parameter(0.99, 0.5, 0.99999, "")},
+        ),
+        Effect(
             "motor_lag",
             "F = a1 u - a2 y2' instantly (eq. 2): the voltage reaches the force through a first-order lag",
             {"time_constant_s": Parameter(0.005, 1e-4, 0.2, "s")},
@@ -129,6 +134,10 @@ def edit_spec(spec: mujoco.MjSpec, effects: Mapping[str, Mapping[str, float]]) -
     """Apply the model effects to the spec (after the plant's parameters are written)."""
     if "hard_stiction" in effects:
         spec.option.noslip_iterations = int(effects["hard_stiction"]["noslip_iterations"])
+    if "stiction_stiffness" in effects:
+        d0 = effects["stiction_stiffness"]["impedance"]  # creep ~ push * timeconst * (1 - d0) / d0
+        for joint in ("y1", "y2"):
+            spec.joint(joint).solimp_friction[:2] = [d0, d0]
     if "motor_lag" in effects:
         motor = spec.actuator("motor")
         motor.dyntype = mujoco.mjtDyn.mjDYN_FILTEREXACT  # exact for any time constant, even below dt
