@@ -146,7 +146,9 @@ def build_parser() -> argparse.ArgumentParser:
         formatter_class=raw,
     )
     _add_scenario_arguments(stress, effects=False)
-    stress.add_argument("--effect", action="append", default=[], metavar="SECTION.KEY=RANGE", help="a sweep axis")
+    stress.add_argument(
+        "--effect", dest="axes", action="append", default=[], metavar="SECTION.KEY=RANGE", help="a sweep axis"
+    )
     stress.add_argument("--samples", type=int, default=16, help="Monte-Carlo draws (default 16; grids use all points)")
     stress.add_argument("--controllers", default="arc,drc,lqr", help="comma list (default: arc,drc,lqr)")
     stress.add_argument("--workers", type=int, help="processes (default: all cores)")
@@ -210,8 +212,9 @@ def _scenario(args: argparse.Namespace):
 
     scenario = resolve(args.scenario)
     scenario = apply_settings(scenario, args.set)
-    if getattr(args, "fixed_effects", True) and args.effect:
-        scenario = scenario.replace(effects={**scenario.effects, **_parse_effects(args.effect)})
+    fixed = getattr(args, "effect", None)  # run/compare: effects held fixed (stress sweeps its own axes)
+    if fixed:
+        scenario = scenario.replace(effects={**scenario.effects, **_parse_effects(fixed)})
     changes = {}
     if args.duration_s is not None:
         changes["duration_s"] = args.duration_s
@@ -244,9 +247,8 @@ def cmd_stress(args: argparse.Namespace) -> int:
 
     from fosc_mj import compare, stress
 
-    args.fixed_effects = False
     scenario = _scenario(args)
-    axes = [stress.parse_axis(a) for a in (args.effect or stress.DEFAULT_AXES)]
+    axes = [stress.parse_axis(a) for a in (args.axes or stress.DEFAULT_AXES)]
     controllers = compare.parse_controllers(args.controllers)
     if args.workers is not None and args.workers < 1:
         raise ConfigError(f"--workers {args.workers} is invalid; allowed: an integer >= 1")
