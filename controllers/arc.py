@@ -7,9 +7,9 @@ discontinuous projection (5)-(6). theta = (b1, Ff1, Delta1n, b2, Ff2, Delta2n) i
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 
+from fosc_mj.errors import is_finite_number as _finite
 from fosc_mj.errors import require
 
 from . import arc_derivation
@@ -203,7 +203,3 @@ class ArcController:
 
 _DA2_DX2 = arc_derivation.OUTPUTS.index("da2_dx2")
 _DA3_DX2 = arc_derivation.OUTPUTS.index("da3_dx2")
-
-
-def _finite(value: object) -> bool:
-    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)

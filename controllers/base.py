@@ -2,10 +2,10 @@
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import Protocol
 
+from fosc_mj.errors import is_finite_number as _finite
 from fosc_mj.errors import require
 
 State = tuple[float, float, float, float]  # x = (y1, y1dot, y2, y2dot), m and m/s
@@ -47,10 +47,6 @@ class Controller(Protocol):
     def sample(self, t: float, x: State, ref: Reference, period_s: float) -> tuple[float, tuple[float, ...]]:
         """Return (u in V, unsaturated; the values of `signal_names` at time t)."""
         ...
-
-
-def _finite(value: object) -> bool:
-    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
 
 
 def _positive(value: object) -> bool:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from fosc_mj.errors import is_finite_number as _finite
 from fosc_mj.errors import require
 
 from .base import Reference
@@ -174,10 +175,6 @@ class FilteredStep:
                 total += math.comb(order, j) * falling * tau**power * (-w) ** (order - j)
             derivs.append(scale * total * e)
         return (y, *derivs)  # type: ignore[return-value]
-
-
-def _finite(value: object) -> bool:
-    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
 
 
 def _ramped(r: Reference, t: float, ramp_s: float) -> Reference:

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from fosc_mj.errors import ConfigError, require, unknown_name
+from fosc_mj.errors import ConfigError, is_finite_number, require, unknown_name
 
 
 @dataclass(frozen=True)
@@ -121,7 +121,7 @@ def validate(effects: Mapping) -> dict[str, dict[str, float]]:
         for key, p in params.items():
             value = given.get(key, p.default)
             integer = (name, key) in INTEGER_PARAMETERS
-            ok = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+            ok = is_finite_number(value)
             ok = ok and p.low <= value <= p.high and (not integer or float(value).is_integer())
             kind = "an integer" if integer else "a number"
             require(ok, f"effects.{name}.{key}", value, f"{kind} in [{p.low:g}, {p.high:g}] {p.unit}".rstrip())

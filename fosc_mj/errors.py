@@ -7,6 +7,7 @@ and what is allowed; the CLI prints that line and exits with `exit_code`.
 from __future__ import annotations
 
 import difflib
+import math
 from collections.abc import Iterable
 
 
@@ -37,6 +38,15 @@ def unknown_name(kind: str, name: str, valid: Iterable[str]) -> ConfigError:
     close = difflib.get_close_matches(name, valid, n=1)
     hint = f" (did you mean {close[0]!r}?)" if close else ""
     return ConfigError(f"unknown {kind} {name!r}{hint}; valid: {', '.join(valid)}")
+
+
+def is_number(value: object) -> bool:
+    """An int or float that is not a bool (True is an int to Python, not a gain)."""
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
+
+
+def is_finite_number(value: object) -> bool:
+    return is_number(value) and math.isfinite(value)
 
 
 def require(condition: bool, field: str, value: object, allowed: str) -> None:

@@ -10,11 +10,8 @@ import dataclasses
 import math
 from dataclasses import dataclass
 
+from fosc_mj.errors import is_finite_number as _finite
 from fosc_mj.errors import require, unknown_name
-
-
-def _finite(value: object) -> bool:
-    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
 
 
 @dataclass(frozen=True)

@@ -8,21 +8,15 @@ point-to-point move (40 mm in 1 s, 1 s holds).
 from __future__ import annotations
 
 import dataclasses
-import math
 from dataclasses import dataclass, field
 
 from fosc_mj.controllers.arc import ArcController, ArcGains, ThetaBounds
 from fosc_mj.controllers.base import Controller, DesignModel
 from fosc_mj.controllers.linear import LqrController, LqrWeights, PidController, PidGains
 from fosc_mj.controllers.reference import FilteredStep, MultiSine, PointToPoint, Setpoint, Sinusoid
-from fosc_mj.errors import ConfigError, require, unknown_name
+from fosc_mj.errors import ConfigError, is_finite_number, is_number, require, unknown_name
 from fosc_mj.model import EngineOptions
 from fosc_mj.params import PlantParams
-
-
-def _is_number(value: object) -> bool:
-    return isinstance(value, (int, float)) and not isinstance(value, bool)
-
 
 CONTROLLERS = ("arc", "drc", "pid", "lqr", "arc_paper")
 
@@ -107,7 +101,7 @@ class Scenario:
         for name in ("duration_s", "control_period_s"):
             value = getattr(self, name)
             require(
-                isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value) and value > 0,
+                is_finite_number(value) and value > 0,
                 name,
                 value,
                 "a finite number > 0 s",
@@ -121,7 +115,7 @@ class Scenario:
         if self.controller not in CONTROLLERS:
             raise unknown_name("controller", str(self.controller), CONTROLLERS)
         require(
-            len(self.initial_state) == 4 and all(_is_number(v) and math.isfinite(v) for v in self.initial_state),
+            len(self.initial_state) == 4 and all(is_finite_number(v) for v in self.initial_state),
             "initial_state",
             self.initial_state,
             "four finite numbers (y1 m, y1' m/s, y2 m, y2' m/s)",
@@ -130,9 +124,9 @@ class Scenario:
         for key, factor in self.mismatch.items():
             if key not in PlantParams.field_names():
                 raise unknown_name("mismatch parameter", str(key), PlantParams.field_names())
-            require(_is_number(factor) and math.isfinite(factor) and factor > 0, f"mismatch.{key}", factor, "> 0")
+            require(is_finite_number(factor) and factor > 0, f"mismatch.{key}", factor, "> 0")
         require(
-            _is_number(self.divergence_limit_m) and self.divergence_limit_m > 0,
+            is_number(self.divergence_limit_m) and self.divergence_limit_m > 0,
             "divergence_limit_m",
             self.divergence_limit_m,
             "a number > 0 m",
@@ -142,7 +136,7 @@ class Scenario:
         object.__setattr__(self, "effects", validate(self.effects))
         for name in ("settling_band_m", "settling_spec_s"):
             value = getattr(self, name)
-            require(_is_number(value) and math.isfinite(value) and value >= 0, name, value, "a number >= 0")
+            require(is_finite_number(value) and value >= 0, name, value, "a number >= 0")
         require(
             isinstance(self.seed, int) and not isinstance(self.seed, bool) and self.seed >= 0,
             "seed",

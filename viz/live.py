@@ -53,10 +53,6 @@ class LiveSink:
     save_path: str | None = None  # a file sink instead of a viewer: a long run is written as it goes
     chunk_s: float = 0.1  # simulated seconds per chunk (live viewers: <= 0.1 s; files: larger is cheaper)
 
-    @property
-    def enabled(self) -> bool:
-        return bool(self.connect_url or self.serve_web or self.spawn or self.save_path)
-
 
 class LiveStream:
     """`progress(result, rows)` for `Simulation`: opens the sink on the first chunk, then streams."""
