@@ -5,6 +5,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numpy as np
+
 from fosc_mj.errors import is_finite_number as _finite
 from fosc_mj.errors import require
 
@@ -14,14 +16,27 @@ from .base import Reference
 _P9 = (0, 0, 0, 0, 0, 126, -420, 540, -315, 70)
 
 
-def _poly_derivs(coeffs: tuple[int, ...], s: float) -> tuple[float, ...]:
-    """Value and derivatives 1..4 of sum c_i s^i at s."""
+def _poly_derivs(coeffs: tuple[int, ...], s):
+    """Value and derivatives 1..4 of sum c_i s^i at s (a float or an array), by Horner's rule:
+    only + and *, so a float and an array element give the same bits."""
     out = []
     c = list(map(float, coeffs))
     for _ in range(5):
-        out.append(sum(ci * s**i for i, ci in enumerate(c)))
+        value = c[-1]
+        for ci in reversed(c[:-1]):
+            value = value * s + ci
+        out.append(value)
         c = [i * ci for i, ci in enumerate(c)][1:]
     return tuple(out)
+
+
+def reference_table(reference, times_s: np.ndarray) -> np.ndarray:
+    """(n, 5): y_d and its derivatives 1..4 at each time, vectorised where the reference can."""
+    times_s = np.asarray(times_s, dtype=float)
+    table = getattr(reference, "table", None)
+    if table is not None:
+        return table(times_s)
+    return np.array([reference(t) for t in times_s], dtype=float).reshape(-1, 5)
 
 
 @dataclass(frozen=True)
@@ -51,6 +66,14 @@ class Sinusoid:
         s, c = math.sin(ph), math.cos(ph)
         r = (self.offset_m + a * s, a * w * c, -a * w**2 * s, -a * w**3 * c, a * w**4 * s)
         return _ramped(r, t, self.ramp_s)
+
+    def table(self, t: np.ndarray) -> np.ndarray:
+        """`reference_table`: the same expressions on an array of times."""
+        w = 2 * math.pi * self.frequency_hz
+        a, ph = self.amplitude_m, w * t + self.phase_rad
+        s, c = np.sin(ph), np.cos(ph)
+        r = np.stack([self.offset_m + a * s, a * w * c, -a * w**2 * s, -a * w**3 * c, a * w**4 * s], axis=1)
+        return _ramped_table(r, t, self.ramp_s)
 
 
 @dataclass(frozen=True)
@@ -85,6 +108,12 @@ class MultiSine:
             for i, v in enumerate(part(t)):
                 total[i] += v
         return _ramped(tuple(total), t, self.ramp_s)  # type: ignore[arg-type]
+
+    def table(self, t: np.ndarray) -> np.ndarray:
+        total = np.zeros((t.shape[0], 5))
+        for part in self.parts:
+            total += part.table(t)
+        return _ramped_table(total, t, self.ramp_s)
 
 
 @dataclass(frozen=True)
@@ -126,6 +155,21 @@ class PointToPoint:
             return (0.0, 0.0, 0.0, 0.0, 0.0)
         p = _poly_derivs(_P9, s)
         return tuple(base * 1.0 + sign * D * p[0] if i == 0 else sign * D * p[i] / T**i for i in range(5))  # type: ignore[return-value]
+
+    def table(self, t: np.ndarray) -> np.ndarray:
+        T, H, D = self.move_s, self.hold_s, self.distance_m
+        tau = np.where(t > 0, np.mod(t, self.period_s), 0.0)
+        out = np.zeros((t.shape[0], 5))
+        out[(tau >= T) & (tau < T + H), 0] = D
+        for sign, base, start, mask in (
+            (1.0, 0.0, 0.0, tau < T),
+            (-1.0, D, T + H, (tau >= T + H) & (tau < 2 * T + H)),
+        ):
+            p = _poly_derivs(_P9, (tau[mask] - start) / T)
+            out[mask, 0] = base * 1.0 + sign * D * p[0]
+            for i in range(1, 5):
+                out[mask, i] = sign * D * p[i] / T**i
+        return out
 
 
 @dataclass(frozen=True)
@@ -176,6 +220,27 @@ class FilteredStep:
             derivs.append(scale * total * e)
         return (y, *derivs)  # type: ignore[return-value]
 
+    def table(self, t: np.ndarray) -> np.ndarray:
+        out = np.zeros((t.shape[0], 5))
+        live = t - self.step_time_s > 0
+        out[live] = np.array([self(s) for s in t[live]], dtype=float).reshape(-1, 5)
+        return out
+
+
+def _ramped_table(r: np.ndarray, t: np.ndarray, ramp_s: float) -> np.ndarray:
+    """`_ramped` on an (n, 5) table: only the rows before ramp_s change."""
+    if ramp_s <= 0:
+        return r
+    rows = t < ramp_s
+    if rows.any():
+        part = r[rows]
+        p = _poly_derivs(_P9, np.maximum(t[rows], 0.0) / ramp_s)
+        ramp = [p[i] / ramp_s**i for i in range(5)]
+        for n in range(4, -1, -1):  # from the top: each order reads only lower, not yet replaced orders
+            part[:, n] = sum(math.comb(n, k) * ramp[k] * part[:, n - k] for k in range(n + 1))
+        r[rows] = part
+    return r
+
 
 def _ramped(r: Reference, t: float, ramp_s: float) -> Reference:
     """r multiplied by a 9th-order rest-to-rest ramp from 0 to 1 over ramp_s (Leibniz's rule)."""
@@ -197,3 +262,8 @@ class Setpoint:
 
     def __call__(self, t: float) -> Reference:
         return (self.position_m, 0.0, 0.0, 0.0, 0.0)
+
+    def table(self, t: np.ndarray) -> np.ndarray:
+        out = np.zeros((t.shape[0], 5))
+        out[:, 0] = self.position_m
+        return out

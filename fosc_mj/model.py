@@ -32,16 +32,24 @@ class EngineOptions:
 
     `noslip_iterations` = 0 keeps MuJoCo's soft frictionloss (a stuck cart creeps at ~1e-4 m/s
     under the default plant); >= 1 makes stiction hard, as on the real testbed.
+    Two settings lower the cost without changing the dynamics (tests/test_engine_settings.py):
+    `islands` = False disables constraint-island discovery (`mjDSBL_ISLAND`), about 15-20 % of
+    a step for the two frictionloss rows. Without islands Newton stops after one iteration at
+    MuJoCo's tolerance 1e-8, off the island solver's answer by up to 1e-7 m over a closed-loop
+    run; `solver_tolerance` = 1e-12 lets it converge (at no measurable cost), and then the two
+    agree to 1e-15 m and both stay within 1e-11 m of MuJoCo's defaults.
     """
 
     timestep_s: float = 1e-3
     integrator: str = "implicitfast"
     noslip_iterations: int = 0
+    islands: bool = False
+    solver_tolerance: float = 1e-12
 
     def __post_init__(self) -> None:
         ts = self.timestep_s
         require(
-            isinstance(ts, (int, float)) and math.isfinite(ts) and 0 < ts <= 0.01,
+            isinstance(ts, (int, float)) and not isinstance(ts, bool) and math.isfinite(ts) and 0 < ts <= 0.01,
             "timestep_s",
             ts,
             "a number in (0, 0.01] s",
@@ -54,6 +62,14 @@ class EngineOptions:
             "noslip_iterations",
             ni,
             "an integer in [0, 100]",
+        )
+        require(isinstance(self.islands, bool), "islands", self.islands, "true or false")
+        tol = self.solver_tolerance
+        require(
+            isinstance(tol, (int, float)) and not isinstance(tol, bool) and math.isfinite(tol) and 0 <= tol <= 1e-3,
+            "solver_tolerance",
+            tol,
+            "a number in [0, 1e-3] (MuJoCo's default is 1e-8)",
         )
 
 
@@ -96,6 +112,10 @@ def apply_engine(spec: mujoco.MjSpec, engine: EngineOptions) -> None:
     spec.option.timestep = engine.timestep_s
     spec.option.integrator = INTEGRATORS[engine.integrator]
     spec.option.noslip_iterations = engine.noslip_iterations
+    spec.option.tolerance = engine.solver_tolerance
+    island = int(mujoco.mjtDisableBit.mjDSBL_ISLAND)
+    flags = spec.option.disableflags
+    spec.option.disableflags = (flags & ~island) if engine.islands else (flags | island)
 
 
 def load(

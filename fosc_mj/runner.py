@@ -39,6 +39,8 @@ class Run:
                 "seed": s.seed,
                 "reference": type(s.reference).__name__,
                 "stop_reason": self.result.stop_reason or "completed",
+                # "native" (the compiled loop) or "python" (the reference path): the same numbers
+                "controller_path": self.result.extras.get("controller_path", "python"),
                 # the exact scenario, for `fosc-mj run --from-recording` (json keeps every float's bits)
                 "json": json.dumps({"controller": self.controller, "scenario": to_dict(s)}),
             },

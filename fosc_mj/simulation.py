@@ -9,6 +9,7 @@ whatever the integrator, and extra `mj_forward` calls change nothing.
 
 from __future__ import annotations
 
+import ctypes
 import math
 import time
 from collections.abc import Callable, Iterator
@@ -101,6 +102,7 @@ class Simulation:
         progress_every_s: float = 0.1,
         position_limit_m: float = DEFAULT_POSITION_LIMIT_M,
         loop=None,
+        native: bool | None = None,
     ):
         timestep = plant.model.opt.timestep
         require(
@@ -137,6 +139,11 @@ class Simulation:
         self.progress_every = max(1, round(progress_every_s / self.control_period_s))
         self._armed = False
         self._row = 0
+        # native: True = the compiled loop (fosc_mj.native) or an error; False = the Python path;
+        # None = compiled where it can serve this run (no loop effects or plant forces, a
+        # controller it knows, a working compiler), else Python. `path` says which ran.
+        self.native = native
+        self.path = ""
 
     def _allocate(self) -> SimulationResult:
         n, names = self.samples, tuple(self.controller.signal_names)
@@ -189,7 +196,8 @@ class Simulation:
     def run(self) -> SimulationResult:
         """Run to the end, until divergence (result.diverged) or Ctrl-C (result.interrupted); an error
         raised by the controller propagates as `ControllerFault` after the callback is restored."""
-        plant, model, data = self.plant, self.plant.model, self.plant.data
+        lib = self._native_library()
+        plant = self.plant
         plant.reset(*self.initial_state)
         self.controller.reset()
         if self.loop is not None:
@@ -198,6 +206,36 @@ class Simulation:
         self._limit = plant.params.voltage_limit_v
         self._index, self._motor = plant.state_index, plant.motor_index
         self._previous = mujoco.get_mjcb_control()
+        self.path = "native" if lib is not None else "python"
+        result.extras["controller_path"] = self.path
+        if lib is not None:
+            return self._run_native(lib, result)
+        return self._run_python(result)
+
+    def _native_library(self):
+        """The compiled library for this run, or None for the Python path (see `native`)."""
+        from fosc_mj import native
+
+        wanted = self.native
+        if wanted is False or (wanted is None and not native.enabled()):
+            return None
+        blockers = []
+        if self.loop is not None or self.plant_forces is not None:
+            blockers.append("loop effects and plant forces run in Python")
+        kind = native.variant(self.controller)
+        if kind is None:
+            blockers.append(f"no native version of {type(self.controller).__name__}")
+        if not blockers:
+            try:
+                return native.build(kind)
+            except native.NativeUnavailable as exc:
+                blockers.append(str(exc))
+        if wanted:
+            raise ConfigError(f"the native loop cannot run this simulation: {'; '.join(blockers)}")
+        return None
+
+    def _run_python(self, result: SimulationResult) -> SimulationResult:
+        model, data = self.plant.model, self.plant.data
         done = 0
         start = time.perf_counter()
         try:
@@ -231,19 +269,85 @@ class Simulation:
         self._truncate(result, done)
         return result
 
+    def _run_native(self, lib, result: SimulationResult) -> SimulationResult:
+        """The same loop with the callback in C: MuJoCo steps a whole chunk of periods per call."""
+        from fosc_mj import native
+        from fosc_mj.controllers.reference import reference_table
+
+        model, data = self.plant.model, self.plant.data
+        start = time.perf_counter()
+        h, n = model.opt.timestep, self.samples
+        # the instants MuJoCo's clock reaches (it adds h per step), and y_d there: computed ahead
+        clock = np.add.accumulate(np.concatenate([[data.time], np.full(n * self.substeps, h)]))
+        times = np.ascontiguousarray(clock[: n * self.substeps : self.substeps])
+        result.ref[:] = reference_table(self.reference, times)
+        ctx = native.Context()
+        native.configure(ctx, self.controller, self.control_period_s)
+        ctx.data = data._address
+        ctx.rows, ctx.row, ctx.stop = n, 0, native.STOP_NONE
+        i1, j1, i2, j2 = self._index
+        ctx.qpos[:], ctx.qvel[:], ctx.motor = (i1, i2), (j1, j2), self._motor
+        ctx.timestep_s, ctx.limit_v, ctx.last_call_s = h, self._limit, -math.inf
+        ctx.state_limit[:] = self.limits
+        ctx.times_s, ctx.ref = native.pointer(times), native.pointer(result.ref)
+        ctx.t_out, ctx.x_out = native.pointer(result.t_s), native.pointer(result.x)
+        ctx.ucmd_out, ctx.u_out = native.pointer(result.u_command_v), native.pointer(result.u_v)
+        ctx.sig_out = native.pointer(result.signals)
+        chunk = self.progress_every if self.progress is not None else max(1, round(1.0 / self.control_period_s))
+        outer = lib.fosc_set_context(ctypes.addressof(ctx))
+        done = 0
+        try:
+            with control_callback(lib.fosc_control):
+                while done < n:
+                    mujoco.mj_step(model, data, min(chunk, n - done) * self.substeps)
+                    done = ctx.row
+                    if ctx.stop != native.STOP_NONE:
+                        break
+                    if self.progress is not None and done % self.progress_every == 0:
+                        self.progress(result, done)
+        except KeyboardInterrupt:
+            done = ctx.row
+            result.interrupted = True
+            result.stop_reason = f"interrupted at t = {done * self.control_period_s:.4f} s"
+        finally:
+            lib.fosc_set_context(outer)
+            native.write_back(ctx, self.controller)
+            result.wall_time_s = time.perf_counter() - start
+        if ctx.stop != native.STOP_NONE:
+            state = tuple(ctx.stop_x)
+            result.diverged = True
+            result.stop_reason = _stop_reason(ctx.stop, ctx.stop_time_s, state, result.t_s[done - 1] if done else 0.0)
+        elif not result.interrupted and done:
+            reason = self._divergence(data, result, done - 1)
+            result.diverged, result.stop_reason = bool(reason), reason
+        self._truncate(result, done)
+        return result
+
     def _divergence(self, data: mujoco.MjData, result: SimulationResult, row: int) -> str:
         q, v = data.qpos, data.qvel
         i1, j1, i2, j2 = self._index
         x = (q[i1], v[j1], q[i2], v[j2])
         if not all(math.isfinite(s) and abs(s) <= lim for s, lim in zip(x, self.limits, strict=True)):
-            return f"state left its sane range at t = {data.time:.4f} s: x = {tuple(float(s) for s in x)}"
+            return _stop_reason(_STATE, data.time, x, 0.0)
         if not math.isfinite(result.u_command_v[row]):
-            return f"control became non-finite at t = {result.t_s[row]:.4f} s"
+            return _stop_reason(_CONTROL, data.time, x, result.t_s[row])
         if data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number > 0:
-            return f"MuJoCo reported bad accelerations at t = {data.time:.4f} s"
+            return _stop_reason(_QACC, data.time, x, 0.0)
         return ""
 
     def _truncate(self, result: SimulationResult, rows: int) -> None:
         result.steps = rows * self.substeps
         for name in ("t_s", "x", "ref", "u_command_v", "u_v", "signals"):
             setattr(result, name, getattr(result, name)[:rows])
+
+
+_STATE, _CONTROL, _QACC = 1, 2, 3  # the stop codes of native_loop.c
+
+
+def _stop_reason(code: int, time_s: float, x, control_time_s: float) -> str:
+    """Why a run was called diverged (the same words for the Python and the native loop)."""
+    if code == _STATE:
+        return f"state left its sane range at t = {time_s:.4f} s: x = {tuple(float(s) for s in x)}"
+    if code == _CONTROL:
+        return f"control became non-finite at t = {control_time_s:.4f} s"
+    return f"MuJoCo reported bad accelerations at t = {time_s:.4f} s"

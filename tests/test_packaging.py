@@ -33,6 +33,7 @@ def test_wheel_maps_controllers_and_viz_under_the_package(wheel):
     assert "fosc_mj/controllers/__init__.py" in names
     assert "fosc_mj/viz/__init__.py" in names
     assert "fosc_mj/models/floating_oscillator.xml" in names
+    assert "fosc_mj/native_loop.c" in names  # the compiled loop's source, built on first use
 
 
 def test_wheel_installs_into_a_fresh_venv_and_loads_the_model(wheel, tmp_path):
@@ -57,10 +58,13 @@ def test_wheel_installs_into_a_fresh_venv_and_loads_the_model(wheel, tmp_path):
         "import fosc_mj, fosc_mj.controllers, fosc_mj.viz, importlib.util;"
         "from fosc_mj import load, Plant;"
         "m = load(); print(fosc_mj.__file__); print(m.nu, m.nq);"
-        "print(importlib.util.find_spec('controllers'), importlib.util.find_spec('viz'))"
+        "print(importlib.util.find_spec('controllers'), importlib.util.find_spec('viz'));"
+        "from fosc_mj.runner import run_scenario; from fosc_mj.scenario import Scenario;"
+        "print(run_scenario(Scenario(duration_s=0.1), 'lqr').result.extras['controller_path'])"
     )
     result = subprocess.run([str(python), "-c", probe], cwd=tmp_path, capture_output=True, text=True, check=True)
-    module_file, counts, specs = result.stdout.strip().splitlines()
+    module_file, counts, specs, path = result.stdout.strip().splitlines()
     assert module_file.startswith(str(site))
     assert counts == "1 2"
     assert specs == "None None"
+    assert path == "native"  # the installed package builds its compiled loop from the shipped source

@@ -77,12 +77,21 @@ def test_from_recording_reproduces_the_metrics_exactly(recorded, tmp_path):
             assert again[key] == value, key
 
 
-@pytest.mark.parametrize(("sig", "code"), [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
-def test_an_interrupted_run_leaves_a_valid_recording_up_to_the_interruption(tmp_path, sig, code):
+@pytest.mark.parametrize(
+    ("sig", "code", "native"),
+    [(signal.SIGINT, 130, "1"), (signal.SIGTERM, 143, "1"), (signal.SIGINT, 130, "0")],
+    ids=["sigint-native", "sigterm-native", "sigint-python"],
+)
+def test_an_interrupted_run_leaves_a_valid_recording_up_to_the_interruption(tmp_path, sig, code, native):
     path = tmp_path / "long.rrd"
     cmd = [sys.executable, "-m", "fosc_mj", "run", "--duration-s", "600", "--save", str(path)]
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV)
-    time.sleep(6.0)  # past start-up (imports, model compile): inside the simulation loop
+    env = ENV | {"FOSC_MJ_NATIVE": native}
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+    deadline = time.monotonic() + 120
+    # the file grows by one 10 s chunk at a time while the loop runs: signal once the first is in
+    while (not path.is_file() or path.stat().st_size < 200_000) and time.monotonic() < deadline:
+        assert proc.poll() is None, proc.communicate()[1]
+        time.sleep(0.01)
     proc.send_signal(sig)
     out, err = proc.communicate(timeout=120)
     assert proc.returncode == code, err

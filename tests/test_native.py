@@ -1,0 +1,197 @@
+"""The compiled loop (fosc_mj.native) against the Python reference path it replaces by default."""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+import pytest
+
+from fosc_mj import native
+from fosc_mj.controllers import arc_derivation
+from fosc_mj.controllers.arc import ArcController, ArcGains
+from fosc_mj.controllers.arc_generated import load_kernel
+from fosc_mj.errors import ConfigError
+from fosc_mj.plant import Plant
+from fosc_mj.runner import run_scenario
+from fosc_mj.scenario import SCENARIOS, apply_settings, build_controller
+from fosc_mj.simulation import Simulation, control_callback
+
+BUFFERS = ("t_s", "x", "ref", "u_command_v", "u_v", "signals")
+
+
+def both_paths(scenario, controller, monkeypatch):
+    monkeypatch.setenv("FOSC_MJ_NATIVE", "0")
+    python = run_scenario(scenario, controller).result
+    monkeypatch.setenv("FOSC_MJ_NATIVE", "1")
+    compiled = run_scenario(scenario, controller).result
+    assert (python.extras["controller_path"], compiled.extras["controller_path"]) == ("python", "native")
+    return python, compiled
+
+
+def assert_same_run(python, compiled, rtol=1e-12):
+    assert compiled.samples == python.samples and compiled.steps == python.steps
+    assert (compiled.diverged, compiled.stop_reason) == (python.diverged, python.stop_reason)
+    for name in BUFFERS:
+        a, b = getattr(python, name), getattr(compiled, name)
+        np.testing.assert_allclose(b, a, rtol=rtol, atol=rtol * max(1e-300, float(np.max(np.abs(a)))), err_msg=name)
+
+
+KERNELS = [(robust, compensation) for robust in arc_derivation.ROBUST_FORMS for compensation in ("state", "desired")]
+
+
+@pytest.mark.parametrize(("robust", "compensation"), KERNELS)
+def test_the_c_kernel_equals_the_python_kernel_at_random_points(robust, compensation):
+    gains = ArcGains(robust=robust, compensation=compensation, c_phi2=0.01, c_phi4=0.02)
+    ctrl = ArcController(gains=gains)
+    lib = native.build(native.variant(ctrl))
+    python = load_kernel(robust, compensation)
+    rng = np.random.default_rng(7)
+    out = np.zeros(len(arc_derivation.OUTPUTS))
+    for _ in range(300):
+        x = rng.normal(0, [0.02, 0.1, 0.02, 0.1])
+        theta = rng.uniform(ctrl.bounds.lower, ctrl.bounds.upper)
+        ref = rng.normal(0, [0.02, 0.1, 1.0, 10.0, 100.0])
+        args = np.array([*x, *theta, *ref, *ctrl._consts])
+        lib.fosc_kernel(native.pointer(args), native.pointer(out))
+        expected = np.array(python(*args))
+        np.testing.assert_allclose(out, expected, rtol=1e-12, atol=0.0)
+
+
+CONTROLLERS = {
+    "arc": lambda s: build_controller(s, "arc"),
+    "drc": lambda s: build_controller(s, "drc"),
+    "arc_full_adaptation": lambda s: ArcController(gains=ArcGains(adaptation="full", anti_windup_rate_per_s=5.0)),
+    "arc_rigorous": lambda s: ArcController(gains=ArcGains(robust="rigorous")),
+    "pid": lambda s: build_controller(s, "pid"),
+    "lqr": lambda s: build_controller(s, "lqr"),
+}
+
+
+@pytest.mark.parametrize("name", CONTROLLERS)
+def test_each_native_sample_equals_the_python_sample_and_advances_the_state_alike(name):
+    scenario = SCENARIOS["paper"]
+    reference, compiled = CONTROLLERS[name](scenario), CONTROLLERS[name](scenario)
+    sampler = native.NativeSampler(compiled, period_s=1e-3)
+    rng = np.random.default_rng(3)
+    for k in range(400):  # a sequence: estimates, integrators and xi must evolve identically
+        x = tuple(rng.normal(0, [0.01, 0.05, 0.01, 0.05]) * (1 + 20 * (k % 50 == 0)))  # some saturate
+        ref = tuple(rng.normal(0, [0.01, 0.05, 0.5, 5.0, 50.0]))
+        u_py, sig_py = reference.sample(k * 1e-3, x, ref, 1e-3)
+        u_c, sig_c = sampler.sample(x, ref)
+        np.testing.assert_allclose(u_c, u_py, rtol=1e-12, atol=0.0)
+        np.testing.assert_allclose(sig_c, sig_py, rtol=1e-12, atol=1e-300)
+    if isinstance(reference, ArcController):
+        np.testing.assert_allclose(compiled.theta_hat, reference.theta_hat, rtol=1e-12, atol=0.0)
+        if name == "arc":
+            assert compiled.theta_hat != list(compiled.bounds.initial)  # adaptation ran: not vacuous
+    else:
+        assert compiled.integral == pytest.approx(reference.integral, rel=1e-12)
+
+
+@pytest.mark.parametrize("controller", ["arc", "drc", "pid", "lqr", "arc_paper"])
+def test_a_full_default_run_is_the_same_on_both_paths(controller, monkeypatch):
+    python, compiled = both_paths(SCENARIOS["paper"], controller, monkeypatch)
+    assert_same_run(python, compiled)
+    if controller == "arc":  # the theta_hat trajectory, named: it moved, and moved alike
+        theta = compiled.signals[:, -6:]
+        assert np.ptp(theta, axis=0).max() > 0.1
+        np.testing.assert_allclose(theta, python.signals[:, -6:], rtol=1e-12, atol=1e-15)
+
+
+@pytest.mark.parametrize(
+    "settings",
+    [
+        ["engine.integrator=rk4", "duration_s=3.0"],  # 4 callbacks per step: one sample
+        ["engine.timestep_s=0.0005", "control_period_s=0.002", "duration_s=3.0"],  # 4 steps per sample
+        ["engine.noslip_iterations=1", "duration_s=5.0"],  # hard stiction
+        ["duration_s=5.0"],  # with a model effect (below): still native
+    ],
+    ids=["rk4", "substeps", "hard-stiction", "model-effect"],
+)
+def test_engine_variants_sample_once_per_period_on_both_paths(settings, monkeypatch):
+    scenario = apply_settings(SCENARIOS["p2p_fast"], settings)
+    if settings == ["duration_s=5.0"]:
+        scenario = scenario.replace(effects={"voltage_limit": {"volts": 4.0}})
+    python, compiled = both_paths(scenario, "arc", monkeypatch)
+    assert_same_run(python, compiled)
+    np.testing.assert_allclose(np.diff(compiled.t_s), scenario.control_period_s, atol=1e-12)
+    if scenario.effects:  # the lower amplifier limit is the engine's, and it was reached
+        assert np.max(np.abs(compiled.u_v)) == 4.0
+
+
+def test_a_diverging_run_stops_at_the_same_sample_with_the_same_reason(monkeypatch):
+    python, compiled = both_paths(SCENARIOS["sinusoid"], "lqr", monkeypatch)  # LQR-I limit-cycles out
+    assert compiled.diverged and "state left its sane range" in compiled.stop_reason
+    assert_same_run(python, compiled)
+
+
+def test_mj_forward_between_chunks_and_other_data_change_nothing():
+    scenario = SCENARIOS["paper"].replace(duration_s=2.0)
+    plain = run_scenario(scenario, "arc").result
+    plant, other = Plant(scenario.engine_plant, scenario.engine), Plant()
+    other.data.ctrl[:] = 0.25
+
+    def meddle(result, rows):  # a viewer's mj_forward, and another simulation stepping meanwhile
+        mujoco.mj_forward(plant.model, plant.data)
+        mujoco.mj_forward(plant.model, plant.data)
+        mujoco.mj_step(other.model, other.data, 3)
+
+    ctrl = build_controller(scenario, "arc")
+    sim = Simulation(plant, ctrl, scenario.reference, duration_s=2.0, progress=meddle)
+    meddled = sim.run()
+    assert sim.path == "native"
+    assert_same_run(plain, meddled, rtol=0.0)
+    assert other.data.ctrl[0] == 0.25  # the native callback never writes another model's ctrl
+
+
+def test_the_previous_callback_is_restored_and_the_controller_keeps_its_final_state():
+    def previous(model, data):
+        pass
+
+    scenario = SCENARIOS["paper"].replace(duration_s=1.0)
+    finals = {}
+    for path in (True, False):
+        plant, ctrl = Plant(scenario.engine_plant, scenario.engine), build_controller(scenario, "arc")
+        with control_callback(previous):
+            sim = Simulation(plant, ctrl, scenario.reference, duration_s=1.0, native=path)
+            sim.run()
+            assert mujoco.get_mjcb_control() is previous
+        finals[sim.path] = (list(ctrl.theta_hat), ctrl.xi)
+    assert finals["native"] == finals["python"]  # after the last sample's update, on both paths
+    assert finals["native"][0] != list(ctrl.bounds.initial)
+
+
+def test_ctrl_c_in_the_native_loop_keeps_every_finished_sample():
+    scenario = SCENARIOS["paper"]
+    plant, ctrl = Plant(scenario.engine_plant, scenario.engine), build_controller(scenario, "arc")
+
+    def interrupt(result, rows):
+        if rows >= 500:
+            raise KeyboardInterrupt
+
+    result = Simulation(plant, ctrl, scenario.reference, duration_s=5.0, progress=interrupt).run()
+    assert result.interrupted and result.samples == 500
+    assert result.stop_reason == "interrupted at t = 0.5000 s"
+    assert np.all(result.t_s[1:] > 0)
+
+
+def test_loop_effects_take_the_python_path_and_forcing_native_says_why(monkeypatch):
+    scenario = SCENARIOS["paper"].replace(duration_s=0.2, effects={"sensor_noise": {"std_m": 1e-6}})
+    assert run_scenario(scenario, "arc").result.extras["controller_path"] == "python"
+    plant, ctrl = Plant(), build_controller(scenario, "arc")
+    sim = Simulation(plant, ctrl, scenario.reference, duration_s=0.2, plant_forces=lambda t, x: (0.0, 0.0), native=True)
+    with pytest.raises(ConfigError, match="the native loop cannot run this simulation: loop effects"):
+        sim.run()
+
+
+def test_without_a_compiler_runs_fall_back_to_python(monkeypatch, tmp_path):
+    monkeypatch.setenv("FOSC_MJ_CACHE", str(tmp_path))  # nothing built here yet
+    monkeypatch.setenv("CC", str(tmp_path / "no-such-compiler"))
+    native.build.cache_clear()
+    try:
+        result = run_scenario(SCENARIOS["paper"].replace(duration_s=0.2), "pid").result
+        assert result.extras["controller_path"] == "python" and result.samples == 200
+        with pytest.raises(native.NativeUnavailable, match="could not build the native loop"):
+            native.build(("linear",))
+    finally:
+        native.build.cache_clear()
