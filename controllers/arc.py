@@ -170,33 +170,49 @@ class ArcController:
         values = self._kernel(*x, *th, *ref, *self._consts)
         return dict(zip(arc_derivation.OUTPUTS, values, strict=True))
 
-    def sample(self, t: float, x: State, ref: Reference, period_s: float) -> tuple[float, tuple[float, ...]]:
-        th = self.theta_hat
-        xi = self.xi
+    def rates(
+        self, x: State, ref: Reference, theta_hat, xi: float
+    ) -> tuple[float, tuple[float, ...], tuple[float, ...] | None, float]:
+        """At (x, ref, theta_hat, xi): the control u (V), the kernel outputs, Gamma tau (the
+        adaptation rate before projection; None for DRC) and xi_dot (m/s^2). `sample` steps them
+        over one control period; a continuous-time integrator (the scipy peer in `fosc_mj.bench`)
+        can integrate them as they are."""
         if xi:
             x = (x[0], x[1], x[2], x[3] - xi)
-        out = self._kernel(*x, *th, *ref, *self._consts)
-        (z1, z2, z3, z4, _a1, _a2a, _a2s, alpha2, _a3a, _a3s, alpha3, ua, us, u,
-         p21, p22, p23, p44, p45, p46) = out[:20]  # fmt: skip
+        out = self._kernel(*x, *theta_hat, *ref, *self._consts)
+        z2, z3, z4, u = out[1], out[2], out[3], out[13]
         g = self.gains
-        rate = g.anti_windup_rate_per_s
-        if rate > 0:
+        xi_rate = 0.0
+        aw = g.anti_windup_rate_per_s
+        if aw > 0:
             m = self.model
             limit = m.voltage_limit_v
             u += m.a2_n_s_per_m * xi / m.a1_n_per_v  # the back-EMF term must see the true x4
             excess = (limit if u > limit else -limit if u < -limit else u) - u
-            self.xi = xi + period_s * (-rate * xi + m.a1_n_per_v / m.m2_kg * excess)
-        v4 = 0.5 * (z1 * z1 + z2 * z2 + g.w3 * z3 * z3 + g.w4 * z4 * z4)
-        signals = (z1, z2, z3, z4, alpha2, alpha3, ua, us, v4, *th)
-        if self.adapt:
-            # tau = z2 phi2 + w4 z4 phi4 (eq. 30, weighted). "full" adds what x2's model error carries
-            # into z3_dot and z4_dot: phi2 (- w3 z3 da2/dx2 - w4 z4 da3/dx2).
-            c2 = z2
-            if g.adaptation == "full":
-                c2 -= g.w3 * z3 * out[_DA2_DX2] + g.w4 * z4 * out[_DA3_DX2]
-            gm, c4 = g.gamma, g.w4 * z4
-            rate = (gm[0] * c2 * p21, gm[1] * c2 * p22, gm[2] * c2 * p23,
-                    gm[3] * c4 * p44, gm[4] * c4 * p45, gm[5] * c4 * p46)  # fmt: skip
+            xi_rate = -aw * xi + m.a1_n_per_v / m.m2_kg * excess
+        if not self.adapt:
+            return u, out, None, xi_rate
+        # tau = z2 phi2 + w4 z4 phi4 (eq. 30, weighted). "full" adds what x2's model error carries
+        # into z3_dot and z4_dot: phi2 (- w3 z3 da2/dx2 - w4 z4 da3/dx2).
+        c2 = z2
+        if g.adaptation == "full":
+            c2 -= g.w3 * z3 * out[_DA2_DX2] + g.w4 * z4 * out[_DA3_DX2]
+        gm, c4 = g.gamma, g.w4 * z4
+        p21, p22, p23, p44, p45, p46 = out[14:20]
+        rate = (gm[0] * c2 * p21, gm[1] * c2 * p22, gm[2] * c2 * p23,
+                gm[3] * c4 * p44, gm[4] * c4 * p45, gm[5] * c4 * p46)  # fmt: skip
+        return u, out, rate, xi_rate
+
+    def sample(self, t: float, x: State, ref: Reference, period_s: float) -> tuple[float, tuple[float, ...]]:
+        th, xi = self.theta_hat, self.xi
+        u, out, rate, xi_rate = self.rates(x, ref, th, xi)
+        z1, z2, z3, z4 = out[:4]
+        if self.gains.anti_windup_rate_per_s > 0:
+            self.xi = xi + period_s * xi_rate
+        w3, w4 = self.gains.w3, self.gains.w4
+        v4 = 0.5 * (z1 * z1 + z2 * z2 + w3 * z3 * z3 + w4 * z4 * z4)
+        signals = (z1, z2, z3, z4, out[7], out[10], out[11], out[12], v4, *th)  # alpha2, alpha3, ua, us
+        if rate is not None:
             self.theta_hat = projected_step(th, rate, period_s, self.bounds.lower, self.bounds.upper)
         return u, signals
 

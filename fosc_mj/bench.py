@@ -11,15 +11,19 @@ import argparse
 import json
 import os
 import statistics
+import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
 
 import mujoco
+import numpy as np
 
 from fosc_mj.plant import Plant
 from fosc_mj.runner import run_scenario
-from fosc_mj.scenario import Scenario
+from fosc_mj.scenario import Scenario, build_controller
+from fosc_mj.simulation import Simulation
 
 
 def _median_time(fn, repeats: int) -> float:
@@ -35,7 +39,7 @@ def measure(duration_s: float, repeats: int) -> dict[str, float]:
     scenario = Scenario().replace(duration_s=duration_s)
     workdir = Path(tempfile.mkdtemp(prefix="fosc-mj-bench-"))
     rrd = workdir / "bench.rrd"
-    run_scenario(scenario).save_recording(rrd)  # warm-up: kernel cache, rerun's first use
+    run_scenario(scenario).save_recording(rrd)  # warm-up: kernel and native caches, rerun's first use
     unrecorded = _median_time(lambda: run_scenario(scenario), repeats)
     recorded = _median_time(lambda: run_scenario(scenario).save_recording(rrd), repeats)
 
@@ -50,41 +54,76 @@ def measure(duration_s: float, repeats: int) -> dict[str, float]:
 
     streamed_s = _median_time(streamed, repeats)
 
-    plant = Plant(scenario.plant, scenario.engine)
+    # the loop itself (Simulation.run: callback, controller, buffers) against a bare mj_step of the
+    # same compiled model, with the motor driven so that the carts slide as in the closed loop
+    plant = Plant(scenario.engine_plant, scenario.engine)
     steps = round(duration_s / plant.model.opt.timestep)
 
     def bare():
         plant.reset()
+        plant.data.ctrl[plant.motor_index] = 1.0
         mujoco.mj_step(plant.model, plant.data, steps)
 
     bare_s = _median_time(bare, repeats)
+    loops = {}
+    for path in (True, False):
+        ctrl = build_controller(scenario, "arc")
+        sim = Simulation(plant, ctrl, scenario.reference, duration_s=duration_s, native=path)
+        loops[path] = statistics.median(sim.run().wall_time_s for _ in range(repeats))
+
+    from fosc_mj import scipy_peer
+
+    peer_repeats = 1 if duration_s < 1 else 3
+    peer_s = _median_time(lambda: scipy_peer.simulate(scenario, rtol=1e-3, atol=1e-6), peer_repeats)
+    peer = scipy_peer.simulate(scenario, rtol=1e-3, atol=1e-6)
+    ours = run_scenario(scenario).metrics
 
     from fosc_mj import stress
 
     axes = [stress.parse_axis("mismatch.coulomb_cart1_n=0.8:1.2")]
-    n_runs = 2 * max(2, repeats)
+    n_runs = 8 * max(2, repeats)
     serial_s = _median_time(lambda: stress.sweep(scenario, axes, ("arc",), samples=n_runs, seed=0, workers=1), 1)
     workers = os.cpu_count() or 1
     parallel_s = _median_time(
         lambda: stress.sweep(scenario, axes, ("arc",), samples=n_runs, seed=0, workers=workers), 1
     )
-    closed_loop_s = _median_time(lambda: run_scenario(scenario), repeats)
+    cold_repeats = 1 if duration_s < 1 else 3
+    cold_s = _median_time(lambda: _cold_run(workdir, duration_s), cold_repeats)
+    save = ("--save", str(workdir / "cold.rrd"))
+    cold_save_s = _median_time(lambda: _cold_run(workdir, duration_s, *save), cold_repeats)
     return {
         "duration_s": duration_s,
         "repeats": repeats,
+        "closed_loop_over_bare_step": loops[True] / bare_s,
+        "python_loop_over_bare_step": loops[False] / bare_s,
+        "closed_loop_us_per_step": 1e6 * loops[True] / steps,
+        "python_loop_us_per_step": 1e6 * loops[False] / steps,
+        "bare_mj_step_us_per_step": 1e6 * bare_s / steps,
         "recorded_over_unrecorded": recorded / unrecorded,
         "streamed_save_over_unrecorded": streamed_s / unrecorded,
         "recording_size_bytes": rrd.stat().st_size,
         "unrecorded_run_s": unrecorded,
         "recorded_run_s": recorded,
-        "closed_loop_us_per_step": 1e6 * closed_loop_s / steps,
-        "bare_mj_step_us_per_step": 1e6 * bare_s / steps,
-        "closed_loop_over_bare_step": closed_loop_s / bare_s,
+        "scipy_solve_ivp_over_fosc_mj_run": peer_s / unrecorded,
+        "scipy_solve_ivp_run_s": peer_s,
+        "scipy_rhs_evaluations": peer.rhs_evaluations,
+        "scipy_e_rms_m": float(np.sqrt(np.mean(peer.tracking_error_m**2))),
+        "fosc_mj_e_rms_m": ours["e_rms_m"],
         "sweep_serial_runs_per_s": n_runs / serial_s,
         "sweep_parallel_runs_per_s": n_runs / parallel_s,
         "sweep_workers": workers,
         "sweep_scaling": serial_s / parallel_s,
+        "cold_fosc_mj_run_s": cold_s,
+        "cold_fosc_mj_run_save_s": cold_save_s,
+        "cli_run_save_over_cli_run": cold_save_s / cold_s,
     }
+
+
+def _cold_run(workdir: Path, duration_s: float, *extra: str) -> None:
+    """`fosc-mj run` in a fresh interpreter, imports included (the caches are warm)."""
+    cmd = [sys.executable, "-m", "fosc_mj", "run", "--quiet", "--duration-s", str(duration_s)]
+    cmd += ["--metrics", str(workdir / "cold.json"), *extra]
+    subprocess.run(cmd, check=True, capture_output=True, env=os.environ | {"RERUN_ANALYTICS": "0"})
 
 
 def main(argv: list[str] | None = None) -> int:
