@@ -96,10 +96,29 @@ EFFECTS = {
             "an unbounded rail: both carts hit end stops at +-range",
             {"range_m": Parameter(0.05, 1e-3, 1.0, "m")},
         ),
+        Effect(
+            "cart_collision",
+            "carts that pass through each other: cart 1 strikes cart 2 once y1 - y2 reaches the gap",
+            {"gap_m": Parameter(0.002, 1e-4, 0.1, "m")},
+        ),
+        Effect(
+            "asymmetric_friction",
+            "S_f(v) odd (the same friction both ways): a cart's Coulomb force is larger moving one way",
+            {"cart": Parameter(1, 1, 2, ""), "extra_n": Parameter(0.5, -3.0, 3.0, "N")},
+        ),
     )
 }
 
-INTEGER_PARAMETERS = {("hard_stiction", "noslip_iterations"), ("delay", "periods"), ("disturbance", "cart")}
+INTEGER_PARAMETERS = {
+    ("hard_stiction", "noslip_iterations"),
+    ("delay", "periods"),
+    ("disturbance", "cart"),
+    ("asymmetric_friction", "cart"),
+}
+# Smooth width of the direction switch of asymmetric_friction (m/s): plant forces must be continuous
+# in (t, x) (they act at every integrator stage); 1 mm/s is well below the moves' speeds.
+ASYMMETRY_WIDTH_M_PER_S = 1e-3
+BUMPER_RADIUS_M = 0.005
 
 
 def validate(effects: Mapping) -> dict[str, dict[str, float]]:
@@ -162,6 +181,22 @@ def edit_spec(spec: mujoco.MjSpec, effects: Mapping[str, Mapping[str, float]]) -
             j.range = [-r, r]
             j.limited = mujoco.mjtLimited.mjLIMITED_TRUE
             j.solref_limit = [0.005, 1.0]  # a stiff stop (MuJoCo's default 0.02 s lets a 6 V push sink ~1 mm)
+    if "cart_collision" in effects:
+        # Two massless bumpers, cart 1's front face against cart 2's back, `gap_m` apart at rest;
+        # an explicit contact pair (every other geom has contype 0). The spring acts on y2 - y1,
+        # not on the bodies' positions, so contact comes when y1 - y2 = gap.
+        gap, radius = effects["cart_collision"]["gap_m"], BUMPER_RADIUS_M
+        cart1, cart2 = spec.body("cart1"), spec.body("cart2")
+        face1 = spec.geom("cart1_box").size[0]
+        offset = cart2.pos[0] - cart1.pos[0]
+        sphere = mujoco.mjtGeom.mjGEOM_SPHERE
+        cart1.add_geom(name="bumper1", type=sphere, size=[radius, 0, 0], pos=[face1 + radius, 0, 0], mass=0.0)
+        pos2 = face1 + 3 * radius + gap - offset
+        cart2.add_geom(name="bumper2", type=sphere, size=[radius, 0, 0], pos=[pos2, 0, 0], mass=0.0)
+        pair = spec.add_pair(geomname1="bumper1", geomname2="bumper2")
+        pair.solref = [0.005, 1.0]  # stiff, critically damped: carts, not cushions
+        pair.condim = 1  # a frictionless strike along the rail
+        spec.option.disableflags &= ~int(mujoco.mjtDisableBit.mjDSBL_CONTACT)  # the MJCF turns contacts off
 
 
 @dataclass
@@ -210,14 +245,37 @@ class LoopEffects:
         return self._queue.popleft()
 
     def forces(self) -> Callable[[float, tuple], tuple[float, float]] | None:
-        if "disturbance" not in self.effects:
+        """Extra forces on the carts (N) as a function of (t, x), or None when there are none."""
+        parts = []
+        if "disturbance" in self.effects:
+            p = self.effects["disturbance"]
+            cart, amp, f, start = int(p["cart"]), p["amplitude_n"], p["frequency_hz"], p["start_s"]
+
+            def disturbance(t: float, x) -> tuple[int, float]:
+                value = 0.0 if t < start else amp * (math.sin(2 * math.pi * f * (t - start)) if f > 0 else 1.0)
+                return cart, value
+
+            parts.append(disturbance)
+        if "asymmetric_friction" in self.effects:
+            p = self.effects["asymmetric_friction"]
+            cart, extra = int(p["cart"]), p["extra_n"]
+            velocity = 1 if cart == 1 else 3
+
+            def asymmetry(t: float, x) -> tuple[int, float]:
+                # extra > 0: |extra| more friction moving forward (+x); extra < 0: moving backward
+                moving = math.tanh(math.copysign(1.0, extra) * x[velocity] / ASYMMETRY_WIDTH_M_PER_S)
+                return cart, -extra * max(0.0, moving)
+
+            parts.append(asymmetry)
+        if not parts:
             return None
-        p = self.effects["disturbance"]
-        cart, amp, f, start = int(p["cart"]), p["amplitude_n"], p["frequency_hz"], p["start_s"]
 
         def force(t: float, x) -> tuple[float, float]:
-            value = 0.0 if t < start else amp * (math.sin(2 * math.pi * f * (t - start)) if f > 0 else 1.0)
-            return (value, 0.0) if cart == 1 else (0.0, value)
+            total = [0.0, 0.0]
+            for part in parts:
+                cart, value = part(t, x)
+                total[cart - 1] += value
+            return total[0], total[1]
 
         return force
 

@@ -106,6 +106,26 @@ def test_end_stops_hold_the_carts_inside_their_range():
     assert np.max(x[:, 2]) > 0.0095  # the 40 mm move pressed the forced cart against its stop
 
 
+def test_cart_collision_stops_cart_1_at_the_gap_and_only_there():
+    free = run_scenario(with_effects(3.0)).result.x
+    hit = run_scenario(with_effects(3.0, cart_collision={"gap_m": 0.002})).result.x
+    assert np.max(free[:, 0] - free[:, 2]) > 0.005  # without it, cart 1 passes through cart 2
+    assert 0.002 < np.max(hit[:, 0] - hit[:, 2]) < 0.0025  # stiff contact: a fraction of a mm deep
+    quiet = free[:, 0] - free[:, 2] < 0.0015  # far from contact the two runs agree until the first strike
+    first = np.argmax(~quiet)
+    np.testing.assert_allclose(hit[:first], free[:first], atol=1e-12)
+
+
+def test_asymmetric_friction_resists_one_direction_only():
+    chosen = effects.validate({"asymmetric_friction": {"cart": 2, "extra_n": 0.4}})
+    force = effects.LoopEffects(chosen, 1e-3).forces()
+    forward, backward = force(0.0, (0, 0, 0, 0.1)), force(0.0, (0, 0, 0, -0.1))
+    assert forward == pytest.approx((0.0, -0.4)) and backward == (0.0, 0.0)
+    reverse = effects.LoopEffects(effects.validate({"asymmetric_friction": {"extra_n": -0.4}}), 1e-3).forces()
+    assert reverse(0.0, (0, -0.1, 0, 0)) == pytest.approx((0.4, 0.0)) and reverse(0.0, (0, 0.1, 0, 0)) == (0.0, 0.0)
+    assert force(0.0, (0, 0, 0, 0.0)) == (0.0, 0.0)  # continuous through v = 0 (a plant force, every stage)
+
+
 def test_effects_round_trip_through_the_scenario_document():
     s = apply_settings(PAPER, []).replace(effects={"motor_lag": {"time_constant_s": 0.02}, "delay": {}})
     back = from_dict(to_dict(s))
