@@ -141,7 +141,8 @@ def build_parser() -> argparse.ArgumentParser:
         epilog=(
             "examples:\n  fosc-mj stress --samples 20\n"
             "  fosc-mj stress paper --effect motor_lag.time_constant_s=0.001,0.01,0.03 --controllers arc,lqr\n"
-            "  fosc-mj stress --effect mismatch.coulomb_cart1_n=1:3 --samples 12 --out runs/friction --resume"
+            "  fosc-mj stress --effect mismatch.coulomb_cart1_n=1:3 --samples 12 --out runs/friction --resume\n"
+            "  fosc-mj stress --samples 200 --backend ray --address 10.0.0.5:6379 --format parquet"
         ),
         formatter_class=raw,
     )
@@ -151,9 +152,21 @@ def build_parser() -> argparse.ArgumentParser:
     )
     stress.add_argument("--samples", type=int, default=16, help="Monte-Carlo draws (default 16; grids use all points)")
     stress.add_argument("--controllers", default="arc,drc,lqr", help="comma list (default: arc,drc,lqr)")
-    stress.add_argument("--workers", type=int, help="processes (default: all cores)")
-    stress.add_argument("--out", default="runs/stress", metavar="DIR", help="output folder (default: runs/stress)")
+    stress.add_argument("--workers", type=int, help="processes, or Ray CPUs of a local cluster (default: all cores)")
+    stress.add_argument("--out", default=".", metavar="DIR", help="output folder (default: the current directory)")
     stress.add_argument("--resume", action="store_true", help="keep the rows of an earlier sweep in DIR, run the rest")
+    stress.add_argument(
+        "--format", choices=("csv", "parquet"), default="csv", help="the results table: stress_results.csv or .parquet"
+    )
+    stress.add_argument(
+        "--backend", choices=("process", "ray"), default="process", help="process pool here, or Ray (fosc-mj[ray])"
+    )
+    stress.add_argument("--address", metavar="HOST:PORT", help="a running Ray cluster (default: start a local one)")
+    stress.add_argument(
+        "--doubling",
+        action="store_true",
+        help="for each effect, the magnitude at which each controller's e_F doubles (a Markdown table)",
+    )
 
     sub.add_parser(
         "effects",
@@ -248,12 +261,16 @@ def cmd_stress(args: argparse.Namespace) -> int:
     from fosc_mj import compare, stress
 
     scenario = _scenario(args)
-    axes = [stress.parse_axis(a) for a in (args.axes or stress.DEFAULT_AXES)]
     controllers = compare.parse_controllers(args.controllers)
+    if args.doubling:
+        return _stress_doubling(args, scenario, controllers)
+    axes = [stress.parse_axis(a) for a in (args.axes or stress.DEFAULT_AXES)]
     if args.workers is not None and args.workers < 1:
         raise ConfigError(f"--workers {args.workers} is invalid; allowed: an integer >= 1")
     out = Path(args.out)
-    table = out / "stress_results.csv"
+    table = out / f"stress_results.{args.format}"
+    if args.address is not None and args.backend != "ray":
+        raise ConfigError(f"--address {args.address!r} needs --backend ray; allowed: --backend ray --address HOST:PORT")
     previous, done = stress.read_done(table) if args.resume else ([], set())
     rows: list[dict] = []
     start = time.perf_counter()
@@ -270,7 +287,7 @@ def cmd_stress(args: argparse.Namespace) -> int:
     try:
         stress.sweep(
             scenario, axes, controllers, samples=args.samples, seed=scenario.seed, workers=args.workers,
-            done=done, on_row=on_row,
+            done=done, on_row=on_row, backend=args.backend, address=args.address,
         )  # fmt: skip
     except KeyboardInterrupt:  # keep every finished row; --resume runs the rest
         interrupted = True
@@ -278,7 +295,7 @@ def cmd_stress(args: argparse.Namespace) -> int:
     if sys.stderr.isatty() and not args.quiet:
         sys.stderr.write("\r" + " " * 70 + "\r")
     all_rows = previous + rows
-    stress.write_table(all_rows, table)
+    stress.write_table(all_rows, table, axes)
     if interrupted:
         print(f"stopped: interrupted after {len(rows)} runs; {table} holds {len(all_rows)} (use --resume)")
         return _INTERRUPT_EXIT.get(_received_signal[0], 130)
@@ -296,6 +313,28 @@ def cmd_stress(args: argparse.Namespace) -> int:
                   f"{(e_f[-1] if e_f else float('nan')):.4f} mm")  # fmt: skip
         for path in (*figures, *worst):
             print(f"written: {path}")
+    return EXIT_OK
+
+
+def _stress_doubling(args: argparse.Namespace, scenario, controllers) -> int:
+    from pathlib import Path
+
+    from fosc_mj import stress
+
+    if args.axes:
+        raise ConfigError("--doubling sweeps its own grids (stress.DOUBLING_AXES); allowed: no --effect with it")
+    start = time.perf_counter()
+    axes, rows = stress.doubling_sweep(scenario, controllers, workers=args.workers)
+    table = stress.doubling_table(axes, _as_text(rows), controllers)
+    out = Path(args.out) / f"stress_doubling.{args.format}"
+    stress.write_table([{**r, "run": i} for i, r in enumerate(rows)], out)
+    if not args.quiet:
+        print(f"{len(rows)} runs in {time.perf_counter() - start:.1f} s; table: {out}")
+        print(f"\nmagnitude at which e_F doubles (scenario {scenario.name}):\n")
+        print("| effect axis | " + " | ".join(controllers) + " |")
+        print("|---" * (len(controllers) + 1) + "|")
+        for entry in table:
+            print(f"| `{entry['axis']}` | " + " | ".join(entry[c] for c in controllers) + " |")
     return EXIT_OK
 
 

@@ -73,6 +73,43 @@ def test_cli_sweep_writes_table_figures_worst_runs_and_resumes(tmp_path):
     assert again.stdout.startswith("2 runs in")  # only run 2 of each controller was missing
     rows = list(csv.DictReader(table.open()))
     assert sorted((int(r["run"]), r["controller"]) for r in rows) == [(i, c) for i in range(3) for c in ("arc", "drc")]
+    assert all(0.7 <= float(r["mismatch.spring_stiffness_n_per_m"]) <= 1.3 for r in rows)  # the axis, as a column
+
+
+def test_parquet_table_holds_the_same_rows_typed_and_resumes(tmp_path):
+    import pyarrow.parquet as pq
+
+    args = ["stress", "--effect", "delay.periods=1,3", "--duration-s", "0.3", "--controllers", "arc,lqr"]
+    args += ["--format", "parquet", "--out", "pq"]
+    first = fosc(*args, cwd=tmp_path)
+    assert first.returncode == 0, first.stderr
+    table = pq.read_table(tmp_path / "pq" / "stress_results.parquet")
+    assert table.num_rows == 4 and table.schema.field("e_final_max_m").type == "double"
+    assert table.schema.field("diverged").type == "bool" and table.column("delay.periods").to_pylist() == [1, 1, 3, 3]
+    direct = stress.sweep(BASE.replace(duration_s=0.3), [stress.parse_axis("delay.periods=1,3")], ("arc", "lqr"),
+                          samples=1, seed=BASE.seed, workers=1)  # fmt: skip
+    assert table.column("e_rms_m").to_pylist() == [r["e_rms_m"] for r in direct]
+    again = fosc(*args, "--resume", cwd=tmp_path)
+    assert again.returncode == 0 and again.stdout.startswith("0 runs in"), again.stderr
+    assert pq.read_table(tmp_path / "pq" / "stress_results.parquet").num_rows == 4
+
+
+def test_a_local_ray_cluster_gives_the_rows_of_the_process_pool():
+    pytest.importorskip("ray", reason="the fosc-mj[ray] extra (installed by make test)")
+    axes = [stress.parse_axis("mismatch.coulomb_cart1_n=0.8:1.5")]
+    pool = stress.sweep(BASE, axes, ("arc", "lqr"), samples=3, seed=4, workers=2)
+    ray = stress.sweep(BASE, axes, ("arc", "lqr"), samples=3, seed=4, workers=2, backend="ray")
+    strip = [{k: v for k, v in r.items() if k != "wall_time_s"} for r in pool]
+    assert strip == [{k: v for k, v in r.items() if k != "wall_time_s"} for r in ray]
+
+
+def test_a_ray_address_that_does_not_answer_is_one_line_and_nothing_runs(tmp_path):
+    result = fosc("stress", "--backend", "ray", "--address", "127.0.0.1:9", "--out", "x", cwd=tmp_path)
+    assert result.returncode == 2, result.stderr
+    assert "the Ray cluster at 127.0.0.1:9 does not answer" in result.stderr and "nothing ran" in result.stderr
+    assert len(result.stderr.strip().splitlines()) == 1 and not (tmp_path / "x" / "stress_results.csv").exists()
+    wrong = fosc("stress", "--address", "127.0.0.1:9", cwd=tmp_path)
+    assert wrong.returncode == 2 and "needs --backend ray" in wrong.stderr
 
 
 @pytest.mark.parametrize(
@@ -125,3 +162,29 @@ def test_the_soft_versus_hard_stiction_verdict_flips_for_lqr_and_not_for_arc():
     rows = stress.sweep(SCENARIOS["paper"], [axis], ("arc", "lqr"), samples=1, seed=0)
     verdict = {(r["controller"], r["run"]): r["e_final_max_m"] <= 1e-3 for r in rows}
     assert verdict == {("arc", 0): True, ("arc", 1): True, ("lqr", 0): True, ("lqr", 1): False}
+
+
+def test_doubling_interpolates_between_the_grid_points_that_bracket_twice_nominal():
+    axis = stress.parse_axis("motor_lag.time_constant_s=0.001,0.01,0.1")
+
+    def row(controller, point, e_f, diverged=False):
+        return {"controller": controller, "axis_values": repr(point), "error": "", "diverged": str(diverged),
+                "e_final_max_m": str(e_f)}  # fmt: skip
+
+    label = axis.label
+    rows = [row("arc", {}, 1.0), row("lqr", {}, 1.0), row("pid", {}, 1.0)]
+    rows += [row("arc", {label: 0.001}, 1.2), row("arc", {label: 0.01}, 1.6), row("arc", {label: 0.1}, 3.6)]
+    rows += [row("lqr", {label: 0.001}, 1.1), row("lqr", {label: 0.01}, 0.0, True), row("lqr", {label: 0.1}, 0.0, True)]
+    rows += [row("pid", {label: v}, 1.5) for v in (0.001, 0.01, 0.1)]
+    (entry,) = stress.doubling_table([axis], rows, ("arc", "lqr", "pid"))
+    assert entry["arc"] == f"{0.01 + (2.0 - 1.6) / (3.6 - 1.6) * 0.09:.3g}"  # 0.028
+    assert entry["lqr"] == "0.001-0.01 (diverges)" and entry["pid"] == "> 0.1"
+
+
+def test_cli_doubling_prints_a_row_for_every_effect_axis(tmp_path):
+    result = fosc("stress", "--doubling", "--duration-s", "1.0", "--controllers", "arc,lqr", "--out", "d", cwd=tmp_path)
+    assert result.returncode == 0, result.stderr
+    lines = [line for line in result.stdout.splitlines() if line.startswith("| `")]
+    assert [line.split("`")[1] for line in lines] == [text.split("=")[0] for text in stress.DOUBLING_AXES]
+    assert all(len(line.strip("|").split("|")) == 3 for line in lines)
+    assert (tmp_path / "d" / "stress_doubling.csv").is_file()
