@@ -41,18 +41,18 @@ def _tanh_robust(h2: float, h3: float, h4: float, small_signal_gain: float, w3: 
 # The project's ARC (README "Departures from the paper"): weighted V4, bounded tanh robust terms,
 # desired compensation. Tuned on the engine plant, soft and hard stiction alike (README "Tuning").
 PROJECT_ARC = ArcGains(
-    k1=30.0,
-    k2=30.0,
-    k3=40.0,
-    k4=30.0,
+    k1=35.0,
+    k2=40.0,
+    k3=80.0,
+    k4=50.0,
     w3=125.0,
     w4=1250.0,
-    gamma=(1.0, 150.0, 100.0, 1.0, 150.0, 100.0),
-    friction_sign_width_m_per_s=0.003,
+    gamma=(1.0, 100.0, 50.0, 1.0, 300.0, 200.0),
+    friction_sign_width_m_per_s=0.002,
     robust="tanh",
     compensation="desired",
-    anti_windup_rate_per_s=20.0,
-    **_tanh_robust(h2=1.0, h3=0.4, h4=3.0, small_signal_gain=40.0, w3=125.0, w4=1250.0),
+    anti_windup_rate_per_s=10.0,
+    **_tanh_robust(h2=3.0, h3=0.6, h4=2.0, small_signal_gain=80.0, w3=125.0, w4=1250.0),
 )
 
 # The paper's ARC as written: w3 = w4 = 1, state compensation, constant-gain robust terms.

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 
 from fosc_mj.model import EngineOptions
@@ -20,7 +21,13 @@ def soft():
 @pytest.fixture(scope="module")
 def hard():
     scenario = Scenario().replace(engine=EngineOptions(noslip_iterations=1))
-    return {name: run_scenario(scenario, name).metrics for name in ("arc", "lqr")}
+    runs = {name: run_scenario(scenario, name) for name in ("arc", "lqr")}
+    metrics = {name: run.metrics for name, run in runs.items()}
+    u = runs["arc"].result.u_v
+    saturated = np.abs(u) >= 6.0 - 1e-9
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], saturated.astype(int), [0]])))
+    metrics["arc_longest_saturation_s"] = float(np.max(edges[1::2] - edges[::2], initial=0)) * 1e-3
+    return metrics
 
 
 def test_arc_meets_the_precision_targets_on_the_default_experiment(soft):
@@ -39,9 +46,11 @@ def test_arc_beats_every_baseline_on_rms_and_final_error(soft, baseline):
 
 def test_arc_stays_precise_under_hard_stiction(soft, hard):
     arc = hard["arc"]
-    assert not arc["diverged"] and arc["saturation_fraction"] < 0.01  # no +-6 V limit cycle
+    # no +-6 V limit cycle (that saturates most of the time): the full 6 V only in bursts at reversals
+    assert not arc["diverged"] and arc["saturation_fraction"] < 0.05
+    assert hard["arc_longest_saturation_s"] < 0.1
     assert arc["e_final_max_m"] <= 0.3 * MM
-    assert arc["e_max_m"] <= 1.5 * MM  # the first move, while theta_hat climbs from zero
+    assert arc["e_max_m"] <= 1.0 * MM  # the whole run, the first move included (theta_hat from zero)
     assert arc["e_rms_m"] <= 1.2 * soft["arc"]["e_rms_m"]
     assert arc["e_final_max_m"] < hard["lqr"]["e_final_max_m"]
 
