@@ -288,4 +288,11 @@ def describe() -> str:
             for k, p in e.parameters.items()
         )
         lines.append(f"{e.name:14s} {params}\n{'':14s} breaks: {e.breaks}")
+    lines.append(
+        "\nBeside the effects, `fosc-mj stress` sweeps (and `--set` changes) the engine and the loop:\n"
+        "  engine.timestep_s (0, 0.01] s, engine.integrator = euler, implicit, implicitfast, rk4,\n"
+        "  engine.noslip_iterations [0, 100], scenario.control_period_s [1e-4, 0.05] s (the ZOH period;\n"
+        "  a sweep shrinks the timestep to divide it), mismatch.<plant parameter> (a factor, e.g.\n"
+        "  mismatch.coulomb_cart1_n=3: friction beyond the adaptation bounds)."
+    )
     return "\n".join(lines)

@@ -1,9 +1,11 @@
 """`fosc-mj stress`: grids or Monte-Carlo draws over effect magnitudes and parameter perturbations,
 for several controllers, in parallel over the machine's cores.
 
-An axis is `SECTION.KEY=RANGE`: SECTION is an effect name (`motor_lag.time_constant_s=0.001:0.05`)
-or `mismatch` (`mismatch.spring_stiffness_n_per_m=0.5:2`, a factor on the engine's plant). RANGE
-is `LOW:HIGH` (uniform draws, `--samples` of them) or `A,B,C` (a grid). Draws come from `--seed` in
+An axis is `SECTION.KEY=RANGE`: SECTION is an effect name (`motor_lag.time_constant_s=0.001:0.05`),
+`mismatch` (`mismatch.spring_stiffness_n_per_m=0.5:2`, a factor on the engine's plant), `engine`
+(`engine.timestep_s`, `engine.noslip_iterations`, `engine.integrator=euler,implicitfast,rk4`) or
+`scenario.control_period_s` (the ZOH period; the timestep is made to divide it). RANGE is
+`LOW:HIGH` (uniform draws, `--samples` of them) or `A,B,C` (a grid). Draws come from `--seed` in
 the parent process, so a sweep's table is the same whatever the worker count or backend. A run
 that diverges or raises is a row saying so; it never stops the sweep.
 
@@ -15,6 +17,7 @@ chosen by the file's suffix; each axis also gets its own numeric column.
 from __future__ import annotations
 
 import csv
+import dataclasses
 import math
 import os
 import socket
@@ -27,6 +30,7 @@ import numpy as np
 from fosc_mj.effects import EFFECTS
 from fosc_mj.errors import ConfigError, FoscError, unknown_name
 from fosc_mj.metrics import METRIC_KEYS
+from fosc_mj.model import INTEGRATORS, EngineOptions
 from fosc_mj.params import PlantParams
 from fosc_mj.scenario import Scenario
 
@@ -44,11 +48,20 @@ BACKENDS = ("process", "ray")
 TABLE_FORMATS = ("csv", "parquet")
 
 
+# Scenario settings a sweep may walk besides effects and mismatch: (low, high) or the allowed names
+SETTINGS = {
+    "engine.timestep_s": (1e-5, 0.01),
+    "engine.noslip_iterations": (0, 100),
+    "engine.integrator": tuple(INTEGRATORS),
+    "scenario.control_period_s": (1e-4, 0.05),
+}
+
+
 @dataclass(frozen=True)
 class Axis:
     section: str
     key: str
-    values: tuple[float, ...] | None  # a grid
+    values: tuple | None  # a grid (numbers, or names for engine.integrator)
     low: float | None = None  # or uniform draws in [low, high]
     high: float | None = None
 
@@ -62,7 +75,20 @@ def parse_axis(text: str) -> Axis:
     section, dot, key = name.strip().partition(".")
     if not sep or not dot or not spec:
         raise ConfigError(f"--effect {text!r} is invalid; allowed: SECTION.KEY=LOW:HIGH or SECTION.KEY=A,B,C")
-    if section == "mismatch":
+    if section in ("engine", "scenario"):
+        label = f"{section}.{key}"
+        if label not in SETTINGS:
+            known = [k.split(".", 1)[1] for k in SETTINGS if k.startswith(section)]
+            raise unknown_name(f"{section} setting", key, known)
+        allowed = SETTINGS[label]
+        if isinstance(allowed[0], str):
+            names = tuple(v.strip() for v in spec.split(","))
+            for name in names:
+                if name not in allowed:
+                    raise unknown_name(label.replace("engine.", ""), name, allowed)
+            return Axis(section, key, names)
+        low_allowed, high_allowed = allowed
+    elif section == "mismatch":
         if key not in PlantParams.field_names():
             raise unknown_name("mismatch parameter", key, PlantParams.field_names())
         low_allowed, high_allowed = 0.05, 20.0
@@ -72,7 +98,7 @@ def parse_axis(text: str) -> Axis:
             raise unknown_name(f"parameter of effect {section}", key, params)
         low_allowed, high_allowed = params[key].low, params[key].high
     else:
-        raise unknown_name("effect", section, [*EFFECTS, "mismatch"])
+        raise unknown_name("effect", section, [*EFFECTS, "mismatch", "engine", "scenario"])
     try:
         if ":" in spec:
             low, high = (float(v) for v in spec.split(":", 1))
@@ -107,16 +133,22 @@ def plan(axes: list[Axis], samples: int, seed: int) -> list[dict[str, float]]:
     return points
 
 
-def scenario_at(base: Scenario, point: dict[str, float]) -> Scenario:
+def scenario_at(base: Scenario, point: dict) -> Scenario:
     effects = {k: dict(v) for k, v in base.effects.items()}
     mismatch = dict(base.mismatch)
+    engine, changes = dataclasses.asdict(base.engine), {}
     for label, value in point.items():
         section, key = label.split(".", 1)
         if section == "mismatch":
             mismatch[key] = value
+        elif section == "engine":
+            engine[key] = int(value) if key == "noslip_iterations" else value
+        elif section == "scenario":  # the control period; the timestep shrinks to divide it
+            steps = max(1, math.ceil(value / engine["timestep_s"] - 1e-9))
+            changes["control_period_s"], engine["timestep_s"] = value, value / steps
         else:
             effects.setdefault(section, {})[key] = value
-    return base.replace(effects=effects, mismatch=mismatch)
+    return base.replace(effects=effects, mismatch=mismatch, engine=EngineOptions(**engine), **changes)
 
 
 def _one(job: tuple) -> dict:
@@ -283,6 +315,8 @@ def _typed(row: dict) -> dict:
             out[key] = None
         elif isinstance(value, bool) or value in ("True", "False"):
             out[key] = value is True or value == "True"
+        elif isinstance(value, str) and value in INTEGRATORS:  # a categorical axis
+            out[key] = value
         else:
             out[key] = float(value) if key != "run" and key != "steps" else int(float(value))
     return out
@@ -306,6 +340,8 @@ def summary_figures(rows: list[dict], axes: list[Axis], out: Path) -> list[Path]
                 if r["controller"] != controller:
                     continue
                 x = ast.literal_eval(r["axis_values"])[axis.label]
+                if isinstance(x, str):  # a named choice: plotted at its index in the axis
+                    x = axis.values.index(x)
                 bad = r["error"] != "" or str(r["diverged"]) == "True"
                 pts.append((x, ceiling if bad else float(r["e_final_max_m"]) * 1e3))
             pts.sort()
@@ -313,7 +349,10 @@ def summary_figures(rows: list[dict], axes: list[Axis], out: Path) -> list[Path]
         xs = np.array(sorted({x for _, xv, _ in lines for x in xv}))
         if xs.size:
             lines.append(("diverged (drawn here)", xs, np.full(xs.size, ceiling)))
-        panel = (f"e_F against {axis.label}", "e_F [mm]", lines, axis.label)
+        xlabel = axis.label
+        if axis.values and isinstance(axis.values[0], str):
+            xlabel += " (" + ", ".join(f"{i} = {v}" for i, v in enumerate(axis.values)) + ")"
+        panel = (f"e_F against {axis.label}", "e_F [mm]", lines, xlabel)
         paths.append(figures.plot_panels(out / f"stress_{axis.label}.png", [panel], title="stress sweep", markers=True))
     return paths
 

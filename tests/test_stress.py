@@ -188,3 +188,30 @@ def test_cli_doubling_prints_a_row_for_every_effect_axis(tmp_path):
     assert [line.split("`")[1] for line in lines] == [text.split("=")[0] for text in stress.DOUBLING_AXES]
     assert all(len(line.strip("|").split("|")) == 3 for line in lines)
     assert (tmp_path / "d" / "stress_doubling.csv").is_file()
+
+
+def test_engine_and_control_period_axes_reach_the_scenario():
+    integrator = stress.parse_axis("engine.integrator=euler,rk4")
+    period = stress.parse_axis("scenario.control_period_s=0.0005,0.002")
+    assert integrator.values == ("euler", "rk4")
+    points = stress.plan([integrator, period], 1, 0)
+    assert len(points) == 4
+    s = stress.scenario_at(BASE, {"engine.integrator": "rk4", "scenario.control_period_s": 0.0005})
+    assert s.engine.integrator == "rk4" and s.control_period_s == 0.0005 and s.engine.timestep_s == 0.0005
+    s = stress.scenario_at(BASE, {"scenario.control_period_s": 0.002, "engine.noslip_iterations": 2.0})
+    assert s.engine.timestep_s == 0.001 and s.engine.noslip_iterations == 2  # the period keeps 2 steps
+    rows = stress.sweep(BASE.replace(duration_s=0.2), [period], ("arc",), samples=1, seed=0, workers=1)
+    assert [r["steps"] for r in rows] == [400, 200] and all(not r["error"] for r in rows)
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        ("engine.integrator=rk5", "unknown integrator 'rk5'"),
+        ("engine.gravity=1:2", "unknown engine setting 'gravity'"),
+        ("scenario.control_period_s=0:0.01", "outside the allowed [0.0001, 0.05]"),
+    ],
+)
+def test_bad_engine_axes_are_one_line_errors(text, message):
+    with pytest.raises(ConfigError, match=message.replace("[", r"\[")):
+        stress.parse_axis(text)
