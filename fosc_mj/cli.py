@@ -8,6 +8,7 @@ import json
 import signal
 import sys
 import time
+import warnings
 
 from fosc_mj import metrics
 from fosc_mj.errors import ConfigError, FoscError
@@ -568,6 +569,10 @@ COMMANDS = {
 }
 
 
+def _one_line_warning(message, category, filename, lineno, line=None) -> str:
+    return f"fosc-mj: warning: {message}\n"
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
@@ -576,6 +581,7 @@ def main(argv: list[str] | None = None) -> int:
         return EXIT_OK
     if argv is None:  # the console script: SIGTERM behaves like Ctrl-C
         signal.signal(signal.SIGTERM, _terminate)
+    warnings.formatwarning = _one_line_warning
     try:
         return COMMANDS[args.command](args)
     except FoscError as exc:

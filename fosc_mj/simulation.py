@@ -12,6 +12,7 @@ from __future__ import annotations
 import ctypes
 import math
 import time
+import warnings
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass, field
@@ -230,6 +231,8 @@ class Simulation:
                 return native.build(kind)
             except native.NativeUnavailable as exc:
                 blockers.append(str(exc))
+                if not wanted:  # say so once: the Python loop is about 13x slower
+                    warnings.warn(f"{exc}; running the Python control loop instead", RuntimeWarning, stacklevel=3)
         if wanted:
             raise ConfigError(f"the native loop cannot run this simulation: {'; '.join(blockers)}")
         return None

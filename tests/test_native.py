@@ -189,7 +189,8 @@ def test_without_a_compiler_runs_fall_back_to_python(monkeypatch, tmp_path):
     monkeypatch.setenv("CC", str(tmp_path / "no-such-compiler"))
     native.build.cache_clear()
     try:
-        result = run_scenario(SCENARIOS["paper"].replace(duration_s=0.2), "pid").result
+        with pytest.warns(RuntimeWarning, match="running the Python control loop instead"):
+            result = run_scenario(SCENARIOS["paper"].replace(duration_s=0.2), "pid").result
         assert result.extras["controller_path"] == "python" and result.samples == 200
         with pytest.raises(native.NativeUnavailable, match="could not build the native loop"):
             native.build(("linear",))
