@@ -16,6 +16,7 @@ chosen by the file's suffix; each axis also gets its own numeric column.
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import dataclasses
 import math
@@ -182,29 +183,29 @@ def sweep(
     address: str | None = None,
 ) -> list[dict]:
     """Run every (point, controller) not in `done`; rows in a fixed order whatever `workers` is."""
-    if backend not in BACKENDS:
-        raise unknown_name("backend", backend, BACKENDS)
     points = plan(axes, samples, seed)
     jobs = [(i, base, p, c) for i, p in enumerate(points) for c in controllers if (i, c) not in done]
+    return run_jobs(jobs, workers=workers, on_row=on_row, backend=backend, address=address)
+
+
+def run_jobs(jobs: list[tuple], *, workers: int | None, on_row=None, backend: str = "process", address=None):
+    """`_one` over `jobs` (index, scenario, point, controller) on the backend; rows in job order."""
+    if backend not in BACKENDS:
+        raise unknown_name("backend", backend, BACKENDS)
     workers = workers or os.cpu_count() or 1
-    if backend == "ray":
-        results = _ray_map(jobs, address, workers)
-    elif workers == 1:
-        results = map(_one, jobs)
-    else:
-        results = None
     rows = []
-    if results is None:
-        with ProcessPoolExecutor(max_workers=workers) as pool:
-            for row in pool.map(_one, jobs, chunksize=1):
-                rows.append(row)
-                if on_row:
-                    on_row(row, len(rows), len(jobs))
-        return rows
-    for row in results:
-        rows.append(row)
-        if on_row:
-            on_row(row, len(rows), len(jobs))
+    with contextlib.ExitStack() as stack:
+        if backend == "ray":
+            results = _ray_map(jobs, address, workers)
+            stack.callback(results.close)  # shuts the local cluster down even if the caller stops early
+        elif workers == 1:
+            results = map(_one, jobs)
+        else:
+            results = stack.enter_context(ProcessPoolExecutor(max_workers=workers)).map(_one, jobs, chunksize=1)
+        for row in results:
+            rows.append(row)
+            if on_row:
+                on_row(row, len(rows), len(jobs))
     return rows
 
 
@@ -405,14 +406,7 @@ def doubling_sweep(base: Scenario, controllers: tuple[str, ...], *, workers: int
     jobs = [(0, base, {}, c) for c in controllers]
     for axis in axes:
         jobs += [(0, base, {axis.label: v}, c) for v in axis.values for c in controllers]
-    workers = workers or os.cpu_count() or 1
-    rows = []
-    with ProcessPoolExecutor(max_workers=workers) as pool:
-        for row in pool.map(_one, jobs, chunksize=1):
-            rows.append(row)
-            if on_row:
-                on_row(row, len(rows), len(jobs))
-    return axes, rows
+    return axes, run_jobs(jobs, workers=workers, on_row=on_row)
 
 
 def doubling_table(axes: list[Axis], rows: list[dict], controllers: tuple[str, ...]) -> list[dict]:

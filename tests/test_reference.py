@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from fosc_mj.controllers.reference import FilteredStep, MultiSine, PointToPoint, Sinusoid
+from fosc_mj.controllers.reference import FilteredStep, MultiSine, PointToPoint, Setpoint, Sinusoid, reference_table
 from fosc_mj.errors import ConfigError
 
 REFERENCES = [
@@ -71,3 +71,18 @@ def test_a_ramped_sinusoid_starts_at_rest_and_joins_the_plain_one():
     ref = Sinusoid(phase_rad=0.3, ramp_s=1.0)
     assert ref(0.0) == (0.0, 0.0, 0.0, 0.0, 0.0)
     assert ref(2.5) == Sinusoid(phase_rad=0.3)(2.5)
+
+
+@pytest.mark.parametrize(
+    "reference", [*REFERENCES, Setpoint(0.3), PointToPoint(0.04, 0.5, 0.5)], ids=lambda r: type(r).__name__
+)
+def test_the_table_the_compiled_loop_reads_equals_the_reference_bit_for_bit(reference):
+    """reference_table (vectorised, evaluated before a native run) against each scalar call: the
+    same bits, except that numpy's sin/cos may differ from libm's by an ulp on some CPUs."""
+    times = np.add.accumulate(np.concatenate([[0.0], np.full(13000, 1e-3)]))  # MuJoCo's clock
+    table = reference_table(reference, times)
+    scalar = np.array([reference(t) for t in times])
+    if isinstance(reference, (Sinusoid, MultiSine)):
+        np.testing.assert_allclose(table, scalar, rtol=0, atol=4e-16 * 16 * np.abs(scalar).max(axis=0))
+    else:
+        np.testing.assert_array_equal(table, scalar)
