@@ -83,6 +83,7 @@ def test_the_table_the_compiled_loop_reads_equals_the_reference_bit_for_bit(refe
     table = reference_table(reference, times)
     scalar = np.array([reference(t) for t in times])
     if isinstance(reference, (Sinusoid, MultiSine)):
-        np.testing.assert_allclose(table, scalar, rtol=0, atol=4e-16 * 16 * np.abs(scalar).max(axis=0))
+        ulps = np.abs(table - scalar) / (np.spacing(np.abs(scalar).max(axis=0)))  # per column's scale
+        assert ulps.max() <= 16
     else:
         np.testing.assert_array_equal(table, scalar)
