@@ -10,7 +10,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from fosc_mj import effects
+from fosc_mj import effects, stress
 from fosc_mj.errors import ConfigError
 from fosc_mj.plant import Plant
 from fosc_mj.runner import run_scenario
@@ -150,4 +150,7 @@ def test_bad_effects_are_one_line_errors(chosen, message):
 
 def test_effects_command_lists_every_effect():
     out = subprocess.run([sys.executable, "-m", "fosc_mj", "effects"], capture_output=True, text=True).stdout
-    assert [line.split()[0] for line in out.splitlines() if not line.startswith(" ")] == list(effects.EFFECTS)
+    catalog, settings = out.split("\n\n", 1)
+    assert [line.split()[0] for line in catalog.splitlines() if not line.startswith(" ")] == list(effects.EFFECTS)
+    for setting in stress.SETTINGS:  # what a sweep may walk besides the effects
+        assert setting in settings
