@@ -207,11 +207,20 @@ class Simulation:
         self._limit = plant.params.voltage_limit_v
         self._index, self._motor = plant.state_index, plant.motor_index
         self._previous = mujoco.get_mjcb_control()
+        self._reporting_s = 0.0
         self.path = "native" if lib is not None else "python"
         result.extras["controller_path"] = self.path
         if lib is not None:
             return self._run_native(lib, result)
         return self._run_python(result)
+
+    def _report(self, result: SimulationResult, rows: int) -> None:
+        """Call `progress`, keeping its time (a live stream's or a file's writes) out of wall_time_s."""
+        start = time.perf_counter()
+        try:
+            self.progress(result, rows)
+        finally:
+            self._reporting_s += time.perf_counter() - start
 
     def _native_library(self):
         """The compiled library for this run, or None for the Python path (see `native`)."""
@@ -252,7 +261,7 @@ class Simulation:
                         result.diverged, result.stop_reason = True, reason
                         break
                     if self.progress is not None and done % self.progress_every == 0:
-                        self.progress(result, done)
+                        self._report(result, done)
         except FoscError:
             raise
         except KeyboardInterrupt:  # Ctrl-C (or SIGTERM, mapped by the CLI): keep what was computed
@@ -268,7 +277,7 @@ class Simulation:
             raise fault from exc
         finally:
             self._armed = False
-            result.wall_time_s = time.perf_counter() - start
+            result.wall_time_s = time.perf_counter() - start - self._reporting_s
         self._truncate(result, done)
         return result
 
@@ -307,7 +316,7 @@ class Simulation:
                     if ctx.stop != native.STOP_NONE:
                         break
                     if self.progress is not None and done % self.progress_every == 0:
-                        self.progress(result, done)
+                        self._report(result, done)
         except KeyboardInterrupt:
             done = ctx.row
             result.interrupted = True
@@ -315,7 +324,7 @@ class Simulation:
         finally:
             lib.fosc_set_context(outer)
             native.write_back(ctx, self.controller)
-            result.wall_time_s = time.perf_counter() - start
+            result.wall_time_s = time.perf_counter() - start - self._reporting_s
         if ctx.stop != native.STOP_NONE:
             state = tuple(ctx.stop_x)
             result.diverged = True

@@ -124,3 +124,18 @@ def test_bad_simulation_settings_are_rejected(kwargs, message):
     args = dict(duration_s=1.0, control_period_s=1e-3) | kwargs
     with pytest.raises(ConfigError, match=message):
         Simulation(Plant(), ArcController(), PointToPoint(), **args)
+
+
+@pytest.mark.parametrize("native", [True, False], ids=["native", "python"])
+def test_wall_time_is_the_loop_alone_not_the_progress_callbacks(native):
+    import time
+
+    def slow(result, rows):  # a live stream or a file writer: 20 ms at each of 5 reports
+        time.sleep(0.02)
+
+    plant = Plant()
+    sim = Simulation(plant, ArcController(), PointToPoint(), duration_s=0.5, progress=slow, native=native)
+    result = sim.run()
+    quiet = Simulation(Plant(), ArcController(), PointToPoint(), duration_s=0.5, native=native).run()
+    assert sim.path == ("native" if native else "python")
+    assert result.wall_time_s < 0.05 + 3 * quiet.wall_time_s  # the 0.1 s of reporting is not in it
