@@ -83,12 +83,14 @@ EFFECTS = {
         ),
         Effect(
             "disturbance",
-            "Delta bounded and constant: an external force on a cart, a step (frequency 0) or a sinusoid",
+            "Delta bounded and constant: an external force on a cart, a step (frequency 0) or a sinusoid,"
+            " lasting duration_s (0: to the end; e.g. 0.01 s: an impulse of amplitude x duration N s)",
             {
                 "cart": Parameter(1, 1, 2, ""),
                 "amplitude_n": Parameter(0.5, -20.0, 20.0, "N"),
                 "frequency_hz": Parameter(0.0, 0.0, 50.0, "Hz"),
                 "start_s": Parameter(1.0, 0.0, 1e4, "s"),
+                "duration_s": Parameter(0.0, 0.0, 1e4, "s"),
             },
         ),
         Effect(
@@ -250,10 +252,12 @@ class LoopEffects:
         if "disturbance" in self.effects:
             p = self.effects["disturbance"]
             cart, amp, f, start = int(p["cart"]), p["amplitude_n"], p["frequency_hz"], p["start_s"]
+            end = start + p["duration_s"] if p["duration_s"] > 0 else math.inf
 
             def disturbance(t: float, x) -> tuple[int, float]:
-                value = 0.0 if t < start else amp * (math.sin(2 * math.pi * f * (t - start)) if f > 0 else 1.0)
-                return cart, value
+                if not start <= t < end:
+                    return cart, 0.0
+                return cart, amp * (math.sin(2 * math.pi * f * (t - start)) if f > 0 else 1.0)
 
             parts.append(disturbance)
         if "asymmetric_friction" in self.effects:

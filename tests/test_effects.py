@@ -99,6 +99,17 @@ def test_disturbance_steps_in_at_its_start_time():
     assert sine.forces()(0.25, None)[0] == pytest.approx(0.5)
 
 
+def test_an_impulse_disturbance_delivers_amplitude_times_duration():
+    chosen = {"disturbance": {"amplitude_n": 5.0, "start_s": 0.5, "duration_s": 0.01}}
+    force = effects.LoopEffects(effects.validate(chosen), 1e-3).forces()
+    assert force(0.499, None) == (0.0, 0.0) and force(0.505, None) == (5.0, 0.0) and force(0.511, None) == (0.0, 0.0)
+    base = run_scenario(with_effects(1.5)).result
+    kicked = run_scenario(with_effects(1.5, **chosen)).result
+    before = kicked.t_s < 0.5
+    np.testing.assert_array_equal(kicked.x[before], base.x[before])  # nothing before the kick
+    assert np.max(np.abs(kicked.tracking_error_m - base.tracking_error_m)) > 1e-5  # and a visible one after
+
+
 def test_end_stops_hold_the_carts_inside_their_range():
     run = run_scenario(with_effects(3.0, end_stops={"range_m": 0.01}))
     x = run.result.x
