@@ -307,14 +307,18 @@ class Simulation:
         ctx.sig_out = native.pointer(result.signals)
         chunk = self.progress_every if self.progress is not None else max(1, round(1.0 / self.control_period_s))
         outer = lib.fosc_set_context(ctypes.addressof(ctx))
-        done = 0
+        done = issued = 0  # periods sampled by the callback, periods stepped
         try:
             with control_callback(lib.fosc_control):
-                while done < n:
-                    mujoco.mj_step(model, data, min(chunk, n - done) * self.substeps)
+                while issued < n:
+                    periods = min(chunk, n - issued)
+                    mujoco.mj_step(model, data, periods * self.substeps)
+                    issued += periods
                     done = ctx.row
                     if ctx.stop != native.STOP_NONE:
                         break
+                    if done != issued:  # the callback missed a sample instant: never expected
+                        raise FoscError(f"the native loop sampled {done} of {issued} control periods")
                     if self.progress is not None and done % self.progress_every == 0:
                         self._report(result, done)
         except KeyboardInterrupt:
