@@ -139,13 +139,17 @@ def _fingerprint(kind: tuple[str, ...], cc: str) -> str:
 def build(kind: tuple[str, ...]) -> ctypes.CDLL:
     """The compiled library for `kind`, built on first use and cached on disk."""
     cc = _compiler()
-    path = cache_dir() / f"native_{'_'.join(kind)}_{_fingerprint(kind, cc)}.so"
+    name = f"native_{'_'.join(kind)}_{_fingerprint(kind, cc)}.so"
+    path = cache_dir() / name
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+    except OSError:  # a read-only home: build for this process only
+        path = Path(tempfile.mkdtemp(prefix="fosc-mj-native-")) / name
     if not path.is_file():
         include = Path(mujoco.__file__).parent / "include"
         if not (include / "mujoco" / "mujoco.h").is_file():
             raise NativeUnavailable(f"the mujoco package has no C headers at {include}")
         try:
-            path.parent.mkdir(parents=True, exist_ok=True)
             with tempfile.TemporaryDirectory(dir=path.parent) as tmp:
                 src = Path(tmp) / "loop.c"
                 src.write_text(source(kind))

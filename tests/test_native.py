@@ -196,3 +196,15 @@ def test_without_a_compiler_runs_fall_back_to_python(monkeypatch, tmp_path):
             native.build(("linear",))
     finally:
         native.build.cache_clear()
+
+
+def test_an_unwritable_cache_still_gets_a_native_loop(monkeypatch, tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("not a folder")
+    monkeypatch.setenv("FOSC_MJ_CACHE", str(blocker / "cache"))  # mkdir fails: a file is in the way
+    native.build.cache_clear()
+    try:
+        lib = native.build(("linear",))
+        assert "fosc-mj-native-" in lib._name
+    finally:
+        native.build.cache_clear()
