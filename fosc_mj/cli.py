@@ -553,7 +553,7 @@ def format_metrics(scenario: str, controller: str, m: dict) -> str:
         f"e_F (last {m['e_final_window_s']:g} s) {m['e_final_max_m'] * mm:.4f} mm, "
         f"RMS u {m['u_rms_v']:.3f} V, max u {m['u_max_v']:.3f} V, c_u {m['c_u']:.4f}, "
         f"saturated {100 * m['saturation_fraction']:.1f} %, theta_hat in bounds: {m['theta_hat_in_bounds']}, "
-        f"{m['steps']} steps in {m['wall_time_s']:.2f} s"
+        f"{m['steps']} steps in {m['wall_time_s']:.3g} s"
     )
 
 
