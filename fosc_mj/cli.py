@@ -263,6 +263,8 @@ def cmd_stress(args: argparse.Namespace) -> int:
 
     scenario = _scenario(args)
     controllers = compare.parse_controllers(args.controllers)
+    if args.address is not None and args.backend != "ray":
+        raise ConfigError(f"--address {args.address!r} needs --backend ray; allowed: --backend ray --address HOST:PORT")
     if args.doubling:
         return _stress_doubling(args, scenario, controllers)
     axes = [stress.parse_axis(a) for a in (args.axes or stress.DEFAULT_AXES)]
@@ -270,8 +272,6 @@ def cmd_stress(args: argparse.Namespace) -> int:
         raise ConfigError(f"--workers {args.workers} is invalid; allowed: an integer >= 1")
     out = Path(args.out)
     table = out / f"stress_results.{args.format}"
-    if args.address is not None and args.backend != "ray":
-        raise ConfigError(f"--address {args.address!r} needs --backend ray; allowed: --backend ray --address HOST:PORT")
     previous, done = stress.read_done(table) if args.resume else ([], set())
     rows: list[dict] = []
     start = time.perf_counter()
@@ -325,7 +325,9 @@ def _stress_doubling(args: argparse.Namespace, scenario, controllers) -> int:
     if args.axes:
         raise ConfigError("--doubling sweeps its own grids (stress.DOUBLING_AXES); allowed: no --effect with it")
     start = time.perf_counter()
-    axes, rows = stress.doubling_sweep(scenario, controllers, workers=args.workers)
+    axes, rows = stress.doubling_sweep(
+        scenario, controllers, workers=args.workers, backend=args.backend, address=args.address
+    )
     table = stress.doubling_table(axes, _as_text(rows), controllers)
     out = Path(args.out) / f"stress_doubling.{args.format}"
     stress.write_table([{**r, "run": i} for i, r in enumerate(rows)], out)

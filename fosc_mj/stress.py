@@ -400,13 +400,21 @@ DOUBLING_AXES = (
 )
 
 
-def doubling_sweep(base: Scenario, controllers: tuple[str, ...], *, workers: int | None = None, on_row=None):
+def doubling_sweep(
+    base: Scenario,
+    controllers: tuple[str, ...],
+    *,
+    workers: int | None = None,
+    on_row=None,
+    backend: str = "process",
+    address: str | None = None,
+):
     """Every axis of DOUBLING_AXES (one at a time) and the nominal run, for every controller."""
     axes = [parse_axis(text) for text in DOUBLING_AXES]
     jobs = [(0, base, {}, c) for c in controllers]
     for axis in axes:
         jobs += [(0, base, {axis.label: v}, c) for v in axis.values for c in controllers]
-    return axes, run_jobs(jobs, workers=workers, on_row=on_row)
+    return axes, run_jobs(jobs, workers=workers, on_row=on_row, backend=backend, address=address)
 
 
 def doubling_table(axes: list[Axis], rows: list[dict], controllers: tuple[str, ...]) -> list[dict]:
