@@ -74,8 +74,9 @@ def measure(duration_s: float, repeats: int) -> dict[str, float]:
     from fosc_mj import scipy_peer
 
     peer_repeats = 1 if duration_s < 1 else 3
-    peer_s = _median_time(lambda: scipy_peer.simulate(scenario, rtol=1e-3, atol=1e-6), peer_repeats)
-    peer = scipy_peer.simulate(scenario, rtol=1e-3, atol=1e-6)
+    peers = []  # the peer is deterministic: the timed runs' result is the one to report
+    peer_s = _median_time(lambda: peers.append(scipy_peer.simulate(scenario, rtol=1e-3, atol=1e-6)), peer_repeats)
+    peer = peers[-1]
     ours = run_scenario(scenario).metrics
 
     from fosc_mj import stress
