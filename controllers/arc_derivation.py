@@ -69,10 +69,11 @@ def arguments(robust: str) -> tuple[str, ...]:
 
 
 def source_fingerprint() -> str:
-    """Changes whenever this derivation changes, so a stale cache is never used."""
-    import sympy
+    """Changes whenever this derivation changes, so a stale cache is never used. Reads sympy's
+    version from its installed metadata: importing sympy costs 0.2 s of every cold run."""
+    from importlib.metadata import version
 
-    text = Path(__file__).read_bytes() + sympy.__version__.encode()
+    text = Path(__file__).read_bytes() + version("sympy").encode()
     return hashlib.sha256(text).hexdigest()[:16]
 
 

@@ -208,3 +208,31 @@ def test_an_unwritable_cache_still_gets_a_native_loop(monkeypatch, tmp_path):
         assert "fosc-mj-native-" in lib._name
     finally:
         native.build.cache_clear()
+
+
+def test_a_warm_run_never_imports_sympy():
+    """sympy only derives and prints kernels; with the caches warm it costs a cold run 0.2 s for nothing."""
+    import subprocess
+    import sys
+
+    short = SCENARIOS["paper"].replace(duration_s=0.05)
+    run_scenario(short)  # fills the kernel and native caches, as any earlier run would
+    code = (
+        "import sys\n"
+        "from fosc_mj.runner import run_scenario\n"
+        "from fosc_mj.scenario import SCENARIOS\n"
+        "run = run_scenario(SCENARIOS['paper'].replace(duration_s=0.05))\n"
+        "print(run.result.extras['controller_path'], 'sympy' in sys.modules)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    path, imported = out.stdout.split()
+    assert imported == "False", f"a warm {path} run imported sympy"
+
+
+def test_the_kernel_fingerprint_follows_the_sympy_version(monkeypatch):
+    import importlib.metadata
+
+    before = arc_derivation.source_fingerprint()
+    monkeypatch.setattr(importlib.metadata, "version", lambda name: "0.0-other")
+    assert arc_derivation.source_fingerprint() != before
