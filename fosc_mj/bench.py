@@ -53,6 +53,7 @@ def measure(duration_s: float, repeats: int) -> dict[str, float]:
         stream.finish(run.result, run.provenance(), theta_reference(scenario))
 
     streamed_s = _median_time(streamed, repeats)
+    floor_buffers_s, floor_blueprint_s = _rerun_floors(run_scenario(scenario).result, workdir, repeats)
 
     # the loop itself (Simulation.run: callback, controller, buffers) against a bare mj_step of the
     # same compiled model, with the motor driven so that the carts slide as in the closed loop
@@ -103,6 +104,8 @@ def measure(duration_s: float, repeats: int) -> dict[str, float]:
         "recorded_over_unrecorded": recorded / unrecorded,
         "streamed_save_over_unrecorded": streamed_s / unrecorded,
         "recording_size_bytes": rrd.stat().st_size,
+        "rerun_floor_buffers_over_unrecorded": 1 + floor_buffers_s / unrecorded,
+        "rerun_floor_blueprint_over_unrecorded": 1 + floor_blueprint_s / unrecorded,
         "unrecorded_run_s": unrecorded,
         "recorded_run_s": recorded,
         "scipy_solve_ivp_over_fosc_mj_run": peer_s / unrecorded,
@@ -120,6 +123,33 @@ def measure(duration_s: float, repeats: int) -> dict[str, float]:
     }
 
 
+def _rerun_floors(result, workdir: Path, repeats: int) -> tuple[float, float]:
+    """What rerun-sdk needs before any fosc-mj code (seconds): the run's raw buffers as one entity
+    through the SDK's most direct writer (`ChunkStore.write_rrd`: no stream, no blueprint, no
+    scene, no properties), and an empty recording that carries only the run's blueprint."""
+    import rerun as rr
+    from rerun.chunk import Chunk, ChunkStore
+
+    from fosc_mj.viz.blueprint import blueprint
+
+    buffers = np.column_stack([result.ref, result.x, result.u_v, result.u_command_v, result.signals])
+    index = [rr.TimeColumn("sim_time", duration=result.t_s)]
+
+    def raw_buffers():
+        chunk = Chunk.from_columns("/buffers", indexes=index, columns=rr.Scalars.columns(scalars=buffers))
+        ChunkStore.from_chunks([chunk]).write_rrd(workdir / "floor.rrd", application_id="fosc_mj", recording_id="f")
+
+    layout = blueprint(result.signal_names)
+
+    def blueprint_only():
+        rec = rr.RecordingStream("fosc_mj")
+        rec.save(workdir / "floor.rrd", default_blueprint=layout)
+        rec.flush()
+        rec.disconnect()
+
+    return _median_time(raw_buffers, repeats), _median_time(blueprint_only, repeats)
+
+
 def _cold_run(workdir: Path, duration_s: float, *extra: str) -> None:
     """`fosc-mj run` in a fresh interpreter, imports included (the caches are warm)."""
     cmd = [sys.executable, "-m", "fosc_mj", "run", "--quiet", "--duration-s", str(duration_s)]
@@ -133,8 +163,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--json", metavar="PATH", default="runs/bench.json", help="where to write the figures")
     args = parser.parse_args(argv)
     figures = measure(0.2, 1) if args.smoke else measure(20.0, 5)
+    width = max(map(len, figures))
     for key, value in figures.items():
-        print(f"{key:28s} {value:.4g}" if isinstance(value, float) else f"{key:28s} {value}")
+        print(f"{key:{width}s} {value:.4g}" if isinstance(value, float) else f"{key:{width}s} {value}")
     path = Path(args.json)
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(figures, indent=2) + "\n")
