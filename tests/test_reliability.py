@@ -91,6 +91,18 @@ def test_the_catalog_holds_at_least_25_distinct_bad_inputs():
     assert len(BAD_TOML) + len(BAD_ARGS) >= 25
 
 
+@pytest.mark.parametrize("damage", ["truncated", "not_rrd", "empty"])
+def test_a_damaged_recording_gets_one_line_naming_the_file_and_the_damage(tmp_path, damage):
+    good = run_scenario(SCENARIOS["paper"].replace(duration_s=0.2)).save_recording(tmp_path / "good.rrd")
+    data = good.read_bytes()
+    path = tmp_path / f"{damage}.rrd"
+    path.write_bytes({"truncated": data[: len(data) // 2], "not_rrd": b"PK\x03\x04" + data[4:], "empty": b""}[damage])
+    for command in (("run", "--from-recording", str(path)), ("plot", str(path))):
+        line = assert_one_line_error(fosc(*command))
+        assert f"recording '{path}' is not a valid .rrd (" in line, line
+        assert "warning" not in line
+
+
 def test_a_recording_from_another_program_is_refused(tmp_path):
     import rerun as rr
 

@@ -1,13 +1,15 @@
 """Read a fosc-mj recording back: its properties and its time series, exactly as written.
 
-Uses rerun-sdk's catalog server on 127.0.0.1 only (a random free port, for the duration of the
-read); nothing is served beyond this process.
+Reads the file's chunks with rerun-sdk's `RrdReader` (no server, no dataframe engine): the
+properties are the static chunks under `/__properties/<group>`, a series is the `Scalars` column of
+an entity's chunks on the `sim_time` timeline.
 """
 
 from __future__ import annotations
 
 import json
 import os
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -15,6 +17,8 @@ import numpy as np
 from fosc_mj.errors import ConfigError
 
 TIMELINE = "sim_time"
+PROPERTIES = "/__properties"
+SCALARS = "Scalars:scalars"
 
 
 class Recording:
@@ -39,40 +43,56 @@ def read(path: str | Path, entities: list[str] | None = None) -> Recording:
     if not path.is_file():
         raise ConfigError(f"recording {str(path)!r} does not exist; allowed: a .rrd file")
     os.environ.setdefault("RERUN_ANALYTICS", "0")
-    os.environ.setdefault("RUST_LOG", "error")  # the server's own warnings would break one-line errors
-    from rerun.server import Server
+    from rerun.chunk import RrdReader
 
+    wanted = set(entities or [])
+    properties: dict[str, object] = {}
+    pieces: dict[str, list[tuple[np.ndarray, np.ndarray]]] = {}
     try:
-        with Server(host="127.0.0.1", datasets={"runs": [str(path)]}) as server:
-            dataset = server.client().get_dataset("runs")
-            meta = dataset.segment_table().to_pandas()
-            if meta.empty:
-                raise ConfigError(f"recording {str(path)!r} is not a valid .rrd; allowed: a file written by Rerun")
-            properties = {
-                column.removeprefix("property:"): _scalar(meta.iloc[0][column])
-                for column in meta.columns
-                if column.startswith("property:")
-            }
-            series = {}
-            for entity in entities or []:
-                frame = dataset.filter_contents([entity]).reader(index=TIMELINE).to_pandas()
-                column = f"{entity}:Scalars:scalars"
-                if column not in frame:
-                    continue
-                frame = frame[frame[column].notna()].sort_values(TIMELINE)
-                t = frame[TIMELINE].to_numpy().astype("timedelta64[ns]").astype(np.int64) / 1e9
-                series[entity] = (t, np.stack(frame[column].to_numpy()))
+        with warnings.catch_warnings():
+            warnings.filterwarnings("ignore", message="RRD file has no footer")  # a full scan reads it anyway
+            reader = RrdReader(path)
+        if not reader.recordings():
+            raise ConfigError(f"recording {str(path)!r} holds no recording; allowed: a .rrd written by fosc-mj")
+        for chunk in reader.stream(store=reader.recordings()[0]):
+            entity = chunk.entity_path
+            if entity == PROPERTIES or entity.startswith(PROPERTIES + "/"):
+                group = entity.removeprefix(PROPERTIES).strip("/")
+                batch = chunk.to_record_batch()
+                for field, column in zip(batch.schema, batch.columns, strict=True):
+                    if field.metadata and field.metadata.get(b"rerun:kind") == b"data":
+                        properties[f"{group}:{field.name}" if group else field.name] = _value(column[-1].as_py())
+            elif entity in wanted and not chunk.is_static:
+                batch = chunk.to_record_batch()
+                if SCALARS in batch.schema.names and TIMELINE in batch.schema.names:
+                    pieces.setdefault(entity, []).append(_rows(batch))
     except ConfigError:
         raise
-    except Exception as exc:  # a corrupt or foreign file
-        raise ConfigError(f"cannot read recording {str(path)!r}: {type(exc).__name__}; allowed: a valid .rrd") from None
+    except Exception as exc:  # a corrupt, truncated or foreign file: the SDK says which, in one line
+        reason = " ".join(str(exc).split()).split(f"{path}: ", 1)[-1] or type(exc).__name__
+        message = f"recording {str(path)!r} is not a valid .rrd ({reason}); allowed: a file written by Rerun"
+        raise ConfigError(message) from None
+    series = {}
+    for entity, parts in pieces.items():
+        t = np.concatenate([p[0] for p in parts])
+        values = np.concatenate([p[1] for p in parts])
+        order = np.argsort(t, kind="stable")
+        series[entity] = (t[order], values[order])
     return Recording(properties, series)
 
 
-def _scalar(value: object) -> object:
-    if isinstance(value, np.ndarray) and value.size == 1:
-        item = value.reshape(-1)[0]
-        return item.item() if hasattr(item, "item") else item
-    if isinstance(value, np.ndarray):
-        return value.tolist()
-    return value
+def _rows(batch) -> tuple[np.ndarray, np.ndarray]:
+    """(t_s, values (n, k)) of one chunk's scalar rows that hold data."""
+    column, time = batch.column(SCALARS), batch.column(TIMELINE)
+    keep = column.is_valid().to_numpy(zero_copy_only=False)
+    t_ns = time.cast("int64").to_numpy(zero_copy_only=False)[keep]
+    rows = column.filter(keep)
+    values = rows.flatten().to_numpy(zero_copy_only=False).reshape(len(rows), -1)
+    return t_ns / 1e9, values
+
+
+def _value(items: object) -> object:
+    """A property as written: one value, or a list of them."""
+    if isinstance(items, list) and len(items) == 1:
+        return items[0]
+    return items
