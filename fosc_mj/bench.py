@@ -42,6 +42,7 @@ def measure(duration_s: float, repeats: int) -> dict[str, float]:
     run_scenario(scenario).save_recording(rrd)  # warm-up: kernel and native caches, rerun's first use
     unrecorded = _median_time(lambda: run_scenario(scenario), repeats)
     recorded = _median_time(lambda: run_scenario(scenario).save_recording(rrd), repeats)
+    size = rrd.stat().st_size
 
     def streamed():  # what `fosc-mj run --save` does: write in chunks while the run goes
         from fosc_mj.cli import FILE_CHUNK_S
@@ -53,6 +54,7 @@ def measure(duration_s: float, repeats: int) -> dict[str, float]:
         stream.finish(run.result, run.provenance(), theta_reference(scenario))
 
     streamed_s = _median_time(streamed, repeats)
+    python_unrecorded, python_recorded = _python_path_recording(scenario, rrd, repeats)
     floor_buffers_s, floor_blueprint_s = _rerun_floors(run_scenario(scenario).result, workdir, repeats)
 
     # the loop itself (Simulation.run: callback, controller, buffers) against a bare mj_step of the
@@ -103,7 +105,8 @@ def measure(duration_s: float, repeats: int) -> dict[str, float]:
         "bare_mj_step_us_per_step": 1e6 * bare_s / steps,
         "recorded_over_unrecorded": recorded / unrecorded,
         "streamed_save_over_unrecorded": streamed_s / unrecorded,
-        "recording_size_bytes": rrd.stat().st_size,
+        "recording_size_bytes": size,
+        "python_path_recorded_over_unrecorded": python_recorded / python_unrecorded,
         "rerun_floor_buffers_over_unrecorded": 1 + floor_buffers_s / unrecorded,
         "rerun_floor_blueprint_over_unrecorded": 1 + floor_blueprint_s / unrecorded,
         "unrecorded_run_s": unrecorded,
@@ -121,6 +124,22 @@ def measure(duration_s: float, repeats: int) -> dict[str, float]:
         "cold_fosc_mj_run_save_s": cold_save_s,
         "cli_run_save_over_cli_run": cold_save_s / cold_s,
     }
+
+
+def _python_path_recording(scenario: Scenario, rrd: Path, repeats: int) -> tuple[float, float]:
+    """Unrecorded and recorded run (seconds) on the Python reference loop (FOSC_MJ_NATIVE=0): the
+    loop the 10 % recording budget was first set against."""
+    previous = os.environ.get("FOSC_MJ_NATIVE")
+    os.environ["FOSC_MJ_NATIVE"] = "0"
+    try:
+        unrecorded = _median_time(lambda: run_scenario(scenario), repeats)
+        recorded = _median_time(lambda: run_scenario(scenario).save_recording(rrd), repeats)
+    finally:
+        if previous is None:
+            os.environ.pop("FOSC_MJ_NATIVE")
+        else:
+            os.environ["FOSC_MJ_NATIVE"] = previous
+    return unrecorded, recorded
 
 
 def _rerun_floors(result, workdir: Path, repeats: int) -> tuple[float, float]:

@@ -17,6 +17,7 @@ def test_bench_smoke_produces_every_figure(tmp_path):
         "recorded_over_unrecorded",
         "streamed_save_over_unrecorded",
         "recording_size_bytes",
+        "python_path_recorded_over_unrecorded",
         "rerun_floor_buffers_over_unrecorded",
         "rerun_floor_blueprint_over_unrecorded",
         "scipy_solve_ivp_over_fosc_mj_run",
