@@ -240,7 +240,7 @@ class Simulation:
                 return native.build(kind)
             except native.NativeUnavailable as exc:
                 blockers.append(str(exc))
-                if not wanted:  # say so once: the Python loop is about 13x slower
+                if not wanted:  # say so once: the Python loop is about 12x slower
                     warnings.warn(f"{exc}; running the Python control loop instead", RuntimeWarning, stacklevel=3)
         if wanted:
             raise ConfigError(f"the native loop cannot run this simulation: {'; '.join(blockers)}")
