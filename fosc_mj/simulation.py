@@ -222,6 +222,11 @@ class Simulation:
         finally:
             self._reporting_s += time.perf_counter() - start
 
+    def _interrupted(self, result: SimulationResult, done: int) -> None:
+        """Mark `result` as stopped by the user after `done` finished periods (both loops)."""
+        result.interrupted = True
+        result.stop_reason = f"interrupted at t = {done * self.control_period_s:.4f} s"
+
     def _native_library(self):
         """The compiled library for this run, or None for the Python path (see `native`)."""
         from fosc_mj import native
@@ -265,8 +270,7 @@ class Simulation:
         except FoscError:
             raise
         except KeyboardInterrupt:  # Ctrl-C (or SIGTERM, mapped by the CLI): keep what was computed
-            result.interrupted = True
-            result.stop_reason = f"interrupted at t = {done * self.control_period_s:.4f} s"
+            self._interrupted(result, done)
         except Exception as exc:  # raised inside the callback, out of mj_step
             self._truncate(result, done)
             result.stop_reason = f"the controller raised {type(exc).__name__} at t = {data.time:.4f} s"
@@ -323,8 +327,7 @@ class Simulation:
                         self._report(result, done)
         except KeyboardInterrupt:
             done = ctx.row
-            result.interrupted = True
-            result.stop_reason = f"interrupted at t = {done * self.control_period_s:.4f} s"
+            self._interrupted(result, done)
         finally:
             lib.fosc_set_context(outer)
             native.write_back(ctx, self.controller)
