@@ -39,7 +39,8 @@ def measure(duration_s: float, repeats: int) -> dict[str, float]:
     scenario = Scenario().replace(duration_s=duration_s)
     workdir = Path(tempfile.mkdtemp(prefix="fosc-mj-bench-"))
     rrd = workdir / "bench.rrd"
-    run_scenario(scenario).save_recording(rrd)  # warm-up: kernel and native caches, rerun's first use
+    baseline = run_scenario(scenario)  # warm-up: kernel and native caches; the run the floors write
+    baseline.save_recording(rrd)  # and rerun's first use
     unrecorded = _median_time(lambda: run_scenario(scenario), repeats)
     recorded = _median_time(lambda: run_scenario(scenario).save_recording(rrd), repeats)
     size = rrd.stat().st_size
@@ -55,7 +56,7 @@ def measure(duration_s: float, repeats: int) -> dict[str, float]:
 
     streamed_s = _median_time(streamed, repeats)
     python_unrecorded, python_recorded = _python_path_recording(scenario, rrd, repeats)
-    floor_buffers_s, floor_blueprint_s = _rerun_floors(run_scenario(scenario).result, workdir, repeats)
+    floor_buffers_s, floor_blueprint_s = _rerun_floors(baseline.result, workdir, repeats)
 
     # the loop itself (Simulation.run: callback, controller, buffers) against a bare mj_step of the
     # same compiled model, with the motor driven so that the carts slide as in the closed loop
@@ -80,7 +81,7 @@ def measure(duration_s: float, repeats: int) -> dict[str, float]:
     peers = []  # the peer is deterministic: the timed runs' result is the one to report
     peer_s = _median_time(lambda: peers.append(scipy_peer.simulate(scenario, rtol=1e-3, atol=1e-6)), peer_repeats)
     peer = peers[-1]
-    ours = run_scenario(scenario).metrics
+    ours = baseline.metrics
 
     from fosc_mj import stress
 
