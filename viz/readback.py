@@ -52,9 +52,10 @@ def read(path: str | Path, entities: list[str] | None = None) -> Recording:
         with warnings.catch_warnings():
             warnings.filterwarnings("ignore", message="RRD file has no footer")  # a full scan reads it anyway
             reader = RrdReader(path)
-        if not reader.recordings():
+        stores = reader.recordings()
+        if not stores:
             raise ConfigError(f"recording {str(path)!r} holds no recording; allowed: a .rrd written by fosc-mj")
-        for chunk in reader.stream(store=reader.recordings()[0]):
+        for chunk in reader.stream(store=stores[0]):
             entity = chunk.entity_path
             if entity == PROPERTIES or entity.startswith(PROPERTIES + "/"):
                 group = entity.removeprefix(PROPERTIES).strip("/")
