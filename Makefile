@@ -28,4 +28,4 @@ clean:
 	rm -rf $(VENV) build dist *.egg-info runs
 
 bench: $(STAMP)
-	$(BIN)/python -m fosc_mj.bench --json runs/bench.json
+	$(BIN)/python -m fosc_mj.study.bench --json runs/bench.json

@@ -175,7 +175,7 @@ class ArcController:
     ) -> tuple[float, tuple[float, ...], tuple[float, ...] | None, float]:
         """At (x, ref, theta_hat, xi): the control u (V), the kernel outputs, Gamma tau (the
         adaptation rate before projection; None for DRC) and xi_dot (m/s^2). `sample` steps them
-        over one control period; a continuous-time integrator (the scipy peer in `fosc_mj.bench`)
+        over one control period; a continuous-time integrator (the scipy peer in `fosc_mj.study.bench`)
         can integrate them as they are."""
         if xi:
             x = (x[0], x[1], x[2], x[3] - xi)

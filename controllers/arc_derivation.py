@@ -251,7 +251,7 @@ def generate_source(robust: str, compensation: str = "state") -> str:
 def generate_c_source(robust: str, compensation: str = "state") -> str:
     """C99 source of `static void arc_kernel(const double *a, double *o)`: the same expressions and
     the same common subexpressions as `generate_source`, `a` in the order of `arguments(robust)`,
-    `o` in the order of `OUTPUTS`. Compiled by `fosc_mj.native` into the native control callback."""
+    `o` in the order of `OUTPUTS`. Compiled by `fosc_mj.sim.native` into the native control callback."""
     import sympy as sp
     from sympy.printing.c import C99CodePrinter
 

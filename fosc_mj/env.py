@@ -30,8 +30,8 @@ from dm_control.suite import base  # noqa: E402
 from dm_env import specs  # noqa: E402
 
 from fosc_mj.errors import ConfigError  # noqa: E402
-from fosc_mj.model import load as load_model  # noqa: E402
-from fosc_mj.scenario import Scenario, apply_settings, build_controller, resolve  # noqa: E402
+from fosc_mj.plant.model import load as load_model  # noqa: E402
+from fosc_mj.study.scenario import Scenario, apply_settings, build_controller, resolve  # noqa: E402
 
 REWARD_SCALE_M = 1e-3
 

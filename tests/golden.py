@@ -35,7 +35,7 @@ def _metrics(run) -> dict:
 
 
 def _run(scenario, controller: str) -> dict:
-    from fosc_mj.runner import run_scenario
+    from fosc_mj.study.runner import run_scenario
 
     try:
         return _metrics(run_scenario(scenario, controller))
@@ -44,8 +44,8 @@ def _run(scenario, controller: str) -> dict:
 
 
 def runs() -> dict[str, dict]:
-    from fosc_mj.effects import EFFECTS
-    from fosc_mj.scenario import CONTROLLERS, SCENARIOS
+    from fosc_mj.plant.effects import EFFECTS
+    from fosc_mj.study.scenario import CONTROLLERS, SCENARIOS
 
     out: dict[str, dict] = {}
     for name, scenario in SCENARIOS.items():
@@ -61,8 +61,8 @@ def runs() -> dict[str, dict]:
 
 def recording_digests() -> dict[str, dict]:
     """SHA-256 of the times and the values of every series in one recording, and its row counts."""
-    from fosc_mj.runner import run_scenario
-    from fosc_mj.scenario import SCENARIOS
+    from fosc_mj.study.runner import run_scenario
+    from fosc_mj.study.scenario import SCENARIOS
     from fosc_mj.viz import readback
 
     run = run_scenario(SCENARIOS["paper"].replace(duration_s=RECORDED_DURATION_S))

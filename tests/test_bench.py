@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import json
 
-from fosc_mj import bench
+from fosc_mj.study import bench
 
 
 def test_bench_smoke_produces_every_figure(tmp_path):
@@ -36,9 +36,9 @@ def test_the_scipy_peer_is_the_same_closed_loop_to_its_accuracy():
     """The bench's solve_ivp peer must track like `fosc-mj run`, or the speed ratio compares unlike things."""
     import numpy as np
 
-    from fosc_mj import scipy_peer
-    from fosc_mj.runner import run_scenario
-    from fosc_mj.scenario import Scenario
+    from fosc_mj.sim import scipy_peer
+    from fosc_mj.study.runner import run_scenario
+    from fosc_mj.study.scenario import Scenario
 
     scenario = Scenario().replace(duration_s=3.0)
     peer = scipy_peer.simulate(scenario, rtol=1e-3, atol=1e-6)

@@ -10,7 +10,7 @@ from pathlib import Path
 import matplotlib.image
 import pytest
 
-from fosc_mj.demos import DEMOS, run_demo
+from fosc_mj.study.demos import DEMOS, run_demo
 from fosc_mj.viz import readback
 
 RERUN = Path(sys.executable).with_name("rerun")

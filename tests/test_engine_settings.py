@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 
 from fosc_mj.errors import ConfigError
-from fosc_mj.model import EngineOptions
-from fosc_mj.plant import Plant
-from fosc_mj.runner import run_scenario
-from fosc_mj.scenario import SCENARIOS
+from fosc_mj.plant.engine import Plant
+from fosc_mj.plant.model import EngineOptions
+from fosc_mj.study.runner import run_scenario
+from fosc_mj.study.scenario import SCENARIOS
 
 MUJOCO_DEFAULTS = dict(islands=True, solver_tolerance=1e-8)
 

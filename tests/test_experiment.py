@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from fosc_mj.model import EngineOptions
-from fosc_mj.runner import run_scenario
-from fosc_mj.scenario import Scenario
+from fosc_mj.plant.model import EngineOptions
+from fosc_mj.study.runner import run_scenario
+from fosc_mj.study.scenario import Scenario
 
 MM = 1e-3
 

@@ -13,8 +13,8 @@ import numpy as np
 import pytest
 import rerun as rr
 
-from fosc_mj.runner import run_scenario, theta_reference
-from fosc_mj.scenario import Scenario
+from fosc_mj.study.runner import run_scenario, theta_reference
+from fosc_mj.study.scenario import Scenario
 from fosc_mj.viz import readback
 from fosc_mj.viz.live import LiveSink, LiveStream
 

@@ -8,9 +8,9 @@ import math
 import numpy as np
 import pytest
 
-from fosc_mj import metrics
 from fosc_mj.errors import ConfigError
-from fosc_mj.simulation import SimulationResult
+from fosc_mj.sim import metrics
+from fosc_mj.sim.simulation import SimulationResult
 
 
 def synthetic(e, u, u_command=None, period=0.5) -> SimulationResult:

@@ -10,7 +10,7 @@ import pytest
 from scipy.linalg import expm
 
 from fosc_mj import ConfigError, EngineOptions, Plant, PlantParams, load, params_from_model
-from fosc_mj.model import default_model_path
+from fosc_mj.plant.model import default_model_path
 
 FRICTIONLESS = dict(coulomb_cart1_n=0.0, coulomb_cart2_n=0.0)
 

@@ -1,4 +1,4 @@
-"""The compiled loop (fosc_mj.native) against the Python reference path it replaces by default."""
+"""The compiled loop (fosc_mj.sim.native) against the Python reference path it replaces by default."""
 
 from __future__ import annotations
 
@@ -6,15 +6,15 @@ import mujoco
 import numpy as np
 import pytest
 
-from fosc_mj import native
 from fosc_mj.controllers import arc_derivation
 from fosc_mj.controllers.arc import ArcController, ArcGains
 from fosc_mj.controllers.arc_generated import load_kernel
 from fosc_mj.errors import ConfigError
-from fosc_mj.plant import Plant
-from fosc_mj.runner import run_scenario
-from fosc_mj.scenario import SCENARIOS, apply_settings, build_controller
-from fosc_mj.simulation import Simulation, control_callback
+from fosc_mj.plant.engine import Plant
+from fosc_mj.sim import native
+from fosc_mj.sim.simulation import Simulation, control_callback
+from fosc_mj.study.runner import run_scenario
+from fosc_mj.study.scenario import SCENARIOS, apply_settings, build_controller
 
 BUFFERS = ("t_s", "x", "ref", "u_command_v", "u_v", "signals")
 
@@ -219,8 +219,8 @@ def test_a_warm_run_never_imports_sympy():
     run_scenario(short)  # fills the kernel and native caches, as any earlier run would
     code = (
         "import sys\n"
-        "from fosc_mj.runner import run_scenario\n"
-        "from fosc_mj.scenario import SCENARIOS\n"
+        "from fosc_mj.study.runner import run_scenario\n"
+        "from fosc_mj.study.scenario import SCENARIOS\n"
         "run = run_scenario(SCENARIOS['paper'].replace(duration_s=0.05))\n"
         "print(run.result.extras['controller_path'], 'sympy' in sys.modules)\n"
     )

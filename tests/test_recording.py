@@ -13,8 +13,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from fosc_mj.runner import run_scenario
-from fosc_mj.scenario import Scenario
+from fosc_mj.study.runner import run_scenario
+from fosc_mj.study.scenario import Scenario
 from fosc_mj.viz import readback
 
 RERUN = Path(sys.executable).with_name("rerun")

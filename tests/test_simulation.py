@@ -10,7 +10,7 @@ from fosc_mj import EngineOptions, Plant
 from fosc_mj.controllers.arc import ArcController, ThetaBounds
 from fosc_mj.controllers.reference import PointToPoint
 from fosc_mj.errors import ConfigError
-from fosc_mj.simulation import ControllerFault, Simulation, control_callback
+from fosc_mj.sim.simulation import ControllerFault, Simulation, control_callback
 
 TRUE_THETA = (2.0, 0.0, 0.0, 3.0, 0.0, 0.0)  # the default plant's b1, b2 without friction
 

@@ -9,9 +9,9 @@ import sys
 
 import pytest
 
-from fosc_mj import stress
 from fosc_mj.errors import ConfigError
-from fosc_mj.scenario import SCENARIOS
+from fosc_mj.study import stress
+from fosc_mj.study.scenario import SCENARIOS
 
 BASE = SCENARIOS["paper"].replace(duration_s=0.5)
 
@@ -41,7 +41,7 @@ def test_serial_and_parallel_sweeps_give_identical_rows():
 
 
 def test_a_run_that_raises_is_a_row_and_the_sweep_goes_on(monkeypatch):
-    import fosc_mj.runner as runner
+    import fosc_mj.study.runner as runner
 
     real = runner.run_scenario
 

@@ -14,7 +14,7 @@ import numpy as np
 from fosc_mj import EngineOptions, Plant
 from fosc_mj.controllers.arc import ArcController, ArcGains, ThetaBounds
 from fosc_mj.controllers.reference import PointToPoint
-from fosc_mj.simulation import Simulation
+from fosc_mj.sim.simulation import Simulation
 
 WIDTH = 0.01  # m/s, the width of S_f in plant and controller alike
 FF = 1.034126  # N, the default Coulomb level of both carts

@@ -21,7 +21,7 @@ from urllib.parse import urlparse
 import rerun as rr
 
 from fosc_mj.errors import ConfigError
-from fosc_mj.simulation import SimulationResult
+from fosc_mj.sim.simulation import SimulationResult
 
 from . import recording
 from .blueprint import blueprint

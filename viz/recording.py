@@ -15,7 +15,7 @@ import numpy as np
 import rerun as rr
 
 from fosc_mj.errors import ConfigError
-from fosc_mj.simulation import SimulationResult
+from fosc_mj.sim.simulation import SimulationResult
 
 from .blueprint import blueprint
 

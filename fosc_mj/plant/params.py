@@ -1,7 +1,7 @@
 """Physical parameters of the floating-oscillator plant, each with its source.
 
-`PlantParams` is the single source of the numbers: `fosc_mj.model.load` writes them into the
-MJCF through `mujoco.MjSpec`, and `fosc_mj.model.params_from_model` reads them back.
+`PlantParams` is the single source of the numbers: `fosc_mj.plant.model.load` writes them into the
+MJCF through `mujoco.MjSpec`, and `fosc_mj.plant.model.params_from_model` reads them back.
 """
 
 from __future__ import annotations

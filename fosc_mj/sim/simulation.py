@@ -22,7 +22,7 @@ import numpy as np
 
 from fosc_mj.controllers.base import Controller, Reference, State
 from fosc_mj.errors import ConfigError, FoscError, require
-from fosc_mj.plant import Plant
+from fosc_mj.plant.engine import Plant
 
 # Beyond |y| > limit or |y'| > 10 limit / s the run is called diverged: the testbed's rail is ~1 m.
 DEFAULT_POSITION_LIMIT_M = 1.0
@@ -127,7 +127,7 @@ class Simulation:
         )
         self.plant, self.controller, self.reference = plant, controller, reference
         self.plant_forces = plant_forces
-        # loop effects (fosc_mj.effects.LoopEffects): what the controller measures, when u arrives
+        # loop effects (fosc_mj.plant.effects.LoopEffects): what the controller measures, when u arrives
         self.loop = loop
         self.initial_state = initial_state
         self.substeps = round(ratio)
@@ -140,7 +140,7 @@ class Simulation:
         self.progress_every = max(1, round(progress_every_s / self.control_period_s))
         self._armed = False
         self._row = 0
-        # native: True = the compiled loop (fosc_mj.native) or an error; False = the Python path;
+        # native: True = the compiled loop (fosc_mj.sim.native) or an error; False = the Python path;
         # None = compiled where it can serve this run (no loop effects or plant forces, a
         # controller it knows, a working compiler), else Python. `path` says which ran.
         self.native = native
@@ -229,7 +229,7 @@ class Simulation:
 
     def _native_library(self):
         """The compiled library for this run, or None for the Python path (see `native`)."""
-        from fosc_mj import native
+        from fosc_mj.sim import native
 
         wanted = self.native
         if wanted is False or (wanted is None and not native.enabled()):
@@ -287,8 +287,8 @@ class Simulation:
 
     def _run_native(self, lib, result: SimulationResult) -> SimulationResult:
         """The same loop with the callback in C: MuJoCo steps a whole chunk of periods per call."""
-        from fosc_mj import native
         from fosc_mj.controllers.reference import reference_table
+        from fosc_mj.sim import native
 
         model, data = self.plant.model, self.plant.data
         start = time.perf_counter()

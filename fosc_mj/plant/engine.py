@@ -5,8 +5,8 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-from fosc_mj.model import EngineOptions, load
-from fosc_mj.params import PlantParams
+from fosc_mj.plant.model import EngineOptions, load
+from fosc_mj.plant.params import PlantParams
 
 
 class Plant:

@@ -1,6 +1,6 @@
 """`make bench`: costs measured side by side in one process, printed as ratios and saved as JSON.
 
-    python -m fosc_mj.bench [--smoke] [--json PATH]
+    python -m fosc_mj.study.bench [--smoke] [--json PATH]
 
 --smoke runs tiny sizes (the test suite uses it so the script cannot rot); its numbers mean nothing.
 """
@@ -20,10 +20,10 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from fosc_mj.plant import Plant
-from fosc_mj.runner import run_scenario
-from fosc_mj.scenario import Scenario, build_controller
-from fosc_mj.simulation import Simulation
+from fosc_mj.plant.engine import Plant
+from fosc_mj.sim.simulation import Simulation
+from fosc_mj.study.runner import run_scenario
+from fosc_mj.study.scenario import Scenario, build_controller
 
 
 def _median_time(fn, repeats: int) -> float:
@@ -47,7 +47,7 @@ def measure(duration_s: float, repeats: int) -> dict[str, float]:
 
     def streamed():  # what `fosc-mj run --save` does: write in chunks while the run goes
         from fosc_mj.cli import FILE_CHUNK_S
-        from fosc_mj.runner import lyapunov_rate, theta_reference
+        from fosc_mj.study.runner import lyapunov_rate, theta_reference
         from fosc_mj.viz.live import LiveSink, LiveStream
 
         stream = LiveStream(LiveSink(save_path=str(rrd), chunk_s=FILE_CHUNK_S), lyapunov=lyapunov_rate(scenario, "arc"))
@@ -75,7 +75,7 @@ def measure(duration_s: float, repeats: int) -> dict[str, float]:
         sim = Simulation(plant, ctrl, scenario.reference, duration_s=duration_s, native=path)
         loops[path] = statistics.median(sim.run().wall_time_s for _ in range(repeats))
 
-    from fosc_mj import scipy_peer
+    from fosc_mj.sim import scipy_peer
 
     peer_repeats = 1 if duration_s < 1 else 3
     peers = []  # the peer is deterministic: the timed runs' result is the one to report
@@ -83,7 +83,7 @@ def measure(duration_s: float, repeats: int) -> dict[str, float]:
     peer = peers[-1]
     ours = baseline.metrics
 
-    from fosc_mj import stress
+    from fosc_mj.study import stress
 
     axes = [stress.parse_axis("mismatch.coulomb_cart1_n=0.8:1.2")]
     n_runs = 8 * max(2, repeats)
@@ -178,7 +178,7 @@ def _cold_run(workdir: Path, duration_s: float, *extra: str) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m fosc_mj.bench", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(prog="python -m fosc_mj.study.bench", description=__doc__.splitlines()[0])
     parser.add_argument("--smoke", action="store_true", help="tiny sizes, to check the script runs")
     parser.add_argument("--json", metavar="PATH", default="runs/bench.json", help="where to write the figures")
     args = parser.parse_args(argv)

@@ -10,10 +10,10 @@ import sys
 import time
 import warnings
 
-from fosc_mj import metrics
 from fosc_mj.errors import ConfigError, FoscError
-from fosc_mj.scenario import CONTROLLERS, SCENARIOS
-from fosc_mj.simulation import ControllerFault
+from fosc_mj.sim import metrics
+from fosc_mj.sim.simulation import ControllerFault
+from fosc_mj.study.scenario import CONTROLLERS, SCENARIOS
 
 EXIT_OK, EXIT_BAD_INPUT, EXIT_DIVERGED = 0, 2, 3
 _INTERRUPT_EXIT = {signal.SIGINT: 130, signal.SIGTERM: 143}
@@ -222,7 +222,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _scenario(args: argparse.Namespace):
-    from fosc_mj.scenario import apply_settings, resolve
+    from fosc_mj.study.scenario import apply_settings, resolve
 
     scenario = resolve(args.scenario)
     scenario = apply_settings(scenario, args.set)
@@ -259,7 +259,7 @@ def _parse_effects(items: list[str]) -> dict:
 def cmd_stress(args: argparse.Namespace) -> int:
     from pathlib import Path
 
-    from fosc_mj import compare, stress
+    from fosc_mj.study import compare, stress
 
     scenario = _scenario(args)
     controllers = compare.parse_controllers(args.controllers)
@@ -320,7 +320,7 @@ def cmd_stress(args: argparse.Namespace) -> int:
 def _stress_doubling(args: argparse.Namespace, scenario, controllers) -> int:
     from pathlib import Path
 
-    from fosc_mj import stress
+    from fosc_mj.study import stress
 
     if args.axes:
         raise ConfigError("--doubling sweeps its own grids (stress.DOUBLING_AXES); allowed: no --effect with it")
@@ -347,7 +347,7 @@ def _as_text(rows: list[dict]) -> list[dict]:
 
 
 def cmd_effects(args: argparse.Namespace) -> int:
-    from fosc_mj.effects import describe
+    from fosc_mj.plant.effects import describe
 
     print(describe())
     return EXIT_OK
@@ -389,10 +389,10 @@ def _chain(*callbacks):
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    from fosc_mj.runner import run_scenario
+    from fosc_mj.study.runner import run_scenario
 
     if args.from_recording:
-        from fosc_mj.scenario import from_dict
+        from fosc_mj.study.scenario import from_dict
         from fosc_mj.viz import readback
 
         recorded = readback.read(args.from_recording).scenario_json()
@@ -409,7 +409,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     args.plot = _output(args.plot, stem, ".png")
     streams = []
     if args.connect or args.serve_web or args.spawn or args.save:
-        from fosc_mj.runner import lyapunov_rate
+        from fosc_mj.study.runner import lyapunov_rate
         from fosc_mj.viz.live import LiveSink, LiveStream
 
         lyapunov = lyapunov_rate(scenario, scenario.controller)
@@ -428,7 +428,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         if bar is not None:
             bar.close()
     if streams:
-        from fosc_mj.runner import theta_reference
+        from fosc_mj.study.runner import theta_reference
 
         for stream in streams:
             stream.finish(run.result, run.provenance(), theta_reference(scenario))
@@ -453,7 +453,7 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 
 def cmd_compare(args: argparse.Namespace) -> int:
-    from fosc_mj import compare
+    from fosc_mj.study import compare
 
     scenario = _scenario(args)
     names = compare.parse_controllers(args.controllers)
@@ -504,14 +504,14 @@ def cmd_list(args: argparse.Namespace) -> int:
 
 
 def cmd_show(args: argparse.Namespace) -> int:
-    from fosc_mj.scenario import to_toml
+    from fosc_mj.study.scenario import to_toml
 
     print(to_toml(_scenario(args)), end="")
     return EXIT_OK
 
 
 def cmd_demo(args: argparse.Namespace) -> int:
-    from fosc_mj.demos import DEMOS, PassiveViewer, run_demo, summary_lines
+    from fosc_mj.study.demos import DEMOS, PassiveViewer, run_demo, summary_lines
 
     if args.list or not args.name:
         width = max(len(n) for n in DEMOS)

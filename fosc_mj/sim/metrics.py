@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from fosc_mj.errors import ConfigError
-from fosc_mj.simulation import SimulationResult
+from fosc_mj.sim.simulation import SimulationResult
 
 METRIC_KEYS = (
     "e_rms_m",

@@ -9,11 +9,12 @@ from pathlib import Path
 
 import mujoco
 
-from fosc_mj import __version__, metrics
+from fosc_mj import __version__
 from fosc_mj.errors import SimulationDiverged
-from fosc_mj.plant import Plant
-from fosc_mj.scenario import Scenario, build_controller, to_dict
-from fosc_mj.simulation import ControllerFault, Simulation, SimulationResult
+from fosc_mj.plant.engine import Plant
+from fosc_mj.sim import metrics
+from fosc_mj.sim.simulation import ControllerFault, Simulation, SimulationResult
+from fosc_mj.study.scenario import Scenario, build_controller, to_dict
 
 
 @dataclass
@@ -114,7 +115,7 @@ def run_scenario(
     A diverged run returns with `result.diverged` (the CLI's exit 3), or, with
     `raise_on_divergence`, raises `SimulationDiverged` naming the time and the state, its `run`
     holding the buffers up to that step."""
-    from fosc_mj import effects
+    from fosc_mj.plant import effects
 
     name = controller or scenario.controller
     edit = (lambda spec: effects.edit_spec(spec, scenario.effects)) if scenario.effects else None

@@ -15,7 +15,7 @@ import mujoco
 import numpy as np
 
 from fosc_mj.errors import ConfigError, require, unknown_name
-from fosc_mj.params import PlantParams
+from fosc_mj.plant.params import PlantParams
 
 MODEL_FILENAME = "floating_oscillator.xml"
 INTEGRATORS = {
@@ -135,7 +135,7 @@ def load(
     spec = load_spec(model_path)
     apply_params(spec, params)
     apply_engine(spec, engine or EngineOptions())
-    if edit is not None:  # e.g. fosc_mj.effects.edit_spec: effects that change the model itself
+    if edit is not None:  # e.g. fosc_mj.plant.effects.edit_spec: effects that change the model itself
         edit(spec)
     return compile_spec(spec)
 

@@ -9,11 +9,11 @@ from pathlib import Path
 
 import numpy as np
 
-from fosc_mj import compare
 from fosc_mj.errors import unknown_name
-from fosc_mj.model import EngineOptions
-from fosc_mj.runner import Run, run_scenario
-from fosc_mj.scenario import SCENARIOS, Scenario
+from fosc_mj.plant.model import EngineOptions
+from fosc_mj.study import compare
+from fosc_mj.study.runner import Run, run_scenario
+from fosc_mj.study.scenario import SCENARIOS, Scenario
 
 
 @dataclass(frozen=True)
@@ -242,7 +242,7 @@ class PassiveViewer:
         import mujoco
         import mujoco.viewer
 
-        from fosc_mj.model import load
+        from fosc_mj.plant.model import load
 
         self._mujoco = mujoco
         self.model = load()

@@ -28,12 +28,12 @@ from pathlib import Path
 
 import numpy as np
 
-from fosc_mj.effects import EFFECTS
 from fosc_mj.errors import ConfigError, FoscError, unknown_name
-from fosc_mj.metrics import METRIC_KEYS
-from fosc_mj.model import INTEGRATORS, EngineOptions
-from fosc_mj.params import PlantParams
-from fosc_mj.scenario import Scenario
+from fosc_mj.plant.effects import EFFECTS
+from fosc_mj.plant.model import INTEGRATORS, EngineOptions
+from fosc_mj.plant.params import PlantParams
+from fosc_mj.sim.metrics import METRIC_KEYS
+from fosc_mj.study.scenario import Scenario
 
 # The default sweep (no scenario, no axis): the paper's experiment over +-20 % on the plant's
 # masses, spring and Coulomb levels, the uncertainty a testbed's identification leaves.
@@ -153,7 +153,7 @@ def scenario_at(base: Scenario, point: dict) -> Scenario:
 
 
 def _one(job: tuple) -> dict:
-    from fosc_mj.runner import run_scenario
+    from fosc_mj.study.runner import run_scenario
 
     index, base, point, controller = job
     row = {"run": index, "controller": controller, "axis_values": repr(point), "error": ""}
@@ -362,7 +362,7 @@ def worst_recordings(base: Scenario, rows: list[dict], out: Path) -> list[Path]:
     """The .rrd of the worst run (largest e_F, diverged counting as worst) of each controller."""
     import ast
 
-    from fosc_mj.runner import run_scenario
+    from fosc_mj.study.runner import run_scenario
 
     paths = []
     for controller in sorted({r["controller"] for r in rows}):

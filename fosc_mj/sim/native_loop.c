@@ -1,4 +1,4 @@
-/* The native control loop of fosc_mj (see fosc_mj/native.py): a MuJoCo `mjcb_control` in C.
+/* The native control loop of fosc_mj (see fosc_mj/sim/native.py): a MuJoCo `mjcb_control` in C.
  *
  * It does what Simulation._callback does in Python, line for line, so that both paths give the
  * same numbers: take one sample per control period, read x from qpos/qvel, evaluate the
@@ -18,7 +18,7 @@ enum { KIND_ARC = 0, KIND_PID = 1, KIND_LQR = 2 };
 enum { STOP_NONE = 0, STOP_STATE = 1, STOP_CONTROL = 2, STOP_QACC = 3 };
 #define MAX_CONSTS 64
 
-/* Mirrored field by field by fosc_mj.native.Context (ctypes): keep the two in the same order. */
+/* Mirrored field by field by fosc_mj.sim.native.Context (ctypes): keep the two in the same order. */
 typedef struct {
   const void *data;       /* the mjData this run steps; any other mjData is left alone */
   int64_t rows, row;      /* samples to take, samples taken */
@@ -41,7 +41,7 @@ typedef struct {
 } fosc_ctx;
 
 #ifdef FOSC_ARC
-/*KERNEL*/  /* fosc_mj.native puts the A_ / O_ index enums and arc_kernel here */
+/*KERNEL*/  /* fosc_mj.sim.native puts the A_ / O_ index enums and arc_kernel here */
 
 /* ArcController.sample: the generated kernel, anti-windup, then theta_hat over one period. */
 static double arc_sample(fosc_ctx *c, const double *x_in, const double *r, double *sig) {

@@ -15,8 +15,8 @@ from fosc_mj.controllers.base import Controller, DesignModel
 from fosc_mj.controllers.linear import LqrController, LqrWeights, PidController, PidGains
 from fosc_mj.controllers.reference import FilteredStep, MultiSine, PointToPoint, Setpoint, Sinusoid
 from fosc_mj.errors import ConfigError, is_finite_number, is_number, require, unknown_name
-from fosc_mj.model import EngineOptions
-from fosc_mj.params import PlantParams
+from fosc_mj.plant.model import EngineOptions
+from fosc_mj.plant.params import PlantParams
 
 CONTROLLERS = ("arc", "drc", "pid", "lqr", "arc_paper")
 
@@ -94,7 +94,7 @@ class Scenario:
     settling_spec_s: float = 0.0
     # |y| beyond this (and |y'| beyond 10x it per second) stops the run as diverged
     divergence_limit_m: float = 1.0
-    # engine effects by name -> parameters (fosc_mj.effects; `fosc-mj effects` lists them)
+    # engine effects by name -> parameters (fosc_mj.plant.effects; `fosc-mj effects` lists them)
     effects: dict = field(default_factory=dict)
 
     def __post_init__(self) -> None:
@@ -131,7 +131,7 @@ class Scenario:
             self.divergence_limit_m,
             "a number > 0 m",
         )
-        from fosc_mj.effects import validate
+        from fosc_mj.plant.effects import validate
 
         object.__setattr__(self, "effects", validate(self.effects))
         for name in ("settling_band_m", "settling_spec_s"):

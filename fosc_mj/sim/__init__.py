@@ -1,0 +1,1 @@
+"""The simulation: the control loop (Python reference and compiled), its result and metrics."""

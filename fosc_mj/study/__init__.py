@@ -1,0 +1,1 @@
+"""Studies built on runs: scenarios and presets, the runner, comparisons, sweeps, demos, the bench."""
