@@ -21,8 +21,11 @@ demo: $(STAMP)
 test: $(STAMP)
 	$(BIN)/python -m pytest -q
 
+# import-linter checks the installed layout: controllers/ and viz/ staged under fosc_mj/ as the wheel maps them
 lint: $(STAMP)
 	$(BIN)/ruff check .
+	rm -rf build/lint && mkdir -p build/lint && cp -r fosc_mj build/lint/ && cp -r controllers viz models build/lint/fosc_mj/
+	cd build/lint && ../../$(BIN)/lint-imports ../../importlinter.ini
 
 clean:
 	rm -rf $(VENV) build dist *.egg-info runs
