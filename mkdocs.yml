@@ -1,0 +1,55 @@
+site_name: fosc-mj
+site_description: Bin Yao's adaptive robust control of the floating oscillator, validated in MuJoCo
+docs_dir: docs
+site_dir: site
+repo_name: fosc-mj
+
+theme:
+  name: material
+  features:
+    - navigation.sections
+    - content.code.copy
+  palette:
+    - scheme: default
+
+markdown_extensions:
+  - tables
+  - admonition
+  - toc:
+      permalink: true
+  - pymdownx.superfences
+
+plugins:
+  - search
+  # renders docs/tutorial.ipynb as it is committed; the test suite executes it (tests/test_tutorial.py)
+  - mkdocs-jupyter:
+      execute: false
+      include_source: true
+
+validation:
+  omitted_files: warn
+  absolute_links: warn
+  unrecognized_links: warn
+  anchors: warn
+
+nav:
+  - Home: index.md
+  - Commands and scenarios: usage.md
+  - Tutorial:
+      - From install to your first recording: getting-started.md
+      - The demos from Python (notebook): tutorial.ipynb
+  - The model:
+      - Plant: plant.md
+      - Controllers: controllers.md
+      - Tuning: tuning.md
+  - Results:
+      - Results: results.md
+      - Effects and stress: effects.md
+      - Theorem checks: theorems.md
+  - Using the runs:
+      - Recording: recording.md
+      - Environment: environment.md
+      - Performance: performance.md
+  - Architecture:
+      - Architecture: architecture.md
+      - Generated parts of the compiled loop: architecture-generated.md
