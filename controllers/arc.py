@@ -1,23 +1,31 @@
 """Bin Yao's adaptive robust controller (ARC) of Section III, and DRC (the same, not adapting).
 
-Each sample evaluates the generated kernel (eqs. 7-26, see `arc_derivation`), then advances
-theta_hat over the control period with tau = z2 phi2 + z4 phi4 (eq. 30) through the
-discontinuous projection (5)-(6). theta = (b1, Ff1, Delta1n, b2, Ff2, Delta2n) in SI units.
+Each sample evaluates the generated kernel (eqs. 7-26, see `arc_derivation`), then `formulas.arc_step`:
+anti-windup, V4, and theta_hat over the control period with tau = z2 phi2 + z4 phi4 (eq. 30)
+through the discontinuous projection (5)-(6). theta = (b1, Ff1, Delta1n, b2, Ff2, Delta2n) in SI units.
+
+Formula parameters are bound by name, the same rule as the compiled loop's (`fosc_mj.sim.native`):
+a parameter named like a kernel output takes that output, one named like a kernel argument takes
+that argument, the rest (xi, period_s, bounds, flags) come from the controller.
 """
 
 from __future__ import annotations
 
+import inspect
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 from fosc_mj.errors import is_finite_number as _finite
 from fosc_mj.errors import require
 
 from . import arc_derivation
+from .arc_derivation import OUT, OUTPUTS
 from .arc_generated import load_kernel
 from .base import DesignModel, Reference, State
-from .projection import projected_step
+from .formulas import arc_kernel_x4, arc_rates, arc_step
 
 THETA_NAMES = ("b1", "Ff1", "Delta1n", "b2", "Ff2", "Delta2n")
+KERNEL_SIGNALS = ("z1", "z2", "z3", "z4", "alpha2", "alpha3", "ua", "us")  # kernel outputs recorded
 ADAPTATION_FUNCTIONS = ("paper", "full")
 
 
@@ -140,25 +148,39 @@ class ArcController:
     bounds: ThetaBounds = field(default_factory=ThetaBounds)
     adapt: bool = True
 
-    signal_names = (
-        "z1", "z2", "z3", "z4", "alpha2", "alpha3", "ua", "us", "V4",
-        *(f"theta_hat_{n}" for n in THETA_NAMES),
-    )  # fmt: skip
+    signal_names = (*KERNEL_SIGNALS, "V4", *(f"theta_hat_{n}" for n in THETA_NAMES))
 
     def __post_init__(self) -> None:
         self.name = "arc" if self.adapt else "drc"
         g, m = self.gains, self.model
         self._kernel = load_kernel(g.robust, g.compensation)
-        consts = [m.m1_kg, m.m2_kg, m.k_n_per_m, m.a1_n_per_v, m.a2_n_s_per_m]
-        consts += [g.k1, g.k2, g.k3, g.k4, g.w3, g.w4, g.c_phi2, g.c_phi4, *g.gamma, g.friction_sign_width_m_per_s]
-        if g.robust == "linear":
-            consts += [g.ks2, g.ks3, g.ks4]
-        elif g.robust == "tanh":
-            consts += [g.eps2, g.eps3, g.eps4, g.h2, g.h3, g.h4]
-        else:
-            consts += [g.eps2, g.eps3, g.eps4, *self.bounds.width, g.delta1, g.delta2]
-        self._consts = tuple(consts)
+        values = {"m1": m.m1_kg, "m2": m.m2_kg, "k": m.k_n_per_m, "a1": m.a1_n_per_v, "a2": m.a2_n_s_per_m}
+        values.update((n, getattr(g, n)) for n in ("k1", "k2", "k3", "k4", "w3", "w4", "c_phi2", "c_phi4"))
+        values.update((f"g{i + 1}", v) for i, v in enumerate(g.gamma))
+        values["v_s"] = g.friction_sign_width_m_per_s
+        values.update((n, getattr(g, n)) for n in ("ks2", "ks3", "ks4", "eps2", "eps3", "eps4", "h2", "h3", "h4"))
+        values.update((f"thM{i + 1}", v) for i, v in enumerate(self.bounds.width))
+        values.update(delta1=g.delta1, delta2=g.delta2)
+        self._arguments = arc_derivation.arguments(g.robust)
+        self._consts = tuple(values[n] for n in self._arguments[len(_VARYING) :])  # the kernel's order
+        fixed = self.step_constants()
+        self._fixed = tuple(fixed.values())
+        pool = (*OUTPUTS, *self._arguments, "xi", "period_s", *fixed)
+        self._rate_slots, self._step_slots = _slots(arc_rates, pool), _slots(arc_step, pool)
         self.reset()
+
+    def step_constants(self) -> dict[str, float]:
+        """The parameters of `formulas.arc_step` that are neither kernel inputs or outputs nor state."""
+        g, lo, hi = self.gains, self.bounds.lower, self.bounds.upper
+        out = {
+            "limit_v": self.model.voltage_limit_v,
+            "aw_rate_per_s": g.anti_windup_rate_per_s,
+            "full": int(g.adaptation == "full"),
+            "adapt": int(self.adapt),
+        }
+        out.update((f"lo{i + 1}", v) for i, v in enumerate(lo))
+        out.update((f"hi{i + 1}", v) for i, v in enumerate(hi))
+        return out
 
     def reset(self) -> None:
         self.theta_hat = list(self.bounds.initial)
@@ -168,54 +190,59 @@ class ArcController:
         """Every quantity of the design at (x, ref, theta_hat), by name (see arc_derivation.OUTPUTS)."""
         th = self.theta_hat if theta_hat is None else theta_hat
         values = self._kernel(*x, *th, *ref, *self._consts)
-        return dict(zip(arc_derivation.OUTPUTS, values, strict=True))
+        return dict(zip(OUTPUTS, values, strict=True))
+
+    def _evaluate(self, x: State, ref: Reference, theta_hat, xi: float, period_s: float) -> tuple[tuple, tuple]:
+        """The kernel at (x, ref, theta_hat, xi), and the pool its formulas' arguments are bound from."""
+        args = (x[0], x[1], x[2], arc_kernel_x4(x[3], xi), *theta_hat, *ref, *self._consts)
+        out = self._kernel(*args)
+        return out, (*out, *args, xi, period_s, *self._fixed)
 
     def rates(
         self, x: State, ref: Reference, theta_hat, xi: float
     ) -> tuple[float, tuple[float, ...], tuple[float, ...] | None, float]:
         """At (x, ref, theta_hat, xi): the control u (V), the kernel outputs, Gamma tau (the
         adaptation rate before projection; None for DRC) and xi_dot (m/s^2). `sample` steps them
-        over one control period; a continuous-time integrator (the scipy peer in `fosc_mj.study.bench`)
+        over one control period; a continuous-time integrator (the scipy peer in `fosc_mj.sim.scipy_peer`)
         can integrate them as they are."""
-        if xi:
-            x = (x[0], x[1], x[2], x[3] - xi)
-        out = self._kernel(*x, *theta_hat, *ref, *self._consts)
-        z2, z3, z4, u = out[1], out[2], out[3], out[13]
-        g = self.gains
-        xi_rate = 0.0
-        aw = g.anti_windup_rate_per_s
-        if aw > 0:
-            m = self.model
-            limit = m.voltage_limit_v
-            u += m.a2_n_s_per_m * xi / m.a1_n_per_v  # the back-EMF term must see the true x4
-            excess = (limit if u > limit else -limit if u < -limit else u) - u
-            xi_rate = -aw * xi + m.a1_n_per_v / m.m2_kg * excess
-        if not self.adapt:
-            return u, out, None, xi_rate
-        # tau = z2 phi2 + w4 z4 phi4 (eq. 30, weighted). "full" adds what x2's model error carries
-        # into z3_dot and z4_dot: phi2 (- w3 z3 da2/dx2 - w4 z4 da3/dx2).
-        c2 = z2
-        if g.adaptation == "full":
-            c2 -= g.w3 * z3 * out[_DA2_DX2] + g.w4 * z4 * out[_DA3_DX2]
-        gm, c4 = g.gamma, g.w4 * z4
-        p21, p22, p23, p44, p45, p46 = out[14:20]
-        rate = (gm[0] * c2 * p21, gm[1] * c2 * p22, gm[2] * c2 * p23,
-                gm[3] * c4 * p44, gm[4] * c4 * p45, gm[5] * c4 * p46)  # fmt: skip
-        return u, out, rate, xi_rate
+        out, pool = self._evaluate(x, ref, theta_hat, xi, 0.0)
+        u, xi_rate, *rate = arc_rates(*[pool[i] for i in self._rate_slots])
+        return u, out, (tuple(rate) if self.adapt else None), xi_rate
 
     def sample(self, t: float, x: State, ref: Reference, period_s: float) -> tuple[float, tuple[float, ...]]:
-        th, xi = self.theta_hat, self.xi
-        u, out, rate, xi_rate = self.rates(x, ref, th, xi)
-        z1, z2, z3, z4 = out[:4]
-        if self.gains.anti_windup_rate_per_s > 0:
-            self.xi = xi + period_s * xi_rate
-        w3, w4 = self.gains.w3, self.gains.w4
-        v4 = 0.5 * (z1 * z1 + z2 * z2 + w3 * z3 * z3 + w4 * z4 * z4)
-        signals = (z1, z2, z3, z4, out[7], out[10], out[11], out[12], v4, *th)  # alpha2, alpha3, ua, us
-        if rate is not None:
-            self.theta_hat = projected_step(th, rate, period_s, self.bounds.lower, self.bounds.upper)
+        th = self.theta_hat
+        out, pool = self._evaluate(x, ref, th, self.xi, period_s)
+        u, self.xi, v4, *theta_next = arc_step(*[pool[i] for i in self._step_slots])
+        recorded = (*out, v4, *th)
+        signals = tuple(recorded[i] for i in _SIGNAL_SLOTS)
+        self.theta_hat = theta_next
         return u, signals
 
 
-_DA2_DX2 = arc_derivation.OUTPUTS.index("da2_dx2")
-_DA3_DX2 = arc_derivation.OUTPUTS.index("da3_dx2")
+_VARYING = arc_derivation.STATE + arc_derivation.THETA + arc_derivation.REFERENCE  # not constants
+
+
+def signal_sources() -> tuple[tuple[str, str], ...]:
+    """Where each of `ArcController.signal_names` comes from: ("kernel", output), ("step", "v4") (an
+    output of `formulas.arc_step`) or ("theta", "thN") (the kernel argument: theta_hat before the update)."""
+    out = []
+    for name in ArcController.signal_names:
+        if name in OUTPUTS:
+            out.append(("kernel", name))
+        elif name == "V4":
+            out.append(("step", "v4"))
+        else:
+            out.append(("theta", f"th{THETA_NAMES.index(name.removeprefix('theta_hat_')) + 1}"))
+    return tuple(out)
+
+
+def _slots(formula: Callable, pool: Sequence[str]) -> tuple[int, ...]:
+    """Where each parameter of `formula` sits in `pool` (its first occurrence: kernel outputs first)."""
+    return tuple(pool.index(name) for name in inspect.signature(formula).parameters)
+
+
+# signals from the pool (*kernel outputs, V4, *theta_hat before the update)
+_SIGNAL_SLOTS = tuple(
+    getattr(OUT, name) if kind == "kernel" else len(OUTPUTS) + (0 if kind == "step" else int(name[2:]))
+    for kind, name in signal_sources()
+)

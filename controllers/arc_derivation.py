@@ -35,6 +35,7 @@ from __future__ import annotations
 
 import hashlib
 from pathlib import Path
+from types import SimpleNamespace
 
 ROBUST_FORMS = ("linear", "tanh", "rigorous")
 COMPENSATIONS = ("state", "desired")
@@ -61,6 +62,9 @@ OUTPUTS = (
     "da3_dx1", "da3_dx2", "da3_dx3", "da3_dt",
     "da3_dth1", "da3_dth2", "da3_dth3", "da3_dth4", "da3_dth5", "da3_dth6",
 )  # fmt: skip
+
+# The kernel's outputs by name: out[OUT.u] is u (the C kernel's twin is the O_u enum, generated too).
+OUT = SimpleNamespace(**{name: i for i, name in enumerate(OUTPUTS)})
 
 
 def arguments(robust: str) -> tuple[str, ...]:

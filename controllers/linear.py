@@ -2,6 +2,7 @@
 
 Both add the flatness feed-forward of the frictionless design model (`feedforward`) and know the
 nominal viscous damping; neither compensates friction. Gains are tuned as stated in the README.
+The laws themselves are `formulas.pid_sample` and `formulas.lqr_sample` (the compiled loop's too).
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ from fosc_mj.errors import require
 
 from .base import DesignModel, Reference, State
 from .feedforward import FlatFeedforward
+from .formulas import lqr_sample, pid_sample
 
 
 @dataclass(frozen=True)
@@ -47,13 +49,11 @@ class PidController:
         self.integral = 0.0
 
     def sample(self, t: float, x: State, ref: Reference, period_s: float) -> tuple[float, tuple[float, ...]]:
-        _, u_ff = self._ff(ref)
-        e, e_dot = ref[0] - x[0], ref[1] - x[1]
         g = self.gains
-        u = u_ff + g.kp_v_per_m * e + g.ki_v_per_m_s * self.integral + g.kd_v_s_per_m * e_dot
-        signals = (e, self.integral, u_ff)
-        self.integral += period_s * e
-        return u, signals
+        gains = (g.kp_v_per_m, g.ki_v_per_m_s, g.kd_v_s_per_m)
+        out = pid_sample(*self._ff.constants, *gains, self.integral, period_s, *ref, x[0], x[1])
+        self.integral = out[1]
+        return out[0], out[2:]  # u, then (e, e_integral, u_ff) as signal_names
 
 
 @dataclass(frozen=True)
@@ -118,10 +118,6 @@ class LqrController:
         self.integral = 0.0
 
     def sample(self, t: float, x: State, ref: Reference, period_s: float) -> tuple[float, tuple[float, ...]]:
-        xd, u_ff = self._ff(ref)
-        K = self.gain
-        err = (x[0] - xd[0], x[1] - xd[1], x[2] - xd[2], x[3] - xd[3])
-        u = u_ff - (K[0] * err[0] + K[1] * err[1] + K[2] * err[2] + K[3] * err[3] + K[4] * self.integral)
-        signals = (err[0], self.integral, u_ff)
-        self.integral += period_s * err[0]
-        return u, signals
+        out = lqr_sample(*self._ff.constants, *self.gain, self.integral, period_s, *ref, *x)
+        self.integral = out[1]
+        return out[0], out[2:]  # u, then (z1, e_integral, u_ff) as signal_names

@@ -12,6 +12,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from fosc_mj.controllers.formulas import clamp, saturate
+from fosc_mj.controllers.projection import proj
 from fosc_mj.controllers.reference import reference_table
 from fosc_mj.study.scenario import Scenario, build_controller
 
@@ -48,17 +50,13 @@ def simulate(
 
     def rhs(t: float, y: np.ndarray) -> list[float]:
         x = (y[0], y[1], y[2], y[3])
-        theta = [min(h, max(lo_i, th)) for th, lo_i, h in zip(y[4:10], lo, hi, strict=True)]
+        theta = [clamp(th, lo_i, h) for th, lo_i, h in zip(y[4:10], lo, hi, strict=True)]
         u, _, rate, xi_rate = ctrl.rates(x, reference(t), theta, y[10])
-        v = limit if u > limit else -limit if u < -limit else u
+        v = saturate(u, limit)
         spring = k * (x[2] - x[0])
         acc1 = (spring - b1 * x[1] - f1 * np.tanh(x[1] / width) - d1) / m1
         acc2 = (a1 * v - a2 * x[3] - spring - b2 * x[3] - f2 * np.tanh(x[3] / width) - d2) / m2
-        # the projection (5): a rate that would push an estimate out through its bound is zeroed
-        theta_dot = [
-            0.0 if (th >= h and r > 0) or (th <= lo_i and r < 0) else r
-            for th, r, lo_i, h in zip(theta, rate or (0.0,) * 6, lo, hi, strict=True)
-        ]
+        theta_dot = proj(theta, rate or (0.0,) * 6, lo, hi)  # eq. (5), as the sampled controller's
         return [x[1], acc1, x[3], acc2, *theta_dot, xi_rate]
 
     n = max(1, round(scenario.duration_s / scenario.control_period_s))

@@ -1,0 +1,164 @@
+"""Every formula the sampled controllers evaluate around the generated ARC kernel, written once.
+
+The Python controllers call these functions directly; `fosc_mj.sim.formula_c` translates their
+syntax tree, operation for operation, into the C of the compiled loop. So the two paths run the
+same arithmetic in the same order and agree bit for bit (the C is built with -ffp-contract=off).
+
+The functions keep to what that printer knows: float arguments (`int` for flags), single
+assignments, + - * /, comparisons, and/or, conditional expressions, calls of the formulas above
+them, and a return of one expression or of a tuple of names (the names become the C output enum).
+No loops, no attribute access, no min/max (Python's min/max and C's ternaries disagree on NaN).
+
+theta = (b1, Ff1, Delta1n, b2, Ff2, Delta2n); all quantities in SI units (V, m, m/s, N, s).
+"""
+
+from __future__ import annotations
+
+
+def saturate(u: float, limit: float) -> float:
+    """sat(u) of the amplifier: u clipped to [-limit, limit]."""
+    return limit if u > limit else -limit if u < -limit else u
+
+
+def clamp(value: float, lower: float, upper: float) -> float:
+    """value held inside [lower, upper] (a NaN stays NaN)."""
+    above = lower if value < lower else value
+    return upper if upper <= above else above
+
+
+def proj_component(theta_hat: float, rate: float, lower: float, upper: float) -> float:
+    """Eq. (5) for one component: a rate that would push theta_hat out through a bound it sits on is zeroed."""
+    return 0.0 if (theta_hat >= upper and rate > 0.0) or (theta_hat <= lower and rate < 0.0) else rate
+
+
+def projected_component(theta_hat: float, rate: float, period_s: float, lower: float, upper: float) -> float:
+    """One control period of theta_hat_dot = Proj(Gamma tau) (eq. 6) by forward Euler; a step that
+    would cross a bound stops on it, so P1 holds exactly at every sample."""
+    step = proj_component(theta_hat, rate, lower, upper)
+    moved = theta_hat + period_s * step
+    return clamp(moved, lower, upper)
+
+
+def flat_feedforward(
+    m1: float, m2: float, k: float, a1: float, a2: float, b1: float, b2: float,
+    r0: float, r1: float, r2: float, r3: float, r4: float,
+) -> tuple[float, float, float, float, float]:  # fmt: skip
+    """Desired state (y1, y1', y2, y2') and voltage of the frictionless design model for a reference
+    r = (y_d, ..., y_d''''): y2 = y1 + (m1 y1'' + b1 y1')/k, u = (m2 y2'' + (a2 + b2) y2' + k (y2 - y1))/a1."""
+    xd1 = r0
+    xd2 = r1
+    xd3 = r0 + (m1 * r2 + b1 * r1) / k
+    xd4 = r1 + (m1 * r3 + b1 * r2) / k
+    q2 = r2 + (m1 * r4 + b1 * r3) / k
+    u_ff = (m2 * q2 + (a2 + b2) * xd4 + k * (xd3 - r0)) / a1
+    return xd1, xd2, xd3, xd4, u_ff
+
+
+def pid_sample(
+    m1: float, m2: float, k: float, a1: float, a2: float, b1: float, b2: float,
+    kp: float, ki: float, kd: float, integral: float, period_s: float,
+    r0: float, r1: float, r2: float, r3: float, r4: float, x1: float, x2: float,
+) -> tuple[float, float, float, float, float]:  # fmt: skip
+    """PID on y1 plus the flatness feed-forward: u = u_ff + kp e + ki int(e) + kd de/dt, e = y_d - y1.
+    Returns u, the integral one period on, then the signals (e, e_integral, u_ff) at this sample."""
+    xd1, xd2, xd3, xd4, u_ff = flat_feedforward(m1, m2, k, a1, a2, b1, b2, r0, r1, r2, r3, r4)
+    e = r0 - x1
+    e_dot = r1 - x2
+    u = u_ff + kp * e + ki * integral + kd * e_dot
+    e_integral = integral
+    integral_next = integral + period_s * e
+    return u, integral_next, e, e_integral, u_ff
+
+
+def lqr_sample(
+    m1: float, m2: float, k: float, a1: float, a2: float, b1: float, b2: float,
+    K1: float, K2: float, K3: float, K4: float, K5: float, integral: float, period_s: float,
+    r0: float, r1: float, r2: float, r3: float, r4: float, x1: float, x2: float, x3: float, x4: float,
+) -> tuple[float, float, float, float, float]:  # fmt: skip
+    """LQR with integral action about the flat desired state: u = u_ff - K (x - x_d, int(y1 - y_d)).
+    Returns u, the integral one period on, then the signals (z1, e_integral, u_ff) at this sample."""
+    xd1, xd2, xd3, xd4, u_ff = flat_feedforward(m1, m2, k, a1, a2, b1, b2, r0, r1, r2, r3, r4)
+    z1 = x1 - xd1
+    e2 = x2 - xd2
+    e3 = x3 - xd3
+    e4 = x4 - xd4
+    u = u_ff - (K1 * z1 + K2 * e2 + K3 * e3 + K4 * e4 + K5 * integral)
+    e_integral = integral
+    integral_next = integral + period_s * z1
+    return u, integral_next, z1, e_integral, u_ff
+
+
+def arc_kernel_x4(x4: float, xi: float) -> float:
+    """The velocity the ARC kernel sees: x4 - xi, so that z4 - xi drives feedback and adaptation."""
+    return x4 - xi if xi != 0.0 else x4
+
+
+def arc_rates(
+    u: float, z2: float, z3: float, z4: float, da2_dx2: float, da3_dx2: float,
+    phi2_1: float, phi2_2: float, phi2_3: float, phi4_4: float, phi4_5: float, phi4_6: float,
+    xi: float, a1: float, a2: float, m2: float, w3: float, w4: float,
+    g1: float, g2: float, g3: float, g4: float, g5: float, g6: float,
+    limit_v: float, aw_rate_per_s: float, full: int,
+) -> tuple[float, float, float, float, float, float, float, float]:  # fmt: skip
+    """At one point, from the kernel's outputs: the control u (V), xi_dot (m/s^2) and Gamma tau (the
+    adaptation rate before projection).
+
+    Anti-windup (aw_rate_per_s > 0): xi_dot = -c xi + (a1/m2)(sat(u) - u), and u gets back the
+    back-EMF term of the true x4. tau = z2 phi2 + w4 z4 phi4 (eq. 30, weighted); full = 1 adds what
+    x2's model error carries into z3_dot and z4_dot: phi2 (- w3 z3 da2/dx2 - w4 z4 da3/dx2)."""
+    u_true = u + a2 * xi / a1
+    excess = saturate(u_true, limit_v) - u_true
+    xi_dot = -aw_rate_per_s * xi + a1 / m2 * excess
+    u_out = u_true if aw_rate_per_s > 0.0 else u
+    xi_rate = xi_dot if aw_rate_per_s > 0.0 else 0.0
+    c2 = z2 - (w3 * z3 * da2_dx2 + w4 * z4 * da3_dx2) if full else z2
+    c4 = w4 * z4
+    rate1 = g1 * c2 * phi2_1
+    rate2 = g2 * c2 * phi2_2
+    rate3 = g3 * c2 * phi2_3
+    rate4 = g4 * c4 * phi4_4
+    rate5 = g5 * c4 * phi4_5
+    rate6 = g6 * c4 * phi4_6
+    return u_out, xi_rate, rate1, rate2, rate3, rate4, rate5, rate6
+
+
+def arc_step(
+    u: float, z1: float, z2: float, z3: float, z4: float, da2_dx2: float, da3_dx2: float,
+    phi2_1: float, phi2_2: float, phi2_3: float, phi4_4: float, phi4_5: float, phi4_6: float,
+    xi: float, a1: float, a2: float, m2: float, w3: float, w4: float,
+    g1: float, g2: float, g3: float, g4: float, g5: float, g6: float,
+    limit_v: float, aw_rate_per_s: float, full: int, adapt: int, period_s: float,
+    th1: float, th2: float, th3: float, th4: float, th5: float, th6: float,
+    lo1: float, lo2: float, lo3: float, lo4: float, lo5: float, lo6: float,
+    hi1: float, hi2: float, hi3: float, hi4: float, hi5: float, hi6: float,
+) -> tuple[float, float, float, float, float, float, float, float, float]:  # fmt: skip
+    """One ARC sample after the kernel: u, xi and theta_hat one control period on (theta_hat through
+    the projection; unchanged for DRC, adapt = 0), and V4 = (z1^2 + z2^2 + w3 z3^2 + w4 z4^2)/2."""
+    u_out, xi_rate, rate1, rate2, rate3, rate4, rate5, rate6 = arc_rates(
+        u, z2, z3, z4, da2_dx2, da3_dx2, phi2_1, phi2_2, phi2_3, phi4_4, phi4_5, phi4_6,
+        xi, a1, a2, m2, w3, w4, g1, g2, g3, g4, g5, g6, limit_v, aw_rate_per_s, full,
+    )  # fmt: skip
+    xi_next = xi + period_s * xi_rate if aw_rate_per_s > 0.0 else xi
+    v4 = 0.5 * (z1 * z1 + z2 * z2 + w3 * z3 * z3 + w4 * z4 * z4)
+    th_next1 = projected_component(th1, rate1, period_s, lo1, hi1) if adapt else th1
+    th_next2 = projected_component(th2, rate2, period_s, lo2, hi2) if adapt else th2
+    th_next3 = projected_component(th3, rate3, period_s, lo3, hi3) if adapt else th3
+    th_next4 = projected_component(th4, rate4, period_s, lo4, hi4) if adapt else th4
+    th_next5 = projected_component(th5, rate5, period_s, lo5, hi5) if adapt else th5
+    th_next6 = projected_component(th6, rate6, period_s, lo6, hi6) if adapt else th6
+    return u_out, xi_next, v4, th_next1, th_next2, th_next3, th_next4, th_next5, th_next6
+
+
+# What the compiled loop is given, in an order where each formula comes after those it calls.
+FORMULAS = (
+    saturate,
+    clamp,
+    proj_component,
+    projected_component,
+    flat_feedforward,
+    pid_sample,
+    lqr_sample,
+    arc_kernel_x4,
+    arc_rates,
+    arc_step,
+)
