@@ -6,6 +6,10 @@ mujoco wheel ships the headers (`d->qpos`, `d->time` need no struct offsets), gc
 no dependency is added, and a cached library loads in milliseconds (numba alone takes ~0.5 s to
 import). The callback never enters Python, so a closed-loop step costs about a bare `mj_step`.
 
+Only the loop (clock, RK4 stages, zero-order hold, saturation, buffers) is hand-written C; the
+context struct, the codes, the formulas around the kernel and their binding to the context are
+generated here at build time (see docs/architecture-generated.md).
+
 The library is built once per (controller, kernel, source) and cached beside the Python kernels
 (`arc_generated.cache_dir`). Where no compiler works, `build` raises `NativeUnavailable` and the
 simulation falls back to the Python reference path (`Simulation(native=None)` does so silently;
@@ -28,16 +32,18 @@ import mujoco
 import numpy as np
 
 from fosc_mj.controllers import arc_derivation
-from fosc_mj.controllers.arc import ArcController
+from fosc_mj.controllers.arc import ArcController, signal_sources
 from fosc_mj.controllers.arc_generated import cache_dir
+from fosc_mj.controllers.feedforward import CONSTANT_NAMES
 from fosc_mj.controllers.linear import LqrController, PidController
 from fosc_mj.errors import FoscError
+from fosc_mj.sim import formula_c, native_layout
+from fosc_mj.sim.native_layout import MAX_CONSTS, Context, Kind
 
-KIND_ARC, KIND_PID, KIND_LQR = 0, 1, 2
-STOP_NONE, STOP_STATE, STOP_CONTROL, STOP_QACC = 0, 1, 2, 3
-MAX_CONSTS = 64
 SOURCE = Path(__file__).with_name("native_loop.c")
 CFLAGS = ("-O2", "-std=c99", "-fPIC", "-shared", "-ffp-contract=off", "-fno-fast-math")
+# what the fingerprint covers beside the generated text: the modules that generate it
+_GENERATORS = (Path(__file__), Path(formula_c.__file__), Path(native_layout.__file__))
 
 _P = ctypes.POINTER(ctypes.c_double)
 
@@ -46,47 +52,110 @@ class NativeUnavailable(FoscError):
     """The compiled loop cannot be built here (no C compiler, or it failed)."""
 
 
-class Context(ctypes.Structure):
-    """`fosc_ctx` of native_loop.c, field for field."""
+# Formula parameters that come from the context, by name: (field, index or None). `configure`
+# fills the fields from the controller through the same table, so the two sides cannot disagree.
+_ARC_CONTEXT = {
+    "xi": ("xi", None),
+    "period_s": ("period_s", None),
+    "limit_v": ("design_limit_v", None),
+    "aw_rate_per_s": ("aw_rate_per_s", None),
+    "full": ("full_adaptation", None),
+    "adapt": ("adapt", None),
+    **{f"lo{i + 1}": ("lower", i) for i in range(6)},
+    **{f"hi{i + 1}": ("upper", i) for i in range(6)},
+}
+_LINEAR_CONTEXT = {
+    **{name: ("ff", i) for i, name in enumerate(CONSTANT_NAMES)},
+    **{name: ("gain", i) for i, name in enumerate(("kp", "ki", "kd"))},
+    **{f"K{i + 1}": ("gain", i) for i in range(5)},
+    "integral": ("integral", None),
+    "period_s": ("period_s", None),
+}
+_ARC_RESULTS = {"xi_next": ("xi", None), **{f"th_next{i + 1}": ("theta", i) for i in range(6)}}
+_LINEAR_RESULTS = {"integral_next": ("integral", None)}
+_LINEAR_FORMULAS = {Kind.PID: ("pid_sample", PidController), Kind.LQR: ("lqr_sample", LqrController)}
 
-    _fields_ = [
-        ("data", ctypes.c_void_p),
-        ("rows", ctypes.c_int64),
-        ("row", ctypes.c_int64),
-        ("qpos", ctypes.c_int64 * 2),
-        ("qvel", ctypes.c_int64 * 2),
-        ("motor", ctypes.c_int64),
-        ("nsig", ctypes.c_int64),
-        ("kind", ctypes.c_int64),
-        ("adapt", ctypes.c_int64),
-        ("full_adaptation", ctypes.c_int64),
-        ("nconsts", ctypes.c_int64),
-        ("stop", ctypes.c_int64),
-        ("timestep_s", ctypes.c_double),
-        ("period_s", ctypes.c_double),
-        ("limit_v", ctypes.c_double),
-        ("state_limit", ctypes.c_double * 4),
-        ("last_call_s", ctypes.c_double),
-        ("stop_time_s", ctypes.c_double),
-        ("stop_x", ctypes.c_double * 4),
-        ("times_s", _P),
-        ("ref", _P),
-        ("t_out", _P),
-        ("x_out", _P),
-        ("ucmd_out", _P),
-        ("u_out", _P),
-        ("sig_out", _P),
-        ("consts", ctypes.c_double * MAX_CONSTS),
-        ("theta", ctypes.c_double * 6),
-        ("lower", ctypes.c_double * 6),
-        ("upper", ctypes.c_double * 6),
-        ("xi", ctypes.c_double),
-        ("integral", ctypes.c_double),
-        ("aw_rate_per_s", ctypes.c_double),
-        ("design_limit_v", ctypes.c_double),
-        ("ff", ctypes.c_double * 7),
-        ("gain", ctypes.c_double * 5),
+
+def _field(where: tuple[str, int | None]) -> str:
+    name, index = where
+    return f"c->{name}" if index is None else f"c->{name}[{index}]"
+
+
+def _linear_sample_c(formulas: dict[str, formula_c.Formula]) -> str:
+    """`linear_sample`: the PID or LQR-I formula, bound to the context, the state and the reference."""
+
+    def bind(name: str) -> str:
+        if name in _LINEAR_CONTEXT:
+            return _field(_LINEAR_CONTEXT[name])
+        if name[0] in "rx" and name[1:].isdigit():  # r0..r4: y_d and derivatives; x1..x4
+            return f"{name[0]}[{int(name[1:]) - (name[0] == 'x')}]"
+        raise KeyError(f"no binding for the formula parameter {name!r}")
+
+    lines = ["static double linear_sample(fosc_ctx *c, const double *x, const double *r, double *sig) {"]
+    for kind, (name, controller) in _LINEAR_FORMULAS.items():
+        f = formulas[name]
+        lines += [f"  if (c->kind == KIND_{kind.name}) {{", f"    double s[{name}__COUNT];"]
+        lines.append(f"    {formula_c.call(f, bind, 's')};")
+        lines += [f"    sig[{j}] = s[{name}__{sig}];" for j, sig in enumerate(controller.signal_names)]
+        lines += [f"    {_field(_LINEAR_RESULTS[n])} = s[{name}__{n}];" for n in f.outputs if n in _LINEAR_RESULTS]
+        lines += [f"    return s[{name}__u];", "  }"]
+    lines += ["  return NAN;", "}"]
+    return "\n".join(lines) + "\n"
+
+
+def _arc_sample_c(robust: str, formulas: dict[str, formula_c.Formula]) -> str:
+    """`arc_sample`: the kernel's arguments, the kernel, then `formulas.arc_step` bound by name (a
+    kernel output, else a kernel argument, else the context), the signals and the state updates."""
+    names = arc_derivation.arguments(robust)
+    varying = arc_derivation.STATE + arc_derivation.THETA + arc_derivation.REFERENCE
+    x4 = formulas["arc_kernel_x4"]
+    lines = [
+        "static double arc_sample(fosc_ctx *c, const double *x_in, const double *r, double *sig) {",
+        "  double a[A_COUNT], o[O_COUNT], s[arc_step__COUNT];",
     ]
+    for i, name in enumerate(names):
+        if name == "x4":
+            value = formula_c.call(x4, {"x4": "x_in[3]", "xi": "c->xi"}.__getitem__)
+        elif name in arc_derivation.STATE:
+            value = f"x_in[{arc_derivation.STATE.index(name)}]"
+        elif name in arc_derivation.THETA:
+            value = f"c->theta[{arc_derivation.THETA.index(name)}]"
+        elif name in arc_derivation.REFERENCE:
+            value = f"r[{arc_derivation.REFERENCE.index(name)}]"
+        else:
+            value = f"c->consts[{i - len(varying)}]"
+        lines.append(f"  a[A_{name}] = {value};")
+    lines.append("  arc_kernel(a, o);")
+
+    def bind(name: str) -> str:
+        if name in arc_derivation.OUTPUTS:
+            return f"o[O_{name}]"
+        if name in names:
+            return f"a[A_{name}]"
+        return _field(_ARC_CONTEXT[name])
+
+    step = formulas["arc_step"]
+    lines.append(f"  {formula_c.call(step, bind, 's')};")
+    sources = {"kernel": "o[O_{}]", "step": "s[arc_step__{}]", "theta": "a[A_{}]"}  # theta: before the update
+    lines += [f"  sig[{j}] = {sources[kind].format(n)};" for j, (kind, n) in enumerate(signal_sources())]
+    lines += [f"  {_field(_ARC_RESULTS[n])} = s[arc_step__{n}];" for n in step.outputs if n in _ARC_RESULTS]
+    lines += ["  return s[arc_step__u_out];", "}", ""]
+    lines.append("void fosc_kernel(const double *a, double *o) { arc_kernel(a, o); }")
+    return "\n".join(lines) + "\n"
+
+
+def _generated(kind: tuple[str, ...], kernel: str) -> str:
+    """The generated part of one library; `kernel` stands in for the sympy kernel's C."""
+    formulas = formula_c.parse()
+    parts = [native_layout.c_declarations(), formula_c.c_source(), formula_c.c_exports()]
+    if kind[0] == "arc":
+        enums = "".join(
+            "enum { " + ", ".join(f"{p}_{n} = {i}" for i, n in enumerate(names)) + f", {p}_COUNT = {len(names)} }};\n"
+            for p, names in (("A", arc_derivation.arguments(kind[1])), ("O", arc_derivation.OUTPUTS))
+        )
+        parts += ["#define FOSC_ARC 1\n", enums, kernel, _arc_sample_c(kind[1], formulas)]
+    parts.append(_linear_sample_c(formulas))
+    return "\n".join(parts)
 
 
 def enabled() -> bool:
@@ -104,17 +173,9 @@ def variant(controller: object) -> tuple[str, ...] | None:
 
 
 def source(kind: tuple[str, ...]) -> str:
-    """The C source of one library: the loop, and for ARC the index enums and generated kernel."""
-    loop = SOURCE.read_text()
-    if kind[0] != "arc":
-        return loop
-    _, robust, compensation = kind
-    names = arc_derivation.arguments(robust)
-    enums = "enum { " + ", ".join(f"A_{n} = {i}" for i, n in enumerate(names)) + f", A_COUNT = {len(names)} }};\n"
-    outputs = arc_derivation.OUTPUTS
-    enums += "enum { " + ", ".join(f"O_{n} = {i}" for i, n in enumerate(outputs)) + f", O_COUNT = {len(outputs)} }};\n"
-    kernel = arc_derivation.generate_c_source(robust, compensation)
-    return "#define FOSC_ARC 1\n" + loop.replace("/*KERNEL*/", enums + kernel, 1)
+    """The C source of one library: the hand-written loop with the generated code put in."""
+    kernel = arc_derivation.generate_c_source(kind[1], kind[2]) if kind[0] == "arc" else ""
+    return SOURCE.read_text().replace("/*GENERATED*/", _generated(kind, kernel), 1)
 
 
 def _compiler() -> str:
@@ -129,6 +190,9 @@ def _fingerprint(kind: tuple[str, ...], cc: str) -> str:
     if not SOURCE.is_file():
         raise NativeUnavailable(f"the native loop's source {SOURCE} is missing from the installation")
     h = hashlib.sha256(SOURCE.read_bytes())
+    h.update(_generated(kind, "/*kernel*/").encode())  # all but the kernel, which needs sympy
+    for path in _GENERATORS:
+        h.update(path.read_bytes())
     h.update(repr((kind, cc, CFLAGS, mujoco.__version__)).encode())
     if kind[0] == "arc":
         h.update(arc_derivation.source_fingerprint().encode())
@@ -174,43 +238,41 @@ def build(kind: tuple[str, ...]) -> ctypes.CDLL:
     return lib
 
 
+def _set(ctx: Context, where: tuple[str, int | None], value: float) -> None:
+    name, index = where
+    if index is None:
+        setattr(ctx, name, value)
+    else:
+        getattr(ctx, name)[index] = value
+
+
 def configure(ctx: Context, controller: object, period_s: float) -> None:
-    """Copy the controller's constants and state into the context (the C side starts from them)."""
+    """Copy the controller's constants and state into the context (the C side starts from them),
+    through the tables the generated C reads them by."""
+    ctx.nsig = len(controller.signal_names)
     if isinstance(controller, ArcController):
         consts = controller._consts
         if len(consts) > MAX_CONSTS:
             raise NativeUnavailable(f"{len(consts)} kernel constants, the native loop holds {MAX_CONSTS}")
-        ctx.kind, ctx.nsig = KIND_ARC, len(controller.signal_names)
-        ctx.adapt = int(controller.adapt)
-        ctx.full_adaptation = int(controller.gains.adaptation == "full")
+        ctx.kind = int(Kind.ARC)
         ctx.nconsts = len(consts)
         ctx.consts[: len(consts)] = consts
         ctx.theta[:] = controller.theta_hat
-        ctx.lower[:] = controller.bounds.lower
-        ctx.upper[:] = controller.bounds.upper
-        ctx.xi = controller.xi
-        ctx.aw_rate_per_s = controller.gains.anti_windup_rate_per_s
-        ctx.design_limit_v = controller.model.voltage_limit_v
+        values = {**controller.step_constants(), "xi": controller.xi, "period_s": period_s}
+        table = _ARC_CONTEXT
     else:
-        m = controller.model
-        ctx.kind = KIND_PID if isinstance(controller, PidController) else KIND_LQR
-        ctx.nsig = len(controller.signal_names)
-        ctx.ff[:] = (
-            m.m1_kg,
-            m.m2_kg,
-            m.k_n_per_m,
-            m.a1_n_per_v,
-            m.a2_n_s_per_m,
-            controller.b1_n_s_per_m,
-            controller.b2_n_s_per_m,
-        )
-        if ctx.kind == KIND_PID:
+        values = dict(zip(CONSTANT_NAMES, controller._ff.constants, strict=True))
+        if isinstance(controller, PidController):
+            ctx.kind = int(Kind.PID)
             g = controller.gains
-            ctx.gain[:3] = (g.kp_v_per_m, g.ki_v_per_m_s, g.kd_v_s_per_m)
+            values.update(kp=g.kp_v_per_m, ki=g.ki_v_per_m_s, kd=g.kd_v_s_per_m)
         else:
-            ctx.gain[:] = controller.gain
-        ctx.integral = controller.integral
-    ctx.period_s = period_s
+            ctx.kind = int(Kind.LQR)
+            values.update((f"K{i + 1}", v) for i, v in enumerate(controller.gain))
+        values.update(integral=controller.integral, period_s=period_s)
+        table = _LINEAR_CONTEXT
+    for name, value in values.items():
+        _set(ctx, table[name], value)
 
 
 def write_back(ctx: Context, controller: object) -> None:

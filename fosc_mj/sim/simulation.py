@@ -23,6 +23,7 @@ import numpy as np
 from fosc_mj.controllers.base import Controller, Reference, State
 from fosc_mj.errors import ConfigError, FoscError, require
 from fosc_mj.plant.engine import Plant
+from fosc_mj.sim.native_layout import Stop
 
 # Beyond |y| > limit or |y'| > 10 limit / s the run is called diverged: the testbed's rail is ~1 m.
 DEFAULT_POSITION_LIMIT_M = 1.0
@@ -300,7 +301,7 @@ class Simulation:
         ctx = native.Context()
         native.configure(ctx, self.controller, self.control_period_s)
         ctx.data = data._address
-        ctx.rows, ctx.row, ctx.stop = n, 0, native.STOP_NONE
+        ctx.rows, ctx.row, ctx.stop = n, 0, Stop.NONE
         i1, j1, i2, j2 = self._index
         ctx.qpos[:], ctx.qvel[:], ctx.motor = (i1, i2), (j1, j2), self._motor
         ctx.timestep_s, ctx.limit_v, ctx.last_call_s = h, self._limit, -math.inf
@@ -319,7 +320,7 @@ class Simulation:
                     mujoco.mj_step(model, data, periods * self.substeps)
                     issued += periods
                     done = ctx.row
-                    if ctx.stop != native.STOP_NONE:
+                    if ctx.stop != Stop.NONE:
                         break
                     if done != issued:  # the callback missed a sample instant: never expected
                         raise FoscError(f"the native loop sampled {done} of {issued} control periods")
@@ -332,7 +333,7 @@ class Simulation:
             lib.fosc_set_context(outer)
             native.write_back(ctx, self.controller)
             result.wall_time_s = time.perf_counter() - start - self._reporting_s
-        if ctx.stop != native.STOP_NONE:
+        if ctx.stop != Stop.NONE:
             state = tuple(ctx.stop_x)
             result.diverged = True
             result.stop_reason = _stop_reason(ctx.stop, ctx.stop_time_s, state, result.t_s[done - 1] if done else 0.0)
@@ -347,11 +348,11 @@ class Simulation:
         i1, j1, i2, j2 = self._index
         x = (q[i1], v[j1], q[i2], v[j2])
         if not all(math.isfinite(s) and abs(s) <= lim for s, lim in zip(x, self.limits, strict=True)):
-            return _stop_reason(_STATE, data.time, x, 0.0)
+            return _stop_reason(Stop.STATE, data.time, x, 0.0)
         if not math.isfinite(result.u_command_v[row]):
-            return _stop_reason(_CONTROL, data.time, x, result.t_s[row])
+            return _stop_reason(Stop.CONTROL, data.time, x, result.t_s[row])
         if data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number > 0:
-            return _stop_reason(_QACC, data.time, x, 0.0)
+            return _stop_reason(Stop.QACC, data.time, x, 0.0)
         return ""
 
     def _truncate(self, result: SimulationResult, rows: int) -> None:
@@ -360,13 +361,10 @@ class Simulation:
             setattr(result, name, getattr(result, name)[:rows])
 
 
-_STATE, _CONTROL, _QACC = 1, 2, 3  # the stop codes of native_loop.c
-
-
 def _stop_reason(code: int, time_s: float, x, control_time_s: float) -> str:
     """Why a run was called diverged (the same words for the Python and the native loop)."""
-    if code == _STATE:
+    if code == Stop.STATE:
         return f"state left its sane range at t = {time_s:.4f} s: x = {tuple(float(s) for s in x)}"
-    if code == _CONTROL:
+    if code == Stop.CONTROL:
         return f"control became non-finite at t = {control_time_s:.4f} s"
     return f"MuJoCo reported bad accelerations at t = {time_s:.4f} s"
