@@ -96,3 +96,26 @@ def test_exact_model_gives_z_dynamics_of_eq_12_19_27():
     assert zdot[1] == pytest.approx(k / m1 * z3 - z1 - (g.k2 + g.ks2) * z2, rel=1e-5)
     assert zdot[2] == pytest.approx(-(g.k3 + g.ks3) * z3 + z4 - k / (m1 * g.w3) * z2, rel=1e-5)
     assert zdot[3] == pytest.approx(-(g.w3 / g.w4) * z3 - (g.k4 + g.ks4) * z4, rel=1e-4)
+
+
+@pytest.mark.parametrize("robust", ["linear", "tanh", "rigorous"])
+def test_every_kernel_constant_reaches_the_kernel_under_its_own_name(robust):
+    from fosc_mj.controllers import arc_derivation
+    from fosc_mj.controllers.arc import ThetaBounds
+
+    model = DesignModel(m1_kg=1.1, m2_kg=2.2, k_n_per_m=133.0, a1_n_per_v=1.7, a2_n_s_per_m=7.7)
+    g = ArcGains(robust=robust, k1=21, k2=22, k3=23, k4=24, w3=2.5, w4=3.5, c_phi2=0.01, c_phi4=0.02,
+                 gamma=(101.0, 102.0, 103.0, 104.0, 105.0, 106.0), friction_sign_width_m_per_s=0.004,
+                 ks2=11, ks3=12, ks4=13, eps2=0.1, eps3=0.2, eps4=0.3, h2=2.1, h3=0.11, h4=5.1,
+                 delta1=1.5, delta2=1.6)  # fmt: skip
+    bounds = ThetaBounds(upper=(9.0, 3.1, 3.2, 9.5, 3.3, 3.4))
+    ctrl = ArcController(model, g, bounds)
+    names = arc_derivation.arguments(robust)[15:]
+    got = dict(zip(names, ctrl._consts, strict=True))
+    expected = {"m1": 1.1, "m2": 2.2, "k": 133.0, "a1": 1.7, "a2": 7.7, "k1": 21, "k2": 22, "k3": 23, "k4": 24,
+                "w3": 2.5, "w4": 3.5, "c_phi2": 0.01, "c_phi4": 0.02, "v_s": 0.004, "ks2": 11, "ks3": 12, "ks4": 13,
+                "eps2": 0.1, "eps3": 0.2, "eps4": 0.3, "h2": 2.1, "h3": 0.11, "h4": 5.1,
+                "delta1": 1.5, "delta2": 1.6}  # fmt: skip
+    expected.update({f"g{i + 1}": 101.0 + i for i in range(6)})
+    expected.update({f"thM{i + 1}": w for i, w in enumerate(bounds.width)})
+    assert got == {n: expected[n] for n in names}

@@ -2,16 +2,22 @@
 
 from __future__ import annotations
 
+import ctypes
+import math
+import re
+import struct
+from pathlib import Path
+
 import mujoco
 import numpy as np
 import pytest
 
-from fosc_mj.controllers import arc_derivation
+from fosc_mj.controllers import arc_derivation, formulas
 from fosc_mj.controllers.arc import ArcController, ArcGains
 from fosc_mj.controllers.arc_generated import load_kernel
 from fosc_mj.errors import ConfigError
 from fosc_mj.plant.engine import Plant
-from fosc_mj.sim import native
+from fosc_mj.sim import formula_c, native, native_layout
 from fosc_mj.sim.simulation import Simulation, control_callback
 from fosc_mj.study.runner import run_scenario
 from fosc_mj.study.scenario import SCENARIOS, apply_settings, build_controller
@@ -236,3 +242,125 @@ def test_the_kernel_fingerprint_follows_the_sympy_version(monkeypatch):
     before = arc_derivation.source_fingerprint()
     monkeypatch.setattr(importlib.metadata, "version", lambda name: "0.0-other")
     assert arc_derivation.source_fingerprint() != before
+
+
+def _bits(values) -> list:
+    """Each float's exact bits (the sign of zero included); every NaN alike."""
+    return ["nan" if math.isnan(v) else struct.pack("<d", v) for v in values]
+
+
+@pytest.mark.parametrize("kind", [("linear",), ("arc", "linear", "state")], ids=["linear", "arc"])
+def test_the_compiled_struct_has_every_offset_and_size_ctypes_gives_it(kind):
+    lib = native.build(kind)
+    fields = native_layout.FIELDS
+    out = (ctypes.c_int64 * (2 * len(fields) + 1))()
+    lib.fosc_layout(out)
+    assert out[0] == ctypes.sizeof(native.Context)
+    for i, field in enumerate(fields):
+        descriptor = getattr(native.Context, field.name)
+        assert (out[2 * i + 1], out[2 * i + 2]) == (descriptor.offset, descriptor.size), field.name
+
+
+EDGES = (0.0, -0.0, 1.0, -1.0, 0.5, 6.0, -6.0, 1e-300, math.inf, -math.inf, math.nan)
+
+
+@pytest.mark.parametrize("formula", formulas.FORMULAS, ids=lambda f: f.__name__)
+def test_each_printed_formula_equals_its_python_definition_bit_for_bit(formula):
+    """Random and edge inputs (bounds hit exactly, signed zeros, infinities, NaN): the C printed from
+    a formula returns the very bits its Python definition does."""
+    lib = native.build(("linear",))
+    parsed = formula_c.parse([formula])[formula.__name__]
+    c_formula = getattr(lib, f"fosc_formula_{formula.__name__}")
+    out = np.zeros(len(parsed.outputs or (None,)))
+    rng = np.random.default_rng(11)
+    checked = 0
+    for _ in range(3000):
+        args = []
+        for _, ctype in parsed.params:
+            if ctype == "int64_t":
+                args.append(int(rng.integers(0, 2)))
+            elif rng.random() < 0.3:
+                args.append(EDGES[rng.integers(len(EDGES))])
+            else:
+                args.append(float(rng.normal() * 10.0 ** rng.uniform(-3, 3)))
+        try:
+            expected = formula(*args)
+        except ZeroDivisionError:  # C gives inf there; the design model's divisors are > 0
+            continue
+        c_formula(native.pointer(np.array(args, dtype=float)), native.pointer(out))
+        expected = expected if isinstance(expected, tuple) else (expected,)
+        assert _bits(out) == _bits(expected), (formula.__name__, args)
+        checked += 1
+    assert checked > 1000
+
+
+def test_the_printer_refuses_python_whose_c_could_round_or_branch_differently():
+    def uses_min(x: float, y: float) -> float:
+        return min(x, y)  # NaN: Python and C disagree
+
+    def reassigns(x: float) -> float:
+        y = x * 2.0
+        y = y + 1.0
+        return y
+
+    def untyped(x) -> float:
+        return x
+
+    for fn, message in ((uses_min, "calls only formulas"), (reassigns, "assigned twice"), (untyped, "annotation")):
+        with pytest.raises(formula_c.FormulaSyntaxError, match=message):
+            formula_c.c_source([fn])
+
+
+def test_the_printer_keeps_pythons_grouping_where_regrouping_would_round_otherwise():
+    def grouped(a: float, b: float, c: float) -> float:
+        return a + b + c - (a - (b - c))
+
+    text = formula_c.c_source([grouped])
+    assert "return (((a + b) + c) - (a - (b - c)));" in text
+    assert (0.1 + 0.2) + 0.3 != 0.1 + (0.2 + 0.3)  # why the grouping matters
+
+
+ARC_VARIANTS = [
+    dict(robust=robust, compensation=compensation, adaptation=adaptation, anti_windup_rate_per_s=aw)
+    for robust in arc_derivation.ROBUST_FORMS
+    for compensation in arc_derivation.COMPENSATIONS
+    for adaptation, aw in (("paper", 0.0), ("full", 5.0))
+]
+
+
+@pytest.mark.parametrize("gains", ARC_VARIANTS, ids=lambda g: "-".join(str(v) for v in g.values()))
+@pytest.mark.parametrize("adapt", [True, False], ids=["arc", "drc"])
+def test_every_arc_variant_samples_bit_for_bit_alike_on_both_paths(gains, adapt):
+    reference = ArcController(gains=ArcGains(**gains, c_phi2=1e-4, c_phi4=1e-3), adapt=adapt)
+    compiled = ArcController(gains=ArcGains(**gains, c_phi2=1e-4, c_phi4=1e-3), adapt=adapt)
+    sampler = native.NativeSampler(compiled, period_s=1e-3)
+    rng = np.random.default_rng(5)
+    for k in range(150):
+        x = tuple(float(v) for v in rng.normal(0, [0.01, 0.05, 0.01, 0.05]) * (1 + 30 * (k % 10 == 0)))
+        ref = tuple(float(v) for v in rng.normal(0, [0.01, 0.05, 0.5, 5.0, 50.0]))
+        u_py, sig_py = reference.sample(k * 1e-3, x, ref, 1e-3)
+        u_c, sig_c = sampler.sample(x, ref)
+        assert _bits([u_c, *sig_c]) == _bits([u_py, *sig_py]), k
+    assert _bits([*compiled.theta_hat, compiled.xi]) == _bits([*reference.theta_hat, reference.xi])
+    if gains["anti_windup_rate_per_s"]:
+        assert compiled.xi != 0.0  # the anti-windup state moved: not vacuous
+
+
+def test_the_hand_written_loop_holds_no_controller_formula_and_no_code_definition():
+    loop = native.SOURCE.read_text()
+    assert loop.count("/*GENERATED*/") == 1
+    for name in ("theta", "xi", "integral", "gain", "ff", "consts", "lower", "upper", "aw_rate_per_s", "typedef"):
+        assert not re.search(rf"\b{name}\b", loop), f"native_loop.c computes with {name}: generate it instead"
+    assert not re.search(r"enum\s*{", loop)
+    root = Path(__file__).resolve().parents[1]
+    for folder in ("fosc_mj", "controllers", "viz", "tests"):
+        for path in (root / folder).rglob("*"):
+            if path.suffix in (".py", ".c"):
+                assert not re.search(r"\b(STOP|KIND)_[A-Z]+\s*=", path.read_text()), path
+
+
+def test_arc_reads_the_kernel_outputs_by_name():
+    import fosc_mj.controllers.arc as arc
+
+    assert not re.search(r"out\[\d", Path(arc.__file__).read_text())
+    assert all(getattr(arc_derivation.OUT, n) == i for i, n in enumerate(arc_derivation.OUTPUTS))

@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+import math
+
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from fosc_mj.controllers.formulas import clamp
 from fosc_mj.controllers.projection import proj, projected_step
 
 finite = st.floats(-1e6, 1e6, allow_nan=False)
@@ -51,3 +54,10 @@ def test_p2_the_projection_never_adds_energy():
                 for th_hat, th, p, g, t in zip(theta_hat, theta, projected, gamma, tau, strict=True)
             )
             assert value <= 0.0
+
+
+def test_a_nan_rate_leaves_a_nan_estimate_the_bounds_never_hide_it():
+    """The clamp is written as the C loop's (ternaries, not min/max): a NaN stays visible on both paths."""
+    stepped = projected_step([0.5, 0.0], [math.nan, 1.0], 1e-3, [0.0, 0.0], [1.0, 1.0])
+    assert math.isnan(stepped[0]) and stepped[1] == 1e-3
+    assert clamp(-0.0, 0.0, 1.0) == 0.0 and clamp(2.0, 0.0, 1.0) == 1.0 and clamp(-2.0, 0.0, 1.0) == 0.0
