@@ -14,7 +14,12 @@ Reference = tuple[float, float, float, float, float]  # y_d and its derivatives 
 
 @dataclass(frozen=True)
 class DesignModel:
-    """The known constants of the design model (4): masses, spring, motor, voltage limit (SI units)."""
+    """The known constants of the design model (4): masses, spring, motor, voltage limit (SI units).
+
+    The defaults are the paper's testbed as `fosc_mj.plant.params.PlantParams()` gives it (its
+    docstring states each source); controllers may not import the plant, so the numbers are
+    repeated here and tests/test_model.py holds the two equal. A scenario's controllers get
+    theirs from its plant (`Scenario.design_model`)."""
 
     m1_kg: float = 1.039
     m2_kg: float = 2.0911

@@ -1,10 +1,17 @@
 """A dm_control environment of the floating oscillator, built the dm_control way.
 
 `load(scenario="paper", **overrides)` returns a `dm_env.Environment`: a `Physics` subclass with
-named accessors over the same MJCF (edited from the scenario's parameters through MjSpec) and a
-`Task` whose observation holds positions, velocities, the reference and its four derivatives, and
-whose action is the motor voltage within the voltage limit. One environment step is one control
-period; the voltage is held over it, exactly as in `fosc-mj run`.
+named accessors over the model `fosc-mj run` steps (`fosc_mj.plant.builder`: the scenario's
+parameters, mismatch and every model effect) and a `Task` whose observation holds positions,
+velocities, the reference and its four derivatives, and whose action is the motor voltage within
+the voltage limit. One environment step is one control period; the voltage is held over it,
+exactly as in `fosc-mj run`.
+
+Loop effects: measurement stages (encoder, sensor_noise) act on the observation's position and
+velocity, and actuation stages (delay) on the action, exactly as the run's loop applies them
+(once per control period, from the same seed). Effects that apply a force inside the control loop
+(disturbance, asymmetric_friction) need a control callback, which the environment does not run:
+`load` refuses them with a one-line `ConfigError`.
 
 Reward: exp(-(z1 / 1 mm)^2), z1 = y1 - y_d after the step: 1 on the reference, 0.37 at 1 mm off.
 
@@ -30,8 +37,10 @@ from dm_control.suite import base  # noqa: E402
 from dm_env import specs  # noqa: E402
 
 from fosc_mj.errors import ConfigError  # noqa: E402
-from fosc_mj.plant.model import load as load_model  # noqa: E402
-from fosc_mj.study.scenario import Scenario, apply_settings, build_controller, resolve  # noqa: E402
+from fosc_mj.plant.builder import build_model  # noqa: E402
+from fosc_mj.plant.effects import EFFECTS, LoopEffects  # noqa: E402
+from fosc_mj.study.controller_registry import build_controller  # noqa: E402
+from fosc_mj.study.scenario import Scenario, apply_settings, resolve  # noqa: E402
 
 REWARD_SCALE_M = 1e-3
 
@@ -63,12 +72,17 @@ class Physics(dm_mujoco.Physics):
 class TrackingTask(base.Task):
     """Track the scenario's reference with y1 by choosing the motor voltage."""
 
-    def __init__(self, scenario: Scenario, random=None):
+    def __init__(self, scenario: Scenario, random=None, *, loop_seed: int | None = None):
         super().__init__(random=random)
         self.scenario = scenario
         self.limit = scenario.engine_plant.voltage_limit_v
+        refuse_unsupported_effects(scenario)
+        seed = scenario.seed if loop_seed is None else loop_seed
+        # the run's measurement and actuation stages (encoder, noise, delay), in the same order
+        self.loop = LoopEffects(scenario.effects, scenario.control_period_s, seed=seed)
 
     def initialize_episode(self, physics: Physics) -> None:
+        self.loop.reset()
         y1, v1, y2, v2 = self.scenario.initial_state
         with physics.reset_context():
             physics.named.data.qpos["y1"], physics.named.data.qvel["y1"] = y1, v1
@@ -85,12 +99,17 @@ class TrackingTask(base.Task):
             raise ConfigError(
                 "a MuJoCo control callback is installed; the environment takes its control from the action only"
             )
-        physics.set_control(np.clip(np.asarray(action, float), -self.limit, self.limit))
+        u = np.asarray(action, float)
+        if self.loop.active:  # the voltage that arrives now (a delay's FIFO), as in the run's loop
+            u = np.asarray([self.loop.actuate(float(u.reshape(-1)[0]))])
+        physics.set_control(np.clip(u, -self.limit, self.limit))
 
     def get_observation(self, physics: Physics) -> collections.OrderedDict:
+        """Called once per step (and at reset): the measurement stages advance once per call."""
+        y1, v1, y2, v2 = self.loop.measure(physics.state_x()) if self.loop.active else physics.state_x()
         obs = collections.OrderedDict()
-        obs["position"] = physics.positions()
-        obs["velocity"] = physics.velocities()
+        obs["position"] = np.array([y1, y2], dtype=float)
+        obs["velocity"] = np.array([v1, v2], dtype=float)
         obs["reference"] = np.asarray(self.scenario.reference(physics.data.time), float)
         return obs
 
@@ -99,9 +118,21 @@ class TrackingTask(base.Task):
         return float(np.exp(-((z1 / REWARD_SCALE_M) ** 2)))
 
 
+def refuse_unsupported_effects(scenario: Scenario) -> None:
+    """A one-line `ConfigError` for the first effect of `scenario` the environment cannot honour."""
+    for name in scenario.effects:
+        if not EFFECTS.lookup(name).in_environment:
+            allowed = ", ".join(n for n, e in EFFECTS.items() if e.in_environment)
+            raise ConfigError(
+                f"effect {name!r} applies a force inside the control loop, which the environment does not run; "
+                f"allowed in the environment: {allowed}"
+            )
+
+
 def physics_for(scenario: Scenario) -> Physics:
-    """The same compiled model as `fosc-mj run` uses (an XML round trip would round to 6 digits)."""
-    return Physics.from_model(core.MjModel(load_model(scenario.engine_plant, scenario.engine)))
+    """The model `fosc-mj run` steps, every model effect included (one builder for both; an XML
+    round trip would round to 6 digits)."""
+    return Physics.from_model(core.MjModel(build_model(scenario)))
 
 
 def load(scenario: str | Scenario = "paper", *, seed: int | None = None, **overrides) -> control.Environment:
@@ -111,8 +142,9 @@ def load(scenario: str | Scenario = "paper", *, seed: int | None = None, **overr
         scenario = resolve(scenario)
     settings = [f"{key.replace('__', '.')}={_literal(value)}" for key, value in overrides.items()]
     scenario = apply_settings(scenario, settings) if settings else scenario
+    refuse_unsupported_effects(scenario)
     physics = physics_for(scenario)
-    task = TrackingTask(scenario, random=scenario.seed if seed is None else seed)
+    task = TrackingTask(scenario, random=scenario.seed if seed is None else seed, loop_seed=seed)
     period = scenario.control_period_s
     return control.Environment(
         physics,

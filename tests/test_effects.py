@@ -166,3 +166,41 @@ def test_effects_command_lists_every_effect():
     assert [line.split()[0] for line in catalog.splitlines() if not line.startswith(" ")] == list(effects.EFFECTS)
     for setting in stress.SETTINGS:  # what a sweep may walk besides the effects
         assert setting in settings
+
+
+def test_every_effect_declares_hooks_and_defaults_inside_its_ranges():
+    for name, effect in effects.EFFECTS.items():
+        assert effect.hooks, name
+        assert effect.in_model or effect.in_loop
+        defaults = effects.validate({name: {}})[name]
+        for key, p in effect.parameters.items():
+            assert p.low <= defaults[key] <= p.high
+            assert isinstance(defaults[key], int if p.integer else float), f"{name}.{key}"
+
+
+def test_model_effects_and_loop_effects_are_told_apart():
+    assert effects.EFFECTS["motor_lag"].hooks == ("edit_spec",) and not effects.EFFECTS["motor_lag"].in_loop
+    assert effects.EFFECTS["voltage_limit"].hooks == ("engine_plant",)
+    assert effects.EFFECTS["encoder"].hooks == ("measurement",) and not effects.EFFECTS["encoder"].in_model
+    assert effects.EFFECTS["delay"].hooks == ("actuation",)
+    assert effects.EFFECTS["disturbance"].hooks == ("force",) and not effects.EFFECTS["disturbance"].in_environment
+
+
+def test_loop_stages_run_in_registry_order_whatever_order_the_scenario_lists_them():
+    encoder, noise = {"resolution_m": 1e-4}, {"std_m": 1e-6, "std_m_per_s": 0.0}
+    forward = effects.LoopEffects(effects.validate({"encoder": encoder, "sensor_noise": noise}), 1e-3, seed=4)
+    backward = effects.LoopEffects(effects.validate({"sensor_noise": noise, "encoder": encoder}), 1e-3, seed=4)
+    xs = [(0.01 + 1e-5 * k, 0.0, -0.002, 0.0) for k in range(50)]
+    a, b = [forward.measure(x) for x in xs], [backward.measure(x) for x in xs]
+    assert a == b
+    counts = np.array([m[0] for m in a]) / 1e-4
+    assert np.all(np.abs(counts - np.round(counts)) > 1e-6)  # noise after quantisation: not whole counts
+
+
+def test_the_builder_applies_engine_plant_changes_to_the_model_only():
+    from fosc_mj.plant.builder import build_plant
+
+    scenario = PAPER.replace(effects={"voltage_limit": {"volts": 3.0}})
+    plant = build_plant(scenario)
+    assert tuple(plant.model.actuator_ctrlrange[plant.motor_index]) == (-3.0, 3.0)
+    assert plant.params == scenario.engine_plant and scenario.design_model.voltage_limit_v == 6.0

@@ -13,7 +13,8 @@ import warnings
 from fosc_mj.errors import ConfigError, FoscError
 from fosc_mj.sim import metrics
 from fosc_mj.sim.simulation import ControllerFault
-from fosc_mj.study.scenario import CONTROLLERS, SCENARIOS
+from fosc_mj.study.controller_registry import CONTROLLERS
+from fosc_mj.study.scenario import SCENARIOS
 
 EXIT_OK, EXIT_BAD_INPUT, EXIT_DIVERGED = 0, 2, 3
 _INTERRUPT_EXIT = {signal.SIGINT: 130, signal.SIGTERM: 143}
@@ -82,7 +83,9 @@ def build_parser() -> argparse.ArgumentParser:
         formatter_class=raw,
     )
     _add_scenario_arguments(run)
-    run.add_argument("--controller", choices=CONTROLLERS, help="controller (default: the scenario's)")
+    run.add_argument(
+        "--controller", choices=tuple(CONTROLLERS), help="controller (default: the scenario's; `fosc-mj controllers`)"
+    )
     run.add_argument(
         "--metrics", nargs="?", const=AUTO, metavar="PATH.json", help="write the metrics JSON (default name: runs/…)"
     )
@@ -167,6 +170,14 @@ def build_parser() -> argparse.ArgumentParser:
         "--doubling",
         action="store_true",
         help="for each effect, the magnitude at which each controller's e_F doubles (a Markdown table)",
+    )
+
+    sub.add_parser(
+        "controllers",
+        help="list the registered controllers",
+        description="List the registered controllers: what each is, its gains section, the loop that runs it.",
+        epilog="examples:\n  fosc-mj controllers\n  fosc-mj compare --controllers arc,arc_paper",
+        formatter_class=raw,
     )
 
     sub.add_parser(
@@ -344,6 +355,13 @@ def _stress_doubling(args: argparse.Namespace, scenario, controllers) -> int:
 def _as_text(rows: list[dict]) -> list[dict]:
     """Rows as the CSV holds them (strings), whether fresh from a run or read back for --resume."""
     return [{k: ("" if v is None else str(v)) for k, v in r.items()} for r in rows]
+
+
+def cmd_controllers(args: argparse.Namespace) -> int:
+    from fosc_mj.study.controller_registry import describe
+
+    print(describe())
+    return EXIT_OK
 
 
 def cmd_effects(args: argparse.Namespace) -> int:
@@ -565,6 +583,7 @@ COMMANDS = {
     "list": cmd_list,
     "show": cmd_show,
     "demo": cmd_demo,
+    "controllers": cmd_controllers,
     "effects": cmd_effects,
     "stress": cmd_stress,
     "plot": cmd_plot,

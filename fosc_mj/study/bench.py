@@ -20,10 +20,11 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from fosc_mj.plant.engine import Plant
+from fosc_mj.plant.builder import build_plant
 from fosc_mj.sim.simulation import Simulation
+from fosc_mj.study.controller_registry import build_controller
 from fosc_mj.study.runner import run_scenario
-from fosc_mj.study.scenario import Scenario, build_controller
+from fosc_mj.study.scenario import Scenario
 
 
 def _median_time(fn, repeats: int) -> float:
@@ -60,7 +61,7 @@ def measure(duration_s: float, repeats: int) -> dict[str, float]:
 
     # the loop itself (Simulation.run: callback, controller, buffers) against a bare mj_step of the
     # same compiled model, with the motor driven so that the carts slide as in the closed loop
-    plant = Plant(scenario.engine_plant, scenario.engine)
+    plant = build_plant(scenario)
     steps = round(duration_s / plant.model.opt.timestep)
 
     def bare():

@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from fosc_mj.errors import unknown_name
+from fosc_mj.plant.builder import build_plant
 from fosc_mj.plant.model import EngineOptions
 from fosc_mj.study import compare
 from fosc_mj.study.runner import Run, run_scenario
@@ -229,10 +230,11 @@ def summary_lines(output: DemoOutput) -> list[str]:
 class PassiveViewer:
     """MuJoCo's passive viewer replaying each run as it is computed (a display is needed).
 
-    It shows its own copy of the model, posed from the buffers every 0.1 s of simulated time and
-    paced to real time; it never touches the simulated MjData."""
+    It shows its own copy of the scenario's model (built as `fosc-mj run` builds it, every model
+    effect included; default: the paper's experiment, the demos' base), posed from the buffers
+    every 0.1 s of simulated time and paced to real time; it never touches the simulated MjData."""
 
-    def __init__(self):
+    def __init__(self, scenario: Scenario | None = None):
         import os
 
         from fosc_mj.errors import ConfigError
@@ -242,11 +244,10 @@ class PassiveViewer:
         import mujoco
         import mujoco.viewer
 
-        from fosc_mj.plant.model import load
-
         self._mujoco = mujoco
-        self.model = load()
-        self.data = mujoco.MjData(self.model)
+        plant = build_plant(scenario or SCENARIOS["paper"])
+        self.model, self.data = plant.model, plant.data
+        self._q1, _, self._q2, _ = plant.state_index
         self.viewer = mujoco.viewer.launch_passive(self.model, self.data)
         self._wall0 = None
 
@@ -255,7 +256,8 @@ class PassiveViewer:
 
         if self._wall0 is None or rows <= 100:
             self._wall0 = time.perf_counter() - rows * result.control_period_s
-        self.data.qpos[:] = (result.x[rows - 1, 0], result.x[rows - 1, 2])
+        self.data.qpos[self._q1] = result.x[rows - 1, 0]
+        self.data.qpos[self._q2] = result.x[rows - 1, 2]
         self._mujoco.mj_kinematics(self.model, self.data)
         self.viewer.sync()
         lag = rows * result.control_period_s - (time.perf_counter() - self._wall0)

@@ -11,10 +11,13 @@ import mujoco
 
 from fosc_mj import __version__
 from fosc_mj.errors import SimulationDiverged
-from fosc_mj.plant.engine import Plant
+from fosc_mj.plant.builder import build_plant
+from fosc_mj.plant.effects import LoopEffects
 from fosc_mj.sim import metrics
 from fosc_mj.sim.simulation import ControllerFault, Simulation, SimulationResult
-from fosc_mj.study.scenario import Scenario, build_controller, to_dict
+from fosc_mj.study import controller_registry
+from fosc_mj.study.controller_registry import build_controller
+from fosc_mj.study.scenario import Scenario, to_dict
 
 
 @dataclass
@@ -48,7 +51,7 @@ class Run:
             "plant": s.plant.as_dict(),
             "engine_plant": s.engine_plant.as_dict(),
             "engine": dataclasses.asdict(s.engine),
-            "gains": _gains(s, self.controller),
+            "gains": controller_registry.gains_of(s, self.controller),
             "theta_bounds": dataclasses.asdict(s.theta_bounds),
             "versions": {"fosc_mj": __version__, "mujoco": mujoco.__version__, "rerun_sdk": rerun.__version__},
             "metrics": dict(self.metrics),
@@ -75,11 +78,8 @@ class Run:
 
 
 def lyapunov_rate(scenario: Scenario, controller: str) -> tuple[float, float] | None:
-    """(lambda_V, eps_V) of Theorem 1 for ARC-family controllers whose robust terms define an eps_V."""
-    if controller not in ("arc", "drc", "arc_paper"):
-        return None
-    gains = scenario.arc_paper if controller == "arc_paper" else scenario.arc
-    return None if gains.robust == "linear" else (gains.lambda_v, gains.epsilon_v)
+    """(lambda_V, eps_V) of Theorem 1 where the controller's registration defines them, else None."""
+    return controller_registry.lyapunov_rate(scenario, controller)
 
 
 def theta_reference(scenario: Scenario) -> dict[str, tuple[float, ...]]:
@@ -96,17 +96,6 @@ def theta_reference(scenario: Scenario) -> dict[str, tuple[float, ...]]:
     return {"lower": b.lower, "upper": b.upper, "true": true}
 
 
-def _gains(scenario: Scenario, controller: str) -> dict:
-    source = {
-        "arc": scenario.arc,
-        "drc": scenario.arc,
-        "arc_paper": scenario.arc_paper,
-        "pid": scenario.pid,
-        "lqr": scenario.lqr,
-    }[controller]
-    return dataclasses.asdict(source)
-
-
 def run_scenario(
     scenario: Scenario, controller: str | None = None, *, progress=None, raise_on_divergence: bool = False
 ) -> Run:
@@ -115,13 +104,10 @@ def run_scenario(
     A diverged run returns with `result.diverged` (the CLI's exit 3), or, with
     `raise_on_divergence`, raises `SimulationDiverged` naming the time and the state, its `run`
     holding the buffers up to that step."""
-    from fosc_mj.plant import effects
-
     name = controller or scenario.controller
-    edit = (lambda spec: effects.edit_spec(spec, scenario.effects)) if scenario.effects else None
-    plant = Plant(scenario.engine_plant, scenario.engine, edit=edit)  # compiled before any callback
+    plant = build_plant(scenario)  # compiled before any callback
     ctrl = build_controller(scenario, name)
-    loop = effects.LoopEffects(scenario.effects, scenario.control_period_s, seed=scenario.seed)
+    loop = LoopEffects(scenario.effects, scenario.control_period_s, seed=scenario.seed)
     sim = Simulation(
         plant,
         ctrl,

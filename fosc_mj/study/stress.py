@@ -93,7 +93,7 @@ def parse_axis(text: str) -> Axis:
         if key not in PlantParams.field_names():
             raise unknown_name("mismatch parameter", key, PlantParams.field_names())
         low_allowed, high_allowed = 0.05, 20.0
-    elif section in EFFECTS:
+    elif section in EFFECTS:  # an effect's parameter, within its declared range
         params = EFFECTS[section].parameters
         if key not in params:
             raise unknown_name(f"parameter of effect {section}", key, params)

@@ -1,0 +1,19 @@
+"""hard_stiction: a stuck cart truly sticks (MuJoCo's noslip solver) instead of creeping."""
+
+from __future__ import annotations
+
+import mujoco
+
+from fosc_mj.plant.effects.base import Effect, Parameter, Params
+
+
+def edit_spec(spec: mujoco.MjSpec, p: Params) -> None:
+    spec.option.noslip_iterations = int(p["noslip_iterations"])
+
+
+EFFECT = Effect(
+    name="hard_stiction",
+    breaks="S_f(v) friction: a stuck cart truly sticks (MuJoCo's noslip) instead of creeping",
+    parameters={"noslip_iterations": Parameter(1, 1, 10, "", integer=True)},
+    edit_spec=edit_spec,
+)

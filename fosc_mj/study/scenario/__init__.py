@@ -1,0 +1,44 @@
+"""Scenarios: everything one run needs, as data.
+
+- `definition`: the `Scenario` dataclass (validated on creation) and the reference types;
+- `tuned`: the tuned gains and bounds the presets use;
+- `presets`: the registered scenarios (`SCENARIOS`, `get_scenario`);
+- `files`: scenario documents (dict, TOML, `--set`).
+
+Controllers come from `fosc_mj.study.controller_registry` (re-exported here: `CONTROLLERS`,
+`build_controller`), effects from `fosc_mj.plant.effects`.
+"""
+
+from fosc_mj.study.controller_registry import CONTROLLERS, build_controller
+from fosc_mj.study.scenario.definition import REFERENCES, Scenario
+from fosc_mj.study.scenario.files import (
+    apply_settings,
+    from_dict,
+    load_toml,
+    resolve,
+    sections,
+    to_dict,
+    to_toml,
+)
+from fosc_mj.study.scenario.presets import SCENARIOS, WIE_BERNSTEIN, get_scenario
+from fosc_mj.study.scenario.tuned import EXPERIMENT_BOUNDS, PAPER_ARC, PROJECT_ARC
+
+__all__ = [
+    "CONTROLLERS",
+    "EXPERIMENT_BOUNDS",
+    "PAPER_ARC",
+    "PROJECT_ARC",
+    "REFERENCES",
+    "SCENARIOS",
+    "WIE_BERNSTEIN",
+    "Scenario",
+    "apply_settings",
+    "build_controller",
+    "from_dict",
+    "get_scenario",
+    "load_toml",
+    "resolve",
+    "sections",
+    "to_dict",
+    "to_toml",
+]

@@ -1,0 +1,81 @@
+"""Tuned gains and bounds the presets use (README "Tuning", "Wie-Bernstein")."""
+
+from __future__ import annotations
+
+from fosc_mj.controllers.arc import ArcGains, ThetaBounds
+from fosc_mj.controllers.linear import LqrWeights, PidGains
+from fosc_mj.plant.params import PlantParams
+
+# Omega_theta of the experiment: b in [0, 6] N s/m, Ff in [0, 2] N (about 1.2 V), Delta_n in [-2, 2] N.
+EXPERIMENT_BOUNDS = ThetaBounds(lower=(0.0, 0.0, -2.0, 0.0, 0.0, -2.0), upper=(6.0, 2.0, 2.0, 6.0, 2.0, 2.0))
+
+
+def _tanh_robust(h2: float, h3: float, h4: float, small_signal_gain: float, w3: float, w4: float) -> dict:
+    """eps_i of the kappa-tanh robust terms from the small-signal gain they should have near zero:
+    kappa h^2 w / eps = gain (1/s), so each robust term acts like a linear gain until it saturates at h."""
+    kappa = 0.2785
+    return dict(
+        h2=h2,
+        h3=h3,
+        h4=h4,
+        eps2=kappa * h2**2 / small_signal_gain,
+        eps3=kappa * h3**2 * w3 / small_signal_gain,
+        eps4=kappa * h4**2 * w4 / small_signal_gain,
+    )
+
+
+# The project's ARC (README "Departures from the paper"): weighted V4, bounded tanh robust terms,
+# desired compensation. Tuned on the engine plant, soft and hard stiction alike (README "Tuning").
+PROJECT_ARC = ArcGains(
+    k1=35.0,
+    k2=40.0,
+    k3=80.0,
+    k4=50.0,
+    w3=125.0,
+    w4=1250.0,
+    gamma=(1.0, 100.0, 50.0, 1.0, 300.0, 200.0),
+    friction_sign_width_m_per_s=0.002,
+    robust="tanh",
+    compensation="desired",
+    anti_windup_rate_per_s=10.0,
+    **_tanh_robust(h2=3.0, h3=0.6, h4=2.0, small_signal_gain=80.0, w3=125.0, w4=1250.0),
+)
+
+# The paper's ARC as written: w3 = w4 = 1, state compensation, constant-gain robust terms.
+PAPER_ARC = ArcGains(
+    k1=25.0, k2=25.0, k3=25.0, k4=25.0, gamma=(10.0,) * 6, friction_sign_width_m_per_s=0.01, ks2=5.0, ks3=5.0, ks4=5.0
+)
+
+# Wie & Bernstein's benchmark (the paper's reference [1]) on the same MJCF: m1 = m2 = k = 1, a bare
+# force actuator (a1 = 1 N/V, no back-EMF), |u| <= 1, no friction nor damping; a unit impulse on the
+# free mass at t = 0 (y1'(0) = 1 m/s); settle within 0.1 m in about 15 s, for k in [0.5, 2] while the
+# controllers assume k = 1. Gains chosen by a small grid over the three k (README "Wie-Bernstein").
+WIE_BERNSTEIN_PLANT = PlantParams(
+    mass_cart1_kg=1.0,
+    mass_cart2_kg=1.0,
+    spring_stiffness_n_per_m=1.0,
+    damping_cart1_n_s_per_m=0.0,
+    damping_cart2_n_s_per_m=0.0,
+    coulomb_cart1_n=0.0,
+    coulomb_cart2_n=0.0,
+    motor_force_per_volt_n_per_v=1.0,
+    motor_back_emf_damping_n_s_per_m=0.0,
+    voltage_limit_v=1.0,
+)
+WIE_BERNSTEIN_ARC = ArcGains(
+    k1=0.5,
+    k2=0.5,
+    k3=0.5,
+    k4=0.5,
+    w3=1.0,
+    w4=1.0,
+    gamma=(0.5,) * 6,
+    friction_sign_width_m_per_s=0.05,
+    robust="tanh",
+    compensation="desired",
+    anti_windup_rate_per_s=1.0,
+    **_tanh_robust(h2=0.3, h3=0.3, h4=0.3, small_signal_gain=1.0, w3=1.0, w4=1.0),
+)
+WIE_BERNSTEIN_BOUNDS = ThetaBounds(lower=(0.0, 0.0, -0.2, 0.0, 0.0, -0.2), upper=(0.5, 0.2, 0.2, 0.5, 0.2, 0.2))
+WIE_BERNSTEIN_PID = PidGains(kp_v_per_m=0.1, ki_v_per_m_s=0.02, kd_v_s_per_m=0.5)
+WIE_BERNSTEIN_LQR = LqrWeights(q_state=(10.0, 1.0, 1.0, 1.0), q_integral=0.01, r=1.0)

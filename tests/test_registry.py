@@ -1,0 +1,192 @@
+"""Registries: a controller and an effect registered from outside the package work through every
+command (run, compare, stress, the environment, the listings); the built-in registrations say
+what the code does."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+
+import numpy as np
+import pytest
+
+from fosc_mj import cli, env
+from fosc_mj.controllers.linear import PidGains
+from fosc_mj.errors import ConfigError
+from fosc_mj.plant.effects import EFFECTS, Effect, Parameter
+from fosc_mj.sim import native
+from fosc_mj.sim.metrics import METRIC_KEYS
+from fosc_mj.study import compare, stress
+from fosc_mj.study.controller_registry import CONTROLLERS, ControllerSpec, build_controller, lyapunov_rate
+from fosc_mj.study.runner import run_scenario
+from fosc_mj.study.scenario import SCENARIOS, apply_settings, from_dict, to_dict
+
+PAPER = SCENARIOS["paper"]
+
+
+@dataclass
+class ToyPd:
+    """A PD on y1 with the PID's gains: nothing the compiled loop knows."""
+
+    gains: PidGains
+    name: str = "toy_pd"
+    signal_names = ("e",)
+
+    def reset(self) -> None:
+        pass
+
+    def sample(self, t, x, ref, period_s):
+        e = ref[0] - x[0]
+        return self.gains.kp_v_per_m * e + self.gains.kd_v_s_per_m * (ref[1] - x[1]), (e,)
+
+
+TOY_CONTROLLER = ControllerSpec(
+    name="toy_pd",
+    description="a PD on y1 (test)",
+    gains_field="pid",
+    gains_type=PidGains,
+    build=lambda scenario: ToyPd(scenario.pid),
+)
+
+EXTRA_DAMPING_N_S_PER_M = 1.5
+
+
+def _damp_cart2(spec, p) -> None:
+    spec.joint("y2").damping[0] += p["extra_damping_n_s_per_m"]
+
+
+class _Offset:
+    def __init__(self, p, control_period_s):
+        self.offset_m = p["offset_m"]
+
+    def reset(self, rng) -> None:
+        pass
+
+    def measure(self, x):
+        return (x[0] + self.offset_m, x[1], x[2], x[3])
+
+
+TOY_EFFECT = Effect(
+    name="toy_bias",
+    breaks="a true position sensor and known damping: y1 reads offset, cart 2 is damped more (test)",
+    parameters={
+        "offset_m": Parameter(1e-4, 0.0, 1e-2, "m"),
+        "extra_damping_n_s_per_m": Parameter(EXTRA_DAMPING_N_S_PER_M, 0.0, 10.0, "N s/m"),
+    },
+    edit_spec=_damp_cart2,
+    measurement=_Offset,
+)
+
+
+@pytest.fixture
+def toys():
+    with CONTROLLERS.registered(TOY_CONTROLLER), EFFECTS.registered(TOY_EFFECT):
+        yield
+    assert "toy_pd" not in CONTROLLERS and "toy_bias" not in EFFECTS
+
+
+def short(duration_s=0.3, **changes):
+    return PAPER.replace(duration_s=duration_s, **changes)
+
+
+def test_a_registered_controller_and_effect_run_through_run_scenario(toys):
+    scenario = short(effects={"toy_bias": {"offset_m": 2e-3}}, controller="toy_pd")
+    run = run_scenario(scenario)
+    r = run.result
+    assert run.controller == "toy_pd" and r.controller == "toy_pd" and r.extras["controller_path"] == "python"
+    assert r.signals[0, 0] == -2e-3  # the controller saw y1 = 0 through the 2 mm offset
+    assert np.all(np.isfinite(r.x)) and r.samples == 300
+    assert run.provenance()["gains"] == {"kp_v_per_m": 100.0, "ki_v_per_m_s": 200.0, "kd_v_s_per_m": 20.0}
+    assert lyapunov_rate(scenario, "toy_pd") is None
+    stiffer = run_scenario(apply_settings(scenario, ["pid.kp_v_per_m=300"]))
+    assert not np.array_equal(stiffer.result.x, r.x)  # its gains come from the scenario's [pid]
+
+
+def test_a_registered_controller_and_effect_run_through_the_cli(toys, tmp_path, capsys):
+    path = tmp_path / "toy.json"
+    args = ["run", "--controller", "toy_pd", "--effect", "toy_bias:offset_m=0.001", "--duration-s", "0.2"]
+    assert cli.main([*args, "--quiet", "--metrics", str(path)]) == 0
+    data = json.loads(path.read_text())
+    assert list(data) == list(METRIC_KEYS) and data["steps"] == 200
+    capsys.readouterr()
+    assert cli.main(["controllers"]) == 0
+    assert any(line.split()[0] == "toy_pd" for line in capsys.readouterr().out.splitlines())
+    assert cli.main(["effects"]) == 0
+    assert "toy_bias" in [line.split()[0] for line in capsys.readouterr().out.splitlines() if line[:1].strip()]
+
+
+def test_a_registered_controller_and_effect_run_through_compare(toys):
+    scenario = short(effects={"toy_bias": {}})
+    names = compare.parse_controllers("arc,toy_pd")
+    runs = compare.compare(scenario, names)
+    assert [row["controller"] for row in compare.rows(runs)] == ["arc", "toy_pd"]
+    assert "| toy_pd " in compare.markdown(runs)
+
+
+def test_a_registered_controller_and_effect_run_through_a_stress_sweep(toys):
+    axes = [stress.parse_axis("toy_bias.offset_m=0,0.001")]
+    rows = stress.sweep(short(), axes, ("toy_pd",), samples=1, seed=0, workers=1)
+    assert [r["error"] for r in rows] == ["", ""] and [r["controller"] for r in rows] == ["toy_pd"] * 2
+    assert rows[0]["e_rms_m"] != rows[1]["e_rms_m"]
+    with pytest.raises(ConfigError, match=r"outside the allowed \[0, 0.01\]"):
+        stress.parse_axis("toy_bias.offset_m=0.5")  # the declared range bounds the axis
+
+
+def test_a_registered_controller_and_effect_work_in_the_environment(toys):
+    scenario = short(0.05, effects={"toy_bias": {"offset_m": 1e-3}})
+    e = env.load(scenario)
+    assert e.physics.named.model.dof_damping["y2"] == PAPER.plant.damping_cart2_n_s_per_m + EXTRA_DAMPING_N_S_PER_M
+    ts = e.reset()
+    assert ts.observation["position"][0] == 1e-3  # measured through the effect
+    act = env.policy(scenario, "toy_pd")
+    while not ts.last():
+        ts = e.step(act(ts.observation))
+    assert np.all(np.isfinite(e.physics.state_x()))
+
+
+def test_a_registered_effect_round_trips_through_the_scenario_document(toys):
+    s = short(effects={"toy_bias": {"offset_m": 5e-4}})
+    assert from_dict(to_dict(s)) == s
+    assert s.effects["toy_bias"] == {"offset_m": 5e-4, "extra_damping_n_s_per_m": EXTRA_DAMPING_N_S_PER_M}
+
+
+def test_registered_is_undone_even_when_the_block_raises():
+    with pytest.raises(RuntimeError):
+        with CONTROLLERS.registered(TOY_CONTROLLER):
+            assert "toy_pd" in CONTROLLERS
+            raise RuntimeError("inside")
+    assert "toy_pd" not in CONTROLLERS
+    with pytest.raises(ConfigError, match="unknown controller 'toy_pd'"):
+        PAPER.replace(controller="toy_pd")
+
+
+def test_a_name_registers_once_and_must_be_a_plain_identifier():
+    with pytest.raises(ConfigError, match="controller 'arc' is already registered"):
+        CONTROLLERS.register(ControllerSpec("arc", "again", "arc", PidGains, lambda s: None))
+    with pytest.raises(ConfigError, match="controller.name = 'Bad-Name' is invalid"):
+        ControllerSpec("Bad-Name", "x", "pid", PidGains, lambda s: None)
+    with pytest.raises(ConfigError, match="hooks = 'none' is invalid"):
+        Effect("no_hooks", "nothing", {})
+    with pytest.raises(ConfigError, match=r"parameter.default = 5 is invalid; allowed: a number in \[0, 1\]"):
+        Parameter(5, 0, 1)
+
+
+def test_a_gains_field_of_the_wrong_type_is_a_one_line_error():
+    wrong = ControllerSpec("toy_wrong", "reads [arc] as PID gains", "arc", PidGains, lambda s: ToyPd(s.pid))
+    with CONTROLLERS.registered(wrong):
+        with pytest.raises(ConfigError, match="scenario field 'arc' = ArcGains is invalid; allowed: .*PidGains"):
+            PAPER.replace(controller="toy_wrong")
+
+
+@pytest.mark.parametrize("name", ["arc", "drc", "pid", "lqr", "arc_paper"])
+def test_each_built_in_registration_says_which_compiled_loop_serves_it(name):
+    controller = build_controller(PAPER, name)
+    assert controller.name == name
+    assert native.variant(controller)[0] == CONTROLLERS[name].compiled
+
+
+def test_lyapunov_quantities_come_from_the_registered_gains():
+    arc = PAPER.arc
+    assert lyapunov_rate(PAPER, "arc") == lyapunov_rate(PAPER, "drc") == (arc.lambda_v, arc.epsilon_v)
+    assert lyapunov_rate(PAPER, "arc_paper") is None  # the paper's constant-gain robust terms define no eps_V
+    assert lyapunov_rate(PAPER, "pid") is None and lyapunov_rate(PAPER, "lqr") is None
