@@ -1,9 +1,67 @@
-"""Shared fixtures; a guard that no test leaves MuJoCo's process-global control callback installed."""
+"""Shared fixtures: guards that no test leaves MuJoCo's process-global control callback installed,
+and that no process started by the suite (viewer, server, Ray, worker pool) outlives it."""
 
 from __future__ import annotations
 
+import os
+import signal
+import time
+import uuid
+from pathlib import Path
+
 import mujoco
 import pytest
+
+# Every process the suite starts inherits this mark (set before any test module copies os.environ),
+# so one that outlives its parent and is re-parented to init is still found at the end.
+SESSION_MARK = "FOSC_MJ_TEST_SESSION"
+os.environ[SESSION_MARK] = uuid.uuid4().hex
+# helpers that end with this interpreter by design (they exit when its pipe to them closes)
+_ENDS_WITH_US = ("multiprocessing.resource_tracker", "multiprocessing.forkserver")
+
+
+def _marked_processes() -> dict[int, str]:
+    """pid -> command line of every other process carrying this session's mark (or our child)."""
+    mark = f"{SESSION_MARK}={os.environ[SESSION_MARK]}".encode()
+    me, found = os.getpid(), {}
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit() or int(entry.name) == me:
+            continue
+        try:
+            environ = (entry / "environ").read_bytes()
+            status = (entry / "status").read_text()
+            cmdline = (entry / "cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace").strip()
+        except OSError:  # gone meanwhile, or not ours to read
+            continue
+        ppid = next((int(line.split()[1]) for line in status.splitlines() if line.startswith("PPid:")), 0)
+        zombie = any(line.startswith("State:") and "Z" in line.split()[1] for line in status.splitlines())
+        if zombie or any(helper in cmdline for helper in _ENDS_WITH_US):
+            continue
+        if mark in environ.split(b"\0") or ppid == me:
+            found[int(entry.name)] = cmdline or entry.name
+    return found
+
+
+@pytest.fixture(scope="session", autouse=True)
+def no_process_outlives_the_suite():
+    if not Path("/proc/self/environ").exists():  # the check reads /proc (Linux)
+        yield
+        return
+    before = set(_marked_processes())
+    yield
+    deadline = time.monotonic() + 10.0  # a pool or a cluster shutting down gets a moment
+    left = {p: c for p, c in _marked_processes().items() if p not in before}
+    while left and time.monotonic() < deadline:
+        time.sleep(0.2)
+        left = {p: c for p, c in _marked_processes().items() if p not in before}
+    for pid in left:  # stop them, then fail: the next run starts clean
+        try:
+            os.kill(pid, signal.SIGKILL)
+        except OSError:
+            pass
+    assert not left, "processes started by the tests outlived the suite: " + "; ".join(
+        f"{pid}: {cmd[:120]}" for pid, cmd in sorted(left.items())
+    )
 
 
 @pytest.fixture(autouse=True)

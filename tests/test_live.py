@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import signal
 import socket
 import subprocess
 import sys
@@ -11,12 +12,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import rerun as rr
 
 from fosc_mj.study.runner import run_scenario, theta_reference
 from fosc_mj.study.scenario import Scenario
 from fosc_mj.viz import readback
-from fosc_mj.viz.live import LiveSink, LiveStream
+from fosc_mj.viz.live import LiveSink, LiveStream, rerun_executable, stop
 
 ENV = dict(os.environ, RERUN_ANALYTICS="0")
 RERUN = Path(sys.executable).with_name("rerun")
@@ -40,16 +40,11 @@ def listening_addresses(port: int) -> set[str]:
 
 
 class FileLiveStream(LiveStream):
-    """The same chunking, into a file sink, so the test can read back what was streamed."""
+    """The live chunking (0.1 s), into a file sink, so the test can read back what was streamed."""
 
     def __init__(self, path: Path):
-        super().__init__(LiveSink(spawn=True))
-        self.path, self.chunks = path, 0
-
-    def _open(self, result):
-        rec = rr.RecordingStream("fosc_mj")
-        rec.save(self.path)
-        return rec
+        super().__init__(LiveSink(save_path=str(path), chunk_s=0.1))
+        self.chunks = 0
 
     def __call__(self, result, rows):
         self.chunks += 1
@@ -60,9 +55,11 @@ def test_streamed_chunks_add_up_to_the_buffers_exactly(tmp_path):
     stream = FileLiveStream(tmp_path / "live.rrd")
     scenario = Scenario().replace(duration_s=1.05)
     run = run_scenario(scenario, progress=stream)
-    stream.finish(run.result, run.provenance(), theta_reference(scenario))
+    assert not (tmp_path / "live.rrd").exists()  # written under a temporary name until it is whole
+    assert stream.finish(run.result, run.provenance(), theta_reference(scenario)) == tmp_path / "live.rrd"
     assert stream.chunks == 10  # one chunk per 0.1 s of simulated time; the last 0.05 s at finish
-    back = readback.read(stream.path, ["/tracking/position", "/adaptation/theta_hat"])
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["live.rrd"]  # no temporary left
+    back = readback.read(tmp_path / "live.rrd", ["/tracking/position", "/adaptation/theta_hat"])
     t, position = back.series["/tracking/position"]
     r = run.result
     np.testing.assert_allclose(t, r.t_s, atol=1e-9, rtol=0)
@@ -72,8 +69,8 @@ def test_streamed_chunks_add_up_to_the_buffers_exactly(tmp_path):
 
 def test_connect_streams_to_a_local_viewer_server():
     port = free_port()
-    server = subprocess.Popen(
-        [str(RERUN), "--serve-grpc", "--bind", "127.0.0.1", "--port", str(port)],
+    server = subprocess.Popen(  # the binary itself: killing the `rerun` wrapper script would leave it running
+        [str(rerun_executable()), "--serve-grpc", "--bind", "127.0.0.1", "--port", str(port)],
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,
         env=ENV,
@@ -115,5 +112,79 @@ def test_serve_web_binds_to_loopback_by_default():
         assert listening_addresses(web_port) == {"127.0.0.1"}
     finally:
         if stream.viewer_process is not None:
-            stream.viewer_process.kill()
-            stream.viewer_process.wait()
+            stop(stream.viewer_process)
+
+
+def test_serve_web_prints_how_to_stop_the_viewer_that_outlives_the_run():
+    grpc_port, web_port = free_port(), free_port()
+    code = (
+        "from fosc_mj.viz import live; import sys; "
+        f"live.LiveStream(live.LiveSink(serve_web=True, grpc_port={grpc_port}, web_port={web_port}))"
+    )
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=ENV, timeout=120)
+    assert result.returncode == 0, result.stderr
+    line = result.stderr.strip().splitlines()[-1]
+    pid = int(line.split("(PID ")[1].split(";")[0])
+    try:
+        assert f"stop it with `kill {pid}`" in line
+        assert listening_addresses(grpc_port) == {"127.0.0.1"}  # still serving after its run ended
+    finally:
+        os.kill(pid, signal.SIGTERM)
+        for _ in range(100):
+            if not Path(f"/proc/{pid}").exists() or "Z" in Path(f"/proc/{pid}/stat").read_text().split()[2]:
+                break
+            time.sleep(0.05)
+
+
+def test_the_viewer_is_found_beside_the_interpreter_without_an_activated_venv():
+    assert rerun_executable().is_file()
+    env = {k: v for k, v in ENV.items() if k != "PATH"} | {"PATH": "/nonexistent"}
+    code = "from fosc_mj.viz.live import rerun_executable; print(rerun_executable())"
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=120)
+    assert result.returncode == 0 and Path(result.stdout.strip()).is_file(), result.stderr
+
+
+def test_a_spawned_viewer_that_cannot_open_a_window_is_one_line_before_the_run(tmp_path):
+    env = {k: v for k, v in ENV.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
+    metrics = tmp_path / "m.json"
+    cmd = [sys.executable, "-m", "fosc_mj", "run", "--spawn", "--duration-s", "0.2", "--metrics", str(metrics)]
+    result = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=120)
+    assert result.returncode == 2, result.stderr
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("fosc-mj: error: the Rerun viewer could not start on 127.0.0.1:")
+    assert not metrics.exists()  # refused before the run
+
+
+@pytest.mark.skipif(not Path("/proc/net/tcp").exists(), reason="reads listening sockets from /proc")
+def test_a_viewer_that_dies_mid_run_is_a_warning_and_the_other_outputs_are_written(tmp_path):
+    port = free_port()
+    server = subprocess.Popen(
+        [str(rerun_executable()), "--serve-grpc", "--bind", "127.0.0.1", "--port", str(port)],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        env=ENV,
+    )
+    try:
+        for _ in range(100):
+            if listening_addresses(port):
+                break
+            time.sleep(0.05)
+        url = f"rerun+http://127.0.0.1:{port}/proxy"
+        out = tmp_path / "m.json"
+        cmd = [sys.executable, "-m", "fosc_mj", "run", "--duration-s", "120", "--connect", url, "--metrics", str(out)]
+        run = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV)
+        time.sleep(3.0)  # the run streams; then its viewer goes away
+        stop(server)
+        try:
+            _, err = run.communicate(timeout=300)
+        except subprocess.TimeoutExpired:
+            run.kill()
+            raise
+    finally:
+        stop(server)
+    assert run.returncode == 0, err
+    assert "Traceback" not in err
+    assert [line for line in err.splitlines() if line.strip()] == [
+        line for line in err.splitlines() if line.startswith("fosc-mj: warning: the viewer at ")
+    ] and err.strip(), err
+    assert out.is_file()

@@ -88,14 +88,20 @@ def test_an_interrupted_run_leaves_a_valid_recording_up_to_the_interruption(tmp_
     env = ENV | {"FOSC_MJ_NATIVE": native}
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
     deadline = time.monotonic() + 120
-    # the file grows by one 10 s chunk at a time while the loop runs: signal once the first is in
-    while (not path.is_file() or path.stat().st_size < 200_000) and time.monotonic() < deadline:
+    # the file grows, under a temporary name beside it, by one 10 s chunk at a time while the loop
+    # runs: signal once the first is in
+    while time.monotonic() < deadline:
         assert proc.poll() is None, proc.communicate()[1]
+        growing = [p for p in tmp_path.glob(".long.*.tmp.rrd") if p.stat().st_size >= 200_000]
+        if growing:
+            break
         time.sleep(0.01)
+    assert not path.exists()  # a reader never sees the recording half written
     proc.send_signal(sig)
     out, err = proc.communicate(timeout=120)
     assert proc.returncode == code, err
     assert "stopped: interrupted at t =" in out
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["long.rrd"]  # moved into place, nothing left over
     assert rrd("verify", str(path)).returncode == 0
     t, position = readback.read(path, ["/tracking/position"]).series["/tracking/position"]
     assert 0.5 < t[-1] < 600.0 and np.all(np.isfinite(position))

@@ -7,11 +7,13 @@ from pathlib import Path
 
 import numpy as np
 
+from fosc_mj import outputs
 from fosc_mj.errors import ConfigError
 
 THETA_LABELS = ("b1 [N s/m]", "Ff1 [N]", "Delta1n [N]", "b2 [N s/m]", "Ff2 [N]", "Delta2n [N]")
 SIZE_IN = (9.0, 10.0)
 DPI = 100
+FORMATS = ("png", "pdf", "svg")
 
 
 def plot(
@@ -86,16 +88,19 @@ def plot_comparison(path: str | Path, series: dict, *, title: str = "") -> Path:
 
 
 def _save(fig, path: str | Path) -> Path:
-    """Write `fig` as PNG (a one-line error for an unwritable path) and free it."""
+    """Write `fig` (PNG, or the format its suffix names: .pdf, .svg) whole under `path`, or a
+    one-line error; free it either way."""
     import matplotlib.pyplot as plt
 
-    fig.tight_layout()
     path = Path(path)
+    fmt = path.suffix.lower().lstrip(".") or "png"
+    if fmt not in FORMATS:
+        plt.close(fig)
+        raise ConfigError(f"figure {str(path)!r} has an unknown type; allowed: a path ending in .png, .pdf or .svg")
     try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fig.savefig(path)
-    except OSError as exc:
-        raise ConfigError(f"cannot write figure {str(path)!r}: {exc.strerror}; allowed: a writable path") from None
+        fig.tight_layout()
+        with outputs.atomic(path, label="figure") as tmp:
+            fig.savefig(tmp, format=fmt)
     finally:
         plt.close(fig)
     return path

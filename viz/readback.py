@@ -22,7 +22,8 @@ SCALARS = "Scalars:scalars"
 
 
 class Recording:
-    """Properties (`group:key` -> value) and series (`entity` -> (t_s, values (n, k)))."""
+    """Properties (`group:key` -> value) and series (`entity` -> (t_s, values (n, k)), each time
+    once, in order)."""
 
     def __init__(self, properties: dict[str, object], series: dict[str, tuple[np.ndarray, np.ndarray]]):
         self.properties = properties
@@ -78,7 +79,11 @@ def read(path: str | Path, entities: list[str] | None = None) -> Recording:
         t = np.concatenate([p[0] for p in parts])
         values = np.concatenate([p[1] for p in parts])
         order = np.argsort(t, kind="stable")
-        series[entity] = (t[order], values[order])
+        t, values = t[order], values[order]
+        first = np.concatenate([[True], np.diff(t) != 0]) if t.size else np.zeros(0, bool)
+        if not first.all():  # a time sent twice (a file from an older, interruptible writer): keep the first
+            t, values = t[first], values[first]
+        series[entity] = (t, values)
     return Recording(properties, series)
 
 

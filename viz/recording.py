@@ -3,6 +3,8 @@ blueprint and provenance. Reads the simulation buffers only; never steers a simu
 
 Every time series goes out through `send_columns` (one call per entity for the whole run), so
 recording costs a fraction of a millisecond per second of simulated time; see README "Recording".
+A whole-run file is written under a temporary name in its folder and moved into place at the end
+(fosc_mj.outputs.atomic): a reader never sees half of one.
 """
 
 from __future__ import annotations
@@ -14,7 +16,7 @@ from pathlib import Path
 import numpy as np
 import rerun as rr
 
-from fosc_mj.errors import ConfigError
+from fosc_mj import outputs
 from fosc_mj.sim.simulation import SimulationResult
 
 from .blueprint import blueprint
@@ -48,16 +50,17 @@ def write(
     """Write `result` to `path`. `properties` groups (scenario, plant, gains, versions, metrics) become
     recording properties and a static text document; `lyapunov` = (lambda, eps_V) draws Theorem 1's
     bound beside V4; `theta_reference` maps 'true', 'lower', 'upper' to 6 values drawn as flat series."""
-    path = _writable(path)
-    rec = rr.RecordingStream("fosc_mj", recording_id=recording_id, send_properties=True)
-    rec.save(path, default_blueprint=blueprint(result.signal_names))
-    try:
-        send_static(rec, geometry or {})
-        send_rows(rec, result, 0, result.samples, lyapunov=lyapunov, geometry=geometry or {}, first=True)
-        send_final(rec, result, properties, theta_reference)
-    finally:
-        rec.flush()
-        rec.disconnect()
+    path = Path(path)
+    with outputs.atomic(path, label="recording") as tmp:
+        rec = rr.RecordingStream("fosc_mj", recording_id=recording_id, send_properties=True)
+        rec.save(tmp, default_blueprint=blueprint(result.signal_names))
+        try:
+            send_static(rec, geometry or {})
+            send_rows(rec, result, 0, result.samples, lyapunov=lyapunov, geometry=geometry or {}, first=True)
+            send_final(rec, result, properties, theta_reference)
+        finally:
+            rec.flush()
+            rec.disconnect()
     return path
 
 
@@ -220,29 +223,20 @@ def write_many(
     """Several runs side by side in one recording, each under `/<name>/...`.
     `runs` maps a name to (result, properties, lyapunov, theta_reference); `explanation` (markdown)
     becomes a static text document at /explanation."""
-    path = _writable(path)
-    rec = rr.RecordingStream("fosc_mj", send_properties=True)
-    rec.save(path, default_blueprint=blueprint_override)
-    try:
-        if explanation:
-            rec.log("/explanation", rr.TextDocument(explanation, media_type="text/markdown"), static=True)
-        for name, (result, properties, lyapunov, theta_reference) in runs.items():
-            prefix = f"/{name}"
-            send_static(rec, {}, prefix)
-            send_rows(rec, result, 0, result.samples, lyapunov=lyapunov, geometry={}, first=True, prefix=prefix)
-            send_final(rec, result, properties, theta_reference, prefix)
-    finally:
-        rec.flush()
-        rec.disconnect()
-    return path
-
-
-def _writable(path: str | Path) -> Path:
     path = Path(path)
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        with open(path, "ab"):
-            pass
-    except OSError as exc:
-        raise ConfigError(f"cannot write recording {str(path)!r}: {exc.strerror}; allowed: a writable path") from None
+    with outputs.atomic(path, label="recording") as tmp:
+        rec = rr.RecordingStream("fosc_mj", send_properties=True)
+        rec.save(tmp, default_blueprint=blueprint_override)
+        try:
+            if explanation:
+                rec.log("/explanation", rr.TextDocument(explanation, media_type="text/markdown"), static=True)
+            for name, (result, properties, lyapunov, theta_reference) in runs.items():
+                prefix = f"/{name}"
+                send_static(rec, {}, prefix)
+                send_rows(rec, result, 0, result.samples, lyapunov=lyapunov, geometry={}, first=True, prefix=prefix)
+                send_final(rec, result, properties, theta_reference, prefix)
+        finally:
+            rec.flush()
+            rec.disconnect()
     return path
+

@@ -5,11 +5,15 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import signal
 import sys
+import threading
 import time
 import warnings
+from pathlib import Path
 
+from fosc_mj import outputs
 from fosc_mj.errors import ConfigError, FoscError
 from fosc_mj.sim import metrics
 from fosc_mj.sim.simulation import ControllerFault
@@ -22,11 +26,30 @@ _received_signal = [signal.SIGINT]
 DEFAULT_URL = "rerun+http://127.0.0.1:9876/proxy"
 AUTO = "<auto>"  # an output flag given without a path: a name from the scenario and controller
 FILE_CHUNK_S = 10.0  # --save writes the recording in chunks of this much simulated time (cost: see bench)
+# Bytes of recording per sample (measured: ARC, every series and the 50 Hz scene, ~170 B), with a margin.
+RECORDING_BYTES_PER_SAMPLE = 256
+FIGURE_SUFFIXES = (".png", ".pdf", ".svg")
+TABLE_SUFFIXES = (".csv", ".json")
 
 
-def _output(value: str | None, stem: str, suffix: str) -> str | None:
-    """The path the user named, or runs/<stem><suffix> for a flag given without one."""
-    return f"runs/{stem}{suffix}" if value == AUTO else value
+def _output(value: str | None, flag: str, label: str, stem: str, suffixes: tuple[str, ...]) -> str | None:
+    """The file an output flag names, resolved and checked before any work (fosc_mj.outputs):
+    runs/<stem><suffix> for a flag given without a path, <folder>/<stem><suffix> for a folder."""
+    if value is None:
+        return None
+    value = "runs/" if value == AUTO else value
+    return str(outputs.resolve(value, flag=flag, label=label, default_name=stem + suffixes[0], suffixes=suffixes))
+
+
+def _report_written(pairs) -> None:
+    """A "written to" line for each output that exists under its final name, a warning for one that does not."""
+    for label, path in pairs:
+        if not path:
+            continue
+        if outputs.written(path):
+            print(f"{label} written to {path}")
+        else:
+            print(f"fosc-mj: warning: no {label} was written ({path})", file=sys.stderr)
 
 
 def _terminate(signum, frame):  # SIGTERM stops a run like Ctrl-C does: what exists is kept
@@ -103,9 +126,16 @@ def build_parser() -> argparse.ArgumentParser:
     live.add_argument(
         "--connect", nargs="?", const=DEFAULT_URL, metavar="URL", help=f"stream to a viewer ({DEFAULT_URL})"
     )
-    live.add_argument("--serve-web", action="store_true", help="serve a web viewer (on 127.0.0.1 unless --bind)")
+    live.add_argument(
+        "--serve-web",
+        action="store_true",
+        help="serve a web viewer (on 127.0.0.1 unless --bind); it keeps serving after the run: the address and "
+        "its PID are printed, stop it with `kill PID`",
+    )
     live.add_argument("--bind", default="127.0.0.1", metavar="ADDR", help="address --serve-web binds to")
-    live.add_argument("--spawn", action="store_true", help="spawn a native Rerun viewer")
+    live.add_argument(
+        "--spawn", action="store_true", help="spawn a native Rerun viewer (rerun-sdk's, on 127.0.0.1:9876)"
+    )
 
     compare = sub.add_parser(
         "compare",
@@ -268,8 +298,6 @@ def _parse_effects(items: list[str]) -> dict:
 
 
 def cmd_stress(args: argparse.Namespace) -> int:
-    from pathlib import Path
-
     from fosc_mj.study import compare, stress
 
     scenario = _scenario(args)
@@ -281,7 +309,7 @@ def cmd_stress(args: argparse.Namespace) -> int:
     axes = [stress.parse_axis(a) for a in (args.axes or stress.DEFAULT_AXES)]
     if args.workers is not None and args.workers < 1:
         raise ConfigError(f"--workers {args.workers} is invalid; allowed: an integer >= 1")
-    out = Path(args.out)
+    out = outputs.folder(args.out, flag="--out")
     table = out / f"stress_results.{args.format}"
     previous, done = stress.read_done(table) if args.resume else ([], set())
     rows: list[dict] = []
@@ -324,13 +352,12 @@ def cmd_stress(args: argparse.Namespace) -> int:
             print(f"  {c:9s} {len(mine)} runs, {bad} diverged or failed, e_F median {median:.4f} mm, max "
                   f"{(e_f[-1] if e_f else float('nan')):.4f} mm")  # fmt: skip
         for path in (*figures, *worst):
-            print(f"written: {path}")
+            if outputs.written(path):
+                print(f"written: {path}")
     return EXIT_OK
 
 
 def _stress_doubling(args: argparse.Namespace, scenario, controllers) -> int:
-    from pathlib import Path
-
     from fosc_mj.study import stress
 
     if args.axes:
@@ -340,7 +367,7 @@ def _stress_doubling(args: argparse.Namespace, scenario, controllers) -> int:
         scenario, controllers, workers=args.workers, backend=args.backend, address=args.address
     )
     table = stress.doubling_table(axes, _as_text(rows), controllers)
-    out = Path(args.out) / f"stress_doubling.{args.format}"
+    out = outputs.folder(args.out, flag="--out") / f"stress_doubling.{args.format}"
     stress.write_table([{**r, "run": i} for i, r in enumerate(rows)], out)
     if not args.quiet:
         print(f"{len(rows)} runs in {time.perf_counter() - start:.1f} s; table: {out}")
@@ -422,50 +449,62 @@ def cmd_run(args: argparse.Namespace) -> int:
     if args.controller:
         scenario = scenario.replace(controller=args.controller)
     stem = f"{scenario.name}_{scenario.controller}"
-    args.metrics = _output(args.metrics, stem, ".json")
-    args.save = _output(args.save, stem, ".rrd")
-    args.plot = _output(args.plot, stem, ".png")
+    args.metrics = _output(args.metrics, "--metrics", "metrics", stem, (".json",))
+    args.save = _output(args.save, "--save", "recording", stem, (".rrd",))
+    args.plot = _output(args.plot, "--plot", "figure", stem, FIGURE_SUFFIXES)
+    if args.save:
+        samples = scenario.duration_s / scenario.control_period_s
+        outputs.require_space(
+            Path(args.save), samples * RECORDING_BYTES_PER_SAMPLE, flag="--save", what="the recording"
+        )
     streams = []
-    if args.connect or args.serve_web or args.spawn or args.save:
-        from fosc_mj.study.runner import lyapunov_rate
-        from fosc_mj.viz.live import LiveSink, LiveStream
-
-        lyapunov = lyapunov_rate(scenario, scenario.controller)
-        if args.connect or args.serve_web or args.spawn:
-            sink = LiveSink(connect_url=args.connect, serve_web=args.serve_web, spawn=args.spawn, bind=args.bind)
-            streams.append(LiveStream(sink, lyapunov=lyapunov))
-        if args.save:  # written while the run goes: a long or interrupted run keeps what it computed
-            streams.append(LiveStream(LiveSink(save_path=args.save, chunk_s=FILE_CHUNK_S), lyapunov=lyapunov))
-    bar = None if args.quiet or args.json else _ProgressBar(scenario.controller, scenario.duration_s)
-    fault = None
     try:
-        run = run_scenario(scenario, progress=_chain(*streams, bar))
-    except ControllerFault as exc:  # write what exists, then report the fault (exit 4)
-        fault, run = exc, exc.run
-    finally:
-        if bar is not None:
-            bar.close()
-    if streams:
-        from fosc_mj.study.runner import theta_reference
+        if args.connect or args.serve_web or args.spawn or args.save:
+            from fosc_mj.study.runner import lyapunov_rate
+            from fosc_mj.viz.live import LiveSink, LiveStream
 
+            lyapunov = lyapunov_rate(scenario, scenario.controller)
+            if args.save:  # written while the run goes: a long or interrupted run keeps what it computed
+                streams.append(LiveStream(LiveSink(save_path=args.save, chunk_s=FILE_CHUNK_S), lyapunov=lyapunov))
+            if args.connect or args.serve_web or args.spawn:  # started now: one that cannot start stops here
+                sink = LiveSink(connect_url=args.connect, serve_web=args.serve_web, spawn=args.spawn, bind=args.bind)
+                streams.append(LiveStream(sink, lyapunov=lyapunov))
+        bar = None if args.quiet or args.json else _ProgressBar(scenario.controller, scenario.duration_s)
+        fault = None
+        try:
+            run = run_scenario(scenario, progress=_chain(*streams, bar))
+        except ControllerFault as exc:  # write what exists, then report the fault (exit 4)
+            fault, run = exc, exc.run
+        finally:
+            if bar is not None:
+                bar.close()
+    except BaseException:  # refused or stopped before a result exists: no half files, no idle viewers
         for stream in streams:
-            stream.finish(run.result, run.provenance(), theta_reference(scenario))
-    if args.metrics:
-        metrics.write_json(run.metrics, args.metrics)
-    if args.plot:
-        run.save_figure(args.plot)
+            stream.abandon()
+        raise
+    # The outputs are written whole: a signal now is acted on once they are (the exit code says it).
+    with outputs.signals_deferred(redeliver=False) as caught:
+        if streams:
+            from fosc_mj.study.runner import theta_reference
+
+            for stream in streams:
+                stream.finish(run.result, run.provenance(), theta_reference(scenario))
+        if args.metrics:
+            metrics.write_json(run.metrics, args.metrics)
+        if args.plot:
+            run.save_figure(args.plot)
     if args.json:
         print(json.dumps(metrics.jsonable(run.metrics), indent=2))
     elif not args.quiet:
         print(format_metrics(scenario.name, scenario.controller, run.metrics))
         if run.result.stop_reason:
             print(f"stopped: {run.result.stop_reason}")
-        for label, path in (("metrics", args.metrics), ("recording", args.save), ("figure", args.plot)):
-            if path:
-                print(f"{label} written to {path}")
+        _report_written((("metrics", args.metrics), ("recording", args.save), ("figure", args.plot)))
     if fault is not None:
         raise fault
-    if run.result.interrupted:
+    if caught:
+        _received_signal[0] = caught[-1]
+    if run.result.interrupted or caught:
         return _INTERRUPT_EXIT.get(_received_signal[0], 130)
     return EXIT_DIVERGED if run.result.diverged else EXIT_OK
 
@@ -475,6 +514,15 @@ def cmd_compare(args: argparse.Namespace) -> int:
 
     scenario = _scenario(args)
     names = compare.parse_controllers(args.controllers)
+    stem = f"{scenario.name}_compare"
+    args.table = _output(args.table, "--table", "table", stem, TABLE_SUFFIXES)
+    args.save = _output(args.save, "--save", "recording", stem, (".rrd",))
+    args.plot = _output(args.plot, "--plot", "figure", stem, FIGURE_SUFFIXES)
+    if args.save:
+        samples = len(names) * scenario.duration_s / scenario.control_period_s
+        outputs.require_space(
+            Path(args.save), samples * RECORDING_BYTES_PER_SAMPLE, flag="--save", what="the recording"
+        )
     runs = {}
     for name in names:
         bar = None if args.quiet or args.json else _ProgressBar(name, scenario.duration_s)
@@ -485,10 +533,6 @@ def cmd_compare(args: argparse.Namespace) -> int:
                 bar.close()
         if runs[name].result.interrupted:
             break
-    stem = f"{scenario.name}_compare"
-    args.table = _output(args.table, stem, ".csv")
-    args.save = _output(args.save, stem, ".rrd")
-    args.plot = _output(args.plot, stem, ".png")
     if args.table:
         compare.write_table(runs, args.table)
     if args.save:
@@ -503,9 +547,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
         for name, run in runs.items():
             if run.result.stop_reason:
                 print(f"{name} stopped: {run.result.stop_reason}")
-        for label, path in (("table", args.table), ("recording", args.save), ("figure", args.plot)):
-            if path:
-                print(f"{label} written to {path}")
+        _report_written((("table", args.table), ("recording", args.save), ("figure", args.plot)))
     if any(run.result.interrupted for run in runs.values()):
         return _INTERRUPT_EXIT.get(_received_signal[0], 130)
     return EXIT_DIVERGED if any(run.result.diverged for run in runs.values()) else EXIT_OK
@@ -536,33 +578,87 @@ def cmd_demo(args: argparse.Namespace) -> int:
         for name, demo in DEMOS.items():
             print(f"{name:{width}s}  {demo.summary}")
         return EXIT_OK
-    viewer = PassiveViewer() if args.viewer else None
-    output = run_demo(args.name, out_dir=args.out, duration_s=args.duration_s, progress=viewer)
+    if args.name not in DEMOS:
+        from fosc_mj.errors import unknown_name
+
+        raise unknown_name("demo", args.name, DEMOS)
+    out = outputs.folder(args.out, flag="--out")
+    threads = set(threading.enumerate())
+    viewer = _passive_viewer(PassiveViewer) if args.viewer else None
+    try:
+        output = run_demo(args.name, out_dir=out, duration_s=args.duration_s, progress=viewer)
+    finally:
+        if viewer is not None:  # closed here: a window still open at interpreter exit crashes GLFW
+            _close_viewer(viewer, set(threading.enumerate()) - threads)
     if not args.quiet:
         print(f"demo {args.name}: {DEMOS[args.name].summary}")
         for line in summary_lines(output):
             print("  " + line)
-        print(f"recording written to {output.recording} (open it with: rerun {output.recording})")
-        print(f"figure written to {output.figure}")
+        if outputs.written(output.recording):
+            print(f"recording written to {output.recording} (open it with: rerun {output.recording})")
+        _report_written((("figure", output.figure),))
     return EXIT_OK
 
 
+def _passive_viewer(factory):
+    """MuJoCo's passive viewer, or one line saying why it cannot open."""
+    try:
+        return factory()
+    except FoscError:
+        raise
+    except Exception as exc:  # GLFW without a usable display or OpenGL
+        reason = " ".join(str(exc).split()) or type(exc).__name__
+        message = f"--viewer could not open MuJoCo's viewer ({reason}); allowed: a display with OpenGL"
+        raise ConfigError(message) from None
+
+
+def _close_viewer(viewer, threads: set) -> None:
+    """Close MuJoCo's passive viewer and wait for its render thread to destroy its window: GLFW's
+    atexit teardown while that thread still runs is a segmentation fault."""
+    handle = getattr(viewer, "viewer", None)
+    if handle is None:
+        return
+    try:
+        handle.close()
+    except Exception as exc:
+        print(f"fosc-mj: warning: the viewer did not close cleanly ({type(exc).__name__})", file=sys.stderr)
+    for thread in threads:
+        thread.join(timeout=10.0)
+        if thread.is_alive():
+            print("fosc-mj: warning: the viewer's window did not close within 10 s", file=sys.stderr)
+
+
 def cmd_plot(args: argparse.Namespace) -> int:
-    from pathlib import Path
+    import numpy as np
 
     from fosc_mj.viz import figures, readback
 
+    recording = Path(args.recording)
+    default = recording.with_suffix(".png").name
+    out = args.out if args.out else str(recording.with_suffix(".png"))
+    out = outputs.resolve(out, flag="--out", label="figure", default_name=default, suffixes=FIGURE_SUFFIXES)
     entities = ["/tracking/position", "/control/voltage", "/adaptation/theta_hat"]
     rec = readback.read(args.recording, entities)
-    if "/tracking/position" not in rec.series:
-        raise ConfigError(f"recording {args.recording!r} holds no tracking signals; allowed: a fosc-mj recording")
-    t, position = rec.series["/tracking/position"]
-    _, voltage = rec.series["/control/voltage"]
-    theta = rec.series.get("/adaptation/theta_hat", (None, None))[1]
-    out = Path(args.out) if args.out else Path(args.recording).with_suffix(".png")
+    missing = [e for e in entities[:2] if e not in rec.series or not rec.series[e][0].size]
+    if missing:
+        raise ConfigError(
+            f"recording {args.recording!r} holds no {' nor '.join(missing)}; allowed: a fosc-mj run recording"
+        )
+    # the times every series holds (a recording cut short may end one series before another)
+    common = rec.series["/tracking/position"][0]
+    for entity in entities:
+        if entity in rec.series:
+            common = np.intersect1d(common, rec.series[entity][0])
+
+    def at(entity):
+        t, values = rec.series[entity]
+        return values[np.isin(t, common)]
+
+    position, voltage = at("/tracking/position"), at("/control/voltage")
+    theta = at("/adaptation/theta_hat") if "/adaptation/theta_hat" in rec.series else None
     title = f"{rec.properties.get('scenario:name', '')} / {rec.properties.get('scenario:controller', '')}"
-    figures.plot(out, t, position[:, 0], position[:, 1], voltage[:, 0], theta, title=title)
-    print(f"figure written to {out}")
+    figures.plot(out, common, position[:, 0], position[:, 1], voltage[:, 0], theta, title=title)
+    _report_written((("figure", out),))
     return EXIT_OK
 
 
@@ -602,6 +698,8 @@ def main(argv: list[str] | None = None) -> int:
         return EXIT_OK
     if argv is None:  # the console script: SIGTERM behaves like Ctrl-C
         signal.signal(signal.SIGTERM, _terminate)
+    # rerun-sdk logs a severed viewer connection as multi-line errors; fosc-mj reports it in one line
+    os.environ.setdefault("RUST_LOG", "off")
     warnings.formatwarning = _one_line_warning
     try:
         return COMMANDS[args.command](args)

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from fosc_mj.errors import ConfigError
+from fosc_mj import outputs
 from fosc_mj.sim.simulation import SimulationResult
 
 METRIC_KEYS = (
@@ -104,13 +104,8 @@ def compute(
 
 
 def write_json(metrics: dict, path: str | Path) -> Path:
-    path = Path(path)
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(json.dumps(jsonable(metrics), indent=2) + "\n")
-    except OSError as exc:
-        raise ConfigError(f"cannot write metrics to {str(path)!r}: {exc.strerror}; allowed: a writable path") from None
-    return path
+    """Write the metrics JSON whole (a temporary file moved into place), or a one-line error."""
+    return outputs.write_text(path, json.dumps(jsonable(metrics), indent=2) + "\n", label="metrics")
 
 
 def jsonable(metrics: dict) -> dict:

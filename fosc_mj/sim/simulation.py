@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import ctypes
 import math
+import os
 import time
 import warnings
 from collections.abc import Callable, Iterator
@@ -27,6 +28,53 @@ from fosc_mj.sim.native_layout import Stop
 
 # Beyond |y| > limit or |y'| > 10 limit / s the run is called diverged: the testbed's rail is ~1 m.
 DEFAULT_POSITION_LIMIT_M = 1.0
+
+# The run's buffers may take at most this share of the memory available when it starts (the rest
+# serves the metrics, the figure and the recording's chunks, which copy slices of them).
+MEMORY_SHARE = 0.8
+FLOAT_BYTES = 8
+
+
+def buffer_bytes(samples: float, signals: int, substeps: int = 1) -> float:
+    """Bytes a run of `samples` control periods holds: per sample t, x (4), ref (5), u commanded,
+    u applied and the controller's `signals`, plus the compiled loop's clock tables (3 floats per
+    engine step and 1 per sample while they are built)."""
+    return samples * FLOAT_BYTES * (1 + 4 + 5 + 1 + 1 + signals + 3 * substeps + 1)
+
+
+def available_memory_bytes() -> int | None:
+    """Memory available to a new allocation now (Linux's MemAvailable), or None where unknown."""
+    try:
+        with open("/proc/meminfo") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    try:
+        return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (AttributeError, ValueError, OSError):
+        return None
+
+
+def require_memory(duration_s: float, control_period_s: float, signals: int, substeps: int = 1) -> None:
+    """Refuse (one line: the size needed, the limit, the longest run that fits) a run whose
+    buffers would not fit in MEMORY_SHARE of the memory available."""
+    from fosc_mj.outputs import format_bytes
+
+    samples = duration_s / control_period_s
+    needed = buffer_bytes(samples, signals, substeps)
+    available = available_memory_bytes()
+    if available is None or needed <= MEMORY_SHARE * available:
+        return
+    limit = MEMORY_SHARE * available
+    longest = limit / buffer_bytes(1, signals, substeps) * control_period_s
+    raise ConfigError(
+        f"duration_s = {duration_s!r} needs {samples:.4g} samples whose buffers take {format_bytes(needed)}; "
+        f"the limit is {format_bytes(limit)} ({100 * MEMORY_SHARE:g} % of the {format_bytes(available)} of memory "
+        f"available); allowed: duration_s <= {longest:.4g} s"
+    )
+
 
 PlantForces = Callable[[float, State], tuple[float, float]]  # (t, x) -> extra force on cart 1, 2 (N)
 
@@ -133,6 +181,8 @@ class Simulation:
         self.initial_state = initial_state
         self.substeps = round(ratio)
         self.control_period_s = self.substeps * timestep
+        # the buffers must fit in memory: refused here, before the run, with the size and the limit
+        require_memory(duration_s, self.control_period_s, len(controller.signal_names), self.substeps)
         self.samples = max(1, round(duration_s / self.control_period_s))
         # progress(result, rows) is called between control periods (never inside the callback), every
         # progress_every_s of simulated time: a live recording streams the new rows from there.
