@@ -150,13 +150,18 @@ def fetch_or_build(name: str, build) -> bytes:
 
 def load_library(payload: bytes, name: str) -> ctypes.CDLL:
     """A shared library loaded from `payload` itself (an anonymous memory file), so what runs is
-    exactly the bytes that were verified."""
+    exactly the bytes that were verified.
+
+    The descriptor stays open for the life of the process: the dynamic loader knows a library by
+    its path, and a closed descriptor's number (hence its /proc path) would be reused by the next
+    library, which the loader would then take for the one already loaded."""
     fd = os.memfd_create(name, getattr(os, "MFD_CLOEXEC", 0))
+    os.write(fd, payload)
     try:
-        os.write(fd, payload)
         return ctypes.CDLL(f"/proc/self/fd/{fd}")
-    finally:
-        os.close(fd)  # the loaded mapping outlives the descriptor
+    except OSError:
+        os.close(fd)  # nothing was loaded from it
+        raise
 
 
 def exec_python(source: bytes, name: str) -> dict[str, object]:

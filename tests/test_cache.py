@@ -137,3 +137,16 @@ def test_an_unwritable_cache_still_returns_what_was_built(cache_dir, monkeypatch
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         assert cache.fetch_or_build("entry", lambda: b"built") == b"built"
+
+
+@pytest.mark.skipif(shutil.which("cc") is None, reason="needs a C compiler")
+def test_two_libraries_loaded_one_after_the_other_stay_distinct(tmp_path):
+    def library(value: int) -> ctypes.CDLL:
+        src = tmp_path / f"v{value}.c"
+        src.write_text(f"int value{value}(void) {{ return {value}; }}\n")
+        out = tmp_path / f"v{value}.so"
+        subprocess.run(["cc", "-shared", "-fPIC", str(src), "-o", str(out)], check=True)
+        return cache.load_library(out.read_bytes(), f"v{value}")
+
+    first, second = library(1), library(2)
+    assert first.value1() == 1 and second.value2() == 2

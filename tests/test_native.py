@@ -12,6 +12,7 @@ import mujoco
 import numpy as np
 import pytest
 
+from fosc_mj import cache
 from fosc_mj.controllers import arc_derivation, formulas
 from fosc_mj.controllers.arc import ArcController, ArcGains
 from fosc_mj.controllers.arc_generated import load_kernel
@@ -210,8 +211,9 @@ def test_an_unwritable_cache_still_gets_a_native_loop(monkeypatch, tmp_path):
     monkeypatch.setenv("FOSC_MJ_CACHE", str(blocker / "cache"))  # mkdir fails: a file is in the way
     native.build.cache_clear()
     try:
-        lib = native.build(("linear",))
-        assert "fosc-mj-native-" in lib._name
+        with pytest.warns(cache.UntrustedCache, match="cannot be created"):
+            lib = native.build(("linear",))
+        assert lib.fosc_sample is not None
     finally:
         native.build.cache_clear()
 

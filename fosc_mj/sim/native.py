@@ -10,8 +10,9 @@ Only the loop (clock, RK4 stages, zero-order hold, saturation, buffers) is hand-
 context struct, the codes, the formulas around the kernel and their binding to the context are
 generated here at build time (see docs/architecture-generated.md).
 
-The library is built once per (controller, kernel, source) and cached beside the Python kernels
-(`arc_generated.cache_dir`). Where no compiler works, `build` raises `NativeUnavailable` and the
+The library is built once per (controller, kernel, source) in a private temporary folder and kept
+in the verified cache (`fosc_mj.cache`): it is loaded from the bytes whose digest was checked, so
+a damaged entry is rebuilt and a planted or swapped file is never run. Where no compiler works, `build` raises `NativeUnavailable` and the
 simulation falls back to the Python reference path (`Simulation(native=None)` does so silently;
 `FOSC_MJ_NATIVE=0` forces Python). The Python path also serves what C does not: loop effects
 (sensors, delays, disturbance forces) and any controller other than ARC/DRC, PID and LQR-I.
@@ -23,6 +24,7 @@ import ctypes
 import functools
 import hashlib
 import os
+import shlex
 import shutil
 import subprocess
 import tempfile
@@ -31,9 +33,9 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from fosc_mj import cache
 from fosc_mj.controllers import arc_derivation
 from fosc_mj.controllers.arc import ArcController, signal_sources
-from fosc_mj.controllers.arc_generated import cache_dir
 from fosc_mj.controllers.feedforward import CONSTANT_NAMES
 from fosc_mj.controllers.linear import LqrController, PidController
 from fosc_mj.errors import FoscError
@@ -178,14 +180,46 @@ def source(kind: tuple[str, ...]) -> str:
     return SOURCE.read_text().replace("/*GENERATED*/", _generated(kind, kernel), 1)
 
 
-def _compiler() -> str:
-    cc = os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc") or shutil.which("clang")
+def _compiler() -> list[str]:
+    """The C compiler command: $CC split like a shell word list (e.g. "ccache gcc"), else cc/gcc/clang."""
+    env = os.environ.get("CC", "").strip()
+    if env:
+        try:
+            words = shlex.split(env)
+        except ValueError as exc:
+            raise NativeUnavailable(f"CC={env!r} is not a valid command line ({exc})") from None
+        return words
+    cc = shutil.which("cc") or shutil.which("gcc") or shutil.which("clang")
     if not cc:
         raise NativeUnavailable("no C compiler found (set CC, or install gcc)")
-    return cc
+    return [cc]
 
 
-def _fingerprint(kind: tuple[str, ...], cc: str) -> str:
+def _compile(kind: tuple[str, ...], cc: list[str]) -> bytes:
+    """The shared library's bytes, compiled in a private temporary folder."""
+    include = Path(mujoco.__file__).parent / "include"
+    if not (include / "mujoco" / "mujoco.h").is_file():
+        raise NativeUnavailable(f"the mujoco package has no C headers at {include}")
+    try:
+        with tempfile.TemporaryDirectory(prefix="fosc-mj-build-") as tmp:
+            src = Path(tmp) / "loop.c"
+            src.write_text(source(kind))
+            out = Path(tmp) / "loop.so"
+            done = subprocess.run(
+                [*cc, *CFLAGS, f"-I{include}", str(src), "-o", str(out), "-lm"],
+                capture_output=True,
+                text=True,
+                timeout=300,
+            )
+            if done.returncode != 0:
+                first = (done.stderr.strip().splitlines() or ["(no output)"])[0]
+                raise NativeUnavailable(f"{cc[0]} failed to build the native loop: {first}")
+            return out.read_bytes()
+    except (OSError, subprocess.SubprocessError) as exc:
+        raise NativeUnavailable(f"could not build the native loop: {exc}") from None
+
+
+def _fingerprint(kind: tuple[str, ...], cc: list[str]) -> str:
     """Changes with the loop, the derivation (hence the kernel), the compiler and MuJoCo's headers."""
     if not SOURCE.is_file():
         raise NativeUnavailable(f"the native loop's source {SOURCE} is missing from the installation")
@@ -201,36 +235,21 @@ def _fingerprint(kind: tuple[str, ...], cc: str) -> str:
 
 @functools.cache
 def build(kind: tuple[str, ...]) -> ctypes.CDLL:
-    """The compiled library for `kind`, built on first use and cached on disk."""
+    """The compiled library for `kind`, built on first use and kept in the verified cache."""
     cc = _compiler()
     name = f"native_{'_'.join(kind)}_{_fingerprint(kind, cc)}.so"
-    path = cache_dir() / name
     try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-    except OSError:  # a read-only home: build for this process only
-        path = Path(tempfile.mkdtemp(prefix="fosc-mj-native-")) / name
-    if not path.is_file():
-        include = Path(mujoco.__file__).parent / "include"
-        if not (include / "mujoco" / "mujoco.h").is_file():
-            raise NativeUnavailable(f"the mujoco package has no C headers at {include}")
+        lib = cache.load_library(cache.fetch_or_build(name, lambda: _compile(kind, cc)), name)
+    except OSError:  # a verified entry that still cannot load (another machine's library): rebuild it
+        payload = _compile(kind, cc)
         try:
-            with tempfile.TemporaryDirectory(dir=path.parent) as tmp:
-                src = Path(tmp) / "loop.c"
-                src.write_text(source(kind))
-                out = Path(tmp) / "loop.so"
-                done = subprocess.run(
-                    [cc, *CFLAGS, f"-I{include}", str(src), "-o", str(out), "-lm"],
-                    capture_output=True,
-                    text=True,
-                    timeout=300,
-                )
-                if done.returncode != 0:
-                    first = (done.stderr.strip().splitlines() or ["(no output)"])[0]
-                    raise NativeUnavailable(f"{cc} failed to build the native loop: {first}")
-                os.replace(out, path)  # atomic: a sweep's workers never load half a file
-        except (OSError, subprocess.SubprocessError) as exc:
-            raise NativeUnavailable(f"could not build the native loop: {exc}") from exc
-    lib = ctypes.CDLL(str(path))
+            lib = cache.load_library(payload, name)
+        except OSError as exc:
+            raise NativeUnavailable(f"the native loop built by {cc[0]} does not load: {exc}") from None
+        try:
+            cache.store(name, payload)
+        except OSError:
+            pass  # this process has its library; the next one rebuilds
     lib.fosc_set_context.restype = ctypes.c_void_p
     lib.fosc_set_context.argtypes = [ctypes.c_void_p]
     lib.fosc_sample.restype = ctypes.c_double
