@@ -36,7 +36,7 @@ def test_the_scipy_peer_is_the_same_closed_loop_to_its_accuracy():
     """The bench's solve_ivp peer must track like `fosc-mj run`, or the speed ratio compares unlike things."""
     import numpy as np
 
-    from fosc_mj.sim import scipy_peer
+    from fosc_mj.study import scipy_peer
     from fosc_mj.study.runner import run_scenario
     from fosc_mj.study.scenario import Scenario
 

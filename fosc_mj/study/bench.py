@@ -76,7 +76,7 @@ def measure(duration_s: float, repeats: int) -> dict[str, float]:
         sim = Simulation(plant, ctrl, scenario.reference, duration_s=duration_s, native=path)
         loops[path] = statistics.median(sim.run().wall_time_s for _ in range(repeats))
 
-    from fosc_mj.sim import scipy_peer
+    from fosc_mj.study import scipy_peer
 
     peer_repeats = 1 if duration_s < 1 else 3
     peers = []  # the peer is deterministic: the timed runs' result is the one to report
