@@ -4,13 +4,20 @@ PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
+# uv installs exactly the versions and hashes of uv.lock; it lives in its own small environment
+UV_HOME := .uv
+UV := $(UV_HOME)/bin/uv
+SYNC := UV_PROJECT_ENVIRONMENT=$(VENV) UV_PYTHON_DOWNLOADS=never $(UV) sync --frozen --python $(PYTHON)
 
-.PHONY: install demo test lint bench clean docs
+.PHONY: install demo test lint bench clean docs lock
 
-$(STAMP): pyproject.toml
-	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
-	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -e ".[test]"
+$(UV): uv-bootstrap.txt
+	test -x $(UV_HOME)/bin/python || $(PYTHON) -m venv $(UV_HOME)
+	$(UV_HOME)/bin/python -m pip install --quiet --require-hashes -r uv-bootstrap.txt
+	touch $(UV)
+
+$(STAMP): pyproject.toml uv.lock $(UV)
+	$(SYNC) --quiet --extra test --extra docs
 	touch $(STAMP)
 
 install: $(STAMP)
@@ -28,16 +35,15 @@ lint: $(STAMP)
 	cd build/lint && ../../$(BIN)/lint-imports ../../importlinter.ini
 
 clean:
-	rm -rf $(VENV) build dist *.egg-info runs
+	rm -rf $(VENV) $(UV_HOME) build dist *.egg-info runs site
 
 bench: $(STAMP)
 	$(BIN)/python -m fosc_mj.study.bench --json runs/bench.json
 
 # the documentation site (mkdocs, material theme) into site/; --strict fails on any warning
-DOCS_STAMP := $(VENV)/.docs-installed
-$(DOCS_STAMP): $(STAMP) pyproject.toml
-	$(BIN)/python -m pip install --quiet -e ".[docs]"
-	touch $(DOCS_STAMP)
-
-docs: $(DOCS_STAMP)
+docs: $(STAMP)
 	NO_MKDOCS_2_WARNING=1 $(BIN)/mkdocs build --strict
+
+# after a change of the dependency ranges in pyproject.toml: re-resolve uv.lock (then commit it)
+lock: $(UV)
+	$(UV) lock --python $(PYTHON)
