@@ -47,10 +47,10 @@ def resolve(value: str | os.PathLike, *, flag: str, label: str, default_name: st
     if not text.strip() or "\0" in text:
         raise ConfigError(f"{flag} {text!r} is not a path; {allowed}")
     path = Path(os.path.expanduser(text))
-    folder = text.endswith(("/", os.sep)) or path.name in ("", ".", "..") or path.is_dir()
+    folder = text.endswith(("/", os.sep)) or path.name in ("", ".", "..") or _is_dir(path)
     if folder:
         path = path / default_name
-        if path.is_dir() and not path.is_symlink():
+        if _is_dir(path) and not path.is_symlink():
             raise ConfigError(f"cannot write {label} {text!r}: {str(path)!r} is a folder; {allowed}")
     kind = _special(path)
     if kind:
@@ -61,6 +61,13 @@ def resolve(value: str | os.PathLike, *, flag: str, label: str, default_name: st
         raise ConfigError(f"cannot write {label} {text!r}: the name is longer than {NAME_MAX} bytes; {allowed}")
     _require_folder(path.parent, f"cannot write {label} {text!r}", allowed)
     return path
+
+
+def _is_dir(path: Path) -> bool:
+    try:
+        return stat.S_ISDIR(path.stat().st_mode)
+    except (OSError, ValueError):  # missing, a name too long, ...: not a folder
+        return False
 
 
 def _special(path: Path) -> str:

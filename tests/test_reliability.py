@@ -270,3 +270,234 @@ def test_a_run_listens_on_no_network_port(tmp_path):
     finally:
         proc.kill()
         proc.wait()
+
+
+# Output paths as a user may type them. Each case: the command line (run in a fresh folder that
+# holds a file `blocker`, a folder `existing`, a FIFO `fifo.json` and a symlink `link.json`, with
+# HOME there too), the exit code, a fragment of its output, and the files it must leave.
+LONG_NAME = "m" * 260 + ".json"
+OUTPUT_CASES = [
+    (["run", "--save", "out/"], 0, "recording written to out/paper_arc.rrd", ["out/paper_arc.rrd"]),
+    (["run", "--metrics", "out/"], 0, "metrics written to out/paper_arc.json", ["out/paper_arc.json"]),
+    (["run", "--plot", "out/"], 0, "figure written to out/paper_arc.png", ["out/paper_arc.png"]),
+    (["run", "--metrics", "existing"], 0, "written to existing/paper_arc.json", ["existing/paper_arc.json"]),
+    (["run", "--plot", "existing"], 0, "written to existing/paper_arc.png", ["existing/paper_arc.png"]),
+    (["run", "--metrics", "."], 0, "written to paper_arc.json", ["paper_arc.json"]),
+    (["run", "--metrics", "~"], 0, "paper_arc.json", ["paper_arc.json"]),
+    (["run", "--save", "~/sub/"], 0, "sub/paper_arc.rrd", ["sub/paper_arc.rrd"]),
+    (["run", "--metrics", "a/b/c/m.json"], 0, "written to a/b/c/m.json", ["a/b/c/m.json"]),
+    (["run", "--plot", "f.svg"], 0, "figure written to f.svg", ["f.svg"]),
+    (["run", "--metrics", "link.json"], 0, "written to link.json", ["link.json"]),
+    (["run", "--metrics", "m.txt"], 2, "--metrics 'm.txt' does not end in .json", []),
+    (["run", "--plot", "fig"], 2, "--plot 'fig' does not end in .png or .pdf or .svg", []),
+    (["run", "--save", "x"], 2, "--save 'x' does not end in .rrd", []),
+    (["run", "--metrics", "/dev/null"], 2, "'/dev/null': it is a character device, not a file", []),
+    (["run", "--metrics", "fifo.json"], 2, "'fifo.json': it is a FIFO, not a file", []),
+    (["run", "--metrics", "blocker/m.json"], 2, "cannot write metrics 'blocker/m.json': 'blocker' is not a folder", []),
+    (["run", "--save", "blocker/deep/r.rrd"], 2, "cannot write recording", []),
+    (["run", "--plot", "/proc/fosc.png"], 2, "cannot write figure '/proc/fosc.png'", []),
+    (["run", "--save", ""], 2, "--save '' is not a path", []),
+    (["run", "--metrics", LONG_NAME], 2, "the name is longer than 255 bytes", []),
+    (["run", "--metrics", "existing/", "--plot", "existing/"], 0, "existing/paper_arc.png",
+     ["existing/paper_arc.json", "existing/paper_arc.png"]),
+    (["run", "--set", "duration_s=1e300"], 2, "buffers take", []),
+    (["run", "--set", "duration_s=1e12"], 2, "% of the", []),
+    (["compare", "--controllers", "pid", "--table", "t.txt"], 2, "--table 't.txt' does not end in .csv or .json", []),
+    (["compare", "--controllers", "pid", "--plot", "cmp/"], 0, "figure written to cmp/paper_compare.png",
+     ["cmp/paper_compare.png"]),
+    (["compare", "--controllers", "pid", "--save", "/dev/null"], 2, "it is a character device", []),
+    (["demo", "why_adapt", "--out", "blocker"], 2, "cannot write into --out 'blocker'", []),
+    (["stress", "--out", "blocker/x", "--samples", "1"], 2, "cannot write into --out 'blocker/x'", []),
+    (["plot", "missing.rrd", "--out", "/dev/null"], 2, "it is a character device", []),
+]  # fmt: skip
+
+
+def _workspace(root: Path) -> Path:
+    (root / "blocker").write_text("x")
+    (root / "existing").mkdir()
+    os.mkfifo(root / "fifo.json")
+    (root / "target.txt").write_text("keep me")
+    (root / "link.json").symlink_to(root / "target.txt")
+    return root
+
+
+def fosc_in(cwd: Path, *args: str) -> subprocess.CompletedProcess:
+    env = ENV | {"HOME": str(cwd)}
+    return subprocess.run(
+        [sys.executable, "-m", "fosc_mj", *args], capture_output=True, text=True, env=env, timeout=300, cwd=cwd
+    )
+
+
+@pytest.mark.parametrize(
+    ("args", "code", "fragment", "files"), OUTPUT_CASES, ids=[" ".join(c[0])[:60] for c in OUTPUT_CASES]
+)
+def test_every_output_path_form_writes_where_expected_or_is_refused_before_the_run(
+    tmp_path, args, code, fragment, files
+):
+    cwd = _workspace(tmp_path)
+    short = args[0] in ("run", "compare", "demo") and "--set" not in args
+    extra = ["--duration-s", "0.05"] if short else []
+    result = fosc_in(cwd, *args, *extra)
+    output = result.stdout + result.stderr
+    assert result.returncode == code, output
+    assert fragment in output, output
+    assert "Traceback" not in output
+    if code == 2:
+        assert_one_line_error(result)
+        assert not list(cwd.glob("**/paper_*")), "a refused command wrote a file"
+    for claimed in [line.split(" written to ", 1)[1].split(" (")[0] for line in result.stdout.splitlines()
+                    if " written to " in line]:  # fmt: skip
+        assert (cwd / os.path.expanduser(claimed)).is_file(), f"claims {claimed}, which does not exist"
+    for name in files:
+        assert (cwd / name).is_file() and not (cwd / name).is_symlink(), name
+    assert (cwd / "target.txt").read_text() == "keep me"  # a symlink is replaced, never followed
+    assert not [p.name for p in cwd.rglob(".*.tmp.*")], "a temporary file was left behind"
+
+
+def test_the_catalog_of_output_forms_covers_every_kind_of_path():
+    assert len(OUTPUT_CASES) >= 30
+    assert len(BAD_TOML) + len(BAD_ARGS) + len(OUTPUT_CASES) >= 55
+
+
+def test_files_get_the_users_umask_not_mkstemps_0600(tmp_path):
+    probe = (
+        "import os, sys; os.umask(0o027); from fosc_mj import outputs; "
+        "outputs.write_text(sys.argv[1], 'x'); print(oct(os.stat(sys.argv[1]).st_mode & 0o777))"
+    )
+    out = subprocess.run([sys.executable, "-c", probe, str(tmp_path / "m.json")], capture_output=True, text=True)
+    assert out.stdout.strip() == "0o640", out.stderr
+
+
+def test_concurrent_writers_leave_one_whole_file_and_a_reader_never_sees_half(tmp_path):
+    import threading
+
+    from fosc_mj import outputs
+
+    path = tmp_path / "t.json"
+    texts = [str(i) * 2_000_000 for i in range(4)]
+    seen: list[int] = []
+    done = threading.Event()
+
+    def reader():
+        while not done.is_set():
+            if path.exists():
+                seen.append(len(path.read_text()))
+
+    watcher = threading.Thread(target=reader)
+    watcher.start()
+    writers = [threading.Thread(target=outputs.write_text, args=(path, text)) for text in texts]
+    for w in writers:
+        w.start()
+    for w in writers:
+        w.join()
+    done.set()
+    watcher.join()
+    assert path.read_text() in texts
+    assert set(seen) <= {2_000_000}  # whole files only
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["t.json"]
+
+
+def test_a_run_too_long_for_memory_is_refused_before_it_starts_with_the_size_and_the_limit():
+    from fosc_mj.sim import simulation
+
+    with pytest.raises(FoscError, match=r"needs 1e\+15 samples whose buffers take .* the limit is .*available"):
+        simulation.require_memory(1e12, 1e-3, 15)
+    simulation.require_memory(600.0, 1e-3, 15)  # the soak test's run fits
+
+
+@pytest.mark.parametrize("fraction", [0.0, 0.001, 0.05, 0.3, 0.5, 0.77, 0.95, 0.999])
+def test_a_recording_cut_at_any_point_is_read_or_refused_in_one_line(tmp_path, fraction, capsys):
+    good = run_scenario(SCENARIOS["paper"].replace(duration_s=0.5)).save_recording(tmp_path / "good.rrd")
+    data = good.read_bytes()
+    cut = tmp_path / "cut.rrd"
+    cut.write_bytes(data[: int(len(data) * fraction)])
+    code = cli.main(["plot", str(cut), "--out", str(tmp_path / "cut.png")])
+    out, err = capsys.readouterr()
+    if code == 0:
+        assert (tmp_path / "cut.png").is_file() and "figure written to" in out
+    else:
+        assert code == 2 and len(err.strip().splitlines()) == 1 and err.startswith("fosc-mj: error: "), err
+        assert not (tmp_path / "cut.png").exists()
+
+
+def _raw_times(path: Path) -> dict[str, np.ndarray]:
+    """Every time row of every entity as stored (before readback drops a time sent twice)."""
+    import warnings
+
+    from rerun.chunk import RrdReader
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        reader = RrdReader(path)
+    rows: dict[str, list] = {}
+    for chunk in reader.stream(store=reader.recordings()[0]):
+        batch = chunk.to_record_batch()
+        if chunk.is_static or "sim_time" not in batch.schema.names:
+            continue
+        scalars = "Scalars:scalars" in batch.schema.names
+        t = batch.column("sim_time").cast("int64").to_numpy(zero_copy_only=False)
+        rows.setdefault(("series:" if scalars else "scene:") + chunk.entity_path, []).append(t)
+    return {entity: np.concatenate(parts) for entity, parts in rows.items()}
+
+
+@pytest.mark.slow
+def test_interrupted_long_recordings_hold_every_time_once_and_end_together(tmp_path):
+    """Six long `--save` runs, SIGINT and SIGTERM alternating, each at a random moment of its loop:
+    every entity of every file holds each time once, all series end at the same time, and the
+    file plots."""
+    import random
+    import signal
+    import time
+
+    rng = random.Random(20)
+    for i in range(6):
+        sig, code = [(signal.SIGINT, 130), (signal.SIGTERM, 143)][i % 2]
+        path = tmp_path / f"long{i}.rrd"
+        cmd = [sys.executable, "-m", "fosc_mj", "run", "--duration-s", "600", "--save", str(path)]
+        proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV)
+        deadline = time.monotonic() + 120
+        while not list(tmp_path.glob(f".long{i}.*.tmp.rrd")) and time.monotonic() < deadline:
+            assert proc.poll() is None, proc.communicate()[1]
+            time.sleep(0.005)
+        time.sleep(rng.uniform(0.0, 1.5))  # somewhere in the loop: between chunks, or inside one
+        proc.send_signal(sig)
+        out, err = proc.communicate(timeout=120)
+        assert proc.returncode in (code, 0), err  # 0: the run ended before the signal
+        assert "Traceback" not in err
+        times = _raw_times(path)
+        for entity, t in times.items():
+            assert np.unique(t).size == t.size, f"run {i}: {entity} holds a time twice"
+        ends = {int(t.max()) for entity, t in times.items() if entity.startswith("series:")}
+        assert len(ends) == 1, f"run {i}: the series end at different times {sorted(ends)}"
+        assert cli.main(["plot", str(path), "--out", str(tmp_path / f"long{i}.png")]) == 0
+
+
+def _xvfb():
+    import shutil
+
+    return shutil.which("Xvfb")
+
+
+@pytest.mark.skipif(_xvfb() is None, reason="needs Xvfb for a display (apt-get install -y xvfb)")
+@pytest.mark.parametrize("demo", ["why_adapt", "friction"])
+def test_demo_with_mujocos_viewer_under_xvfb_exits_0(tmp_path, demo):
+    read_end, write_end = os.pipe()
+    xvfb = subprocess.Popen(
+        [_xvfb(), "-displayfd", str(write_end), "-screen", "0", "1024x768x24", "-nolisten", "tcp"],
+        pass_fds=(write_end,),
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    os.close(write_end)
+    try:
+        with os.fdopen(read_end) as f:
+            display = f.readline().strip()
+        assert display, "Xvfb did not start"
+        env = ENV | {"DISPLAY": f":{display}"}
+        cmd = [sys.executable, "-m", "fosc_mj", "demo", demo, "--viewer", "--duration-s", "1", "--out", str(tmp_path)]
+        result = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=300)
+        assert result.returncode == 0, result.stderr
+        assert (tmp_path / f"demo_{demo}.rrd").is_file() and (tmp_path / f"demo_{demo}.png").is_file()
+    finally:
+        xvfb.terminate()
+        xvfb.wait(timeout=30)
