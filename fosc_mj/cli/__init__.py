@@ -26,8 +26,9 @@ _received_signal = [signal.SIGINT]
 DEFAULT_URL = "rerun+http://127.0.0.1:9876/proxy"
 AUTO = "<auto>"  # an output flag given without a path: a name from the scenario and controller
 FILE_CHUNK_S = 10.0  # --save writes the recording in chunks of this much simulated time (cost: see bench)
-# Bytes of recording per sample (measured: ARC, every series and the 50 Hz scene, ~170 B), with a margin.
-RECORDING_BYTES_PER_SAMPLE = 256
+# Bytes of recording per sample (measured: ARC streamed in 10 s chunks, every series and the 50 Hz scene,
+# ~330 B), with a margin: --save is refused before the run where the folder has less free space.
+RECORDING_BYTES_PER_SAMPLE = 512
 FIGURE_SUFFIXES = (".png", ".pdf", ".svg")
 TABLE_SUFFIXES = (".csv", ".json")
 
