@@ -12,10 +12,11 @@ generated here at build time (see docs/architecture-generated.md).
 
 The library is built once per (controller, kernel, source) in a private temporary folder and kept
 in the verified cache (`fosc_mj.cache`): it is loaded from the bytes whose digest was checked, so
-a damaged entry is rebuilt and a planted or swapped file is never run. Where no compiler works, `build` raises `NativeUnavailable` and the
-simulation falls back to the Python reference path (`Simulation(native=None)` does so silently;
-`FOSC_MJ_NATIVE=0` forces Python). The Python path also serves what C does not: loop effects
-(sensors, delays, disturbance forces) and any controller other than ARC/DRC, PID and LQR-I.
+a damaged entry is rebuilt and a planted or swapped file is never run. Where no compiler works,
+`build` raises `NativeUnavailable` and the simulation falls back to the Python reference path
+(`Simulation(native=None)` does so silently; `FOSC_MJ_NATIVE=0` forces Python). The Python path
+also serves what C does not: loop effects (sensors, delays, disturbance forces) and any controller
+other than ARC/DRC, PID and LQR-I.
 """
 
 from __future__ import annotations

@@ -133,7 +133,7 @@ def save_recording(
         views.insert(0, rrb.TextDocumentView(origin="/explanation", name="what to look at"))
     bp = rrb.Blueprint(rrb.Vertical(*views), collapse_panels=True)
     payload = {
-        name: (run.result, run.provenance(), lyapunov_rate(run.scenario, name), theta_reference(run.scenario))
+        name: (run.result, run.provenance(), lyapunov_rate(run.scenario, run.controller), theta_reference(run.scenario))
         for name, run in runs.items()
     }
     return recording.write_many(payload, path, blueprint_override=bp, explanation=explanation)
