@@ -10,7 +10,7 @@ import pytest
 
 from fosc_mj.errors import ConfigError
 from fosc_mj.sim import metrics
-from fosc_mj.sim.simulation import SimulationResult
+from fosc_mj.sim.result import SimulationResult
 
 
 def synthetic(e, u, u_command=None, period=0.5) -> SimulationResult:

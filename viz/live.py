@@ -31,11 +31,12 @@ import rerun as rr
 
 from fosc_mj import outputs
 from fosc_mj.errors import ConfigError
-from fosc_mj.sim.simulation import SimulationResult
+from fosc_mj.sim.result import SimulationResult
 
 from . import recording
 from .blueprint import blueprint
 
+FILE_CHUNK_S = 10.0  # a streamed --save writes its recording in chunks of this much simulated time (bench: cost)
 FLUSH_TIMEOUT_S = 10.0  # a viewer that went away must not hang the run's exit
 START_TIMEOUT_S = 15.0  # how long a viewer we start may take to listen on its port
 VIEWER_SURVIVE_S = 1.5  # a native viewer that cannot open a window exits within this (measured: < 0.5 s)

@@ -17,7 +17,7 @@ import numpy as np
 import rerun as rr
 
 from fosc_mj import outputs
-from fosc_mj.sim.simulation import SimulationResult
+from fosc_mj.sim.result import SimulationResult
 
 from .blueprint import blueprint
 

@@ -25,7 +25,6 @@ _INTERRUPT_EXIT = {signal.SIGINT: 130, signal.SIGTERM: 143}
 _received_signal = [signal.SIGINT]
 DEFAULT_URL = "rerun+http://127.0.0.1:9876/proxy"
 AUTO = "<auto>"  # an output flag given without a path: a name from the scenario and controller
-FILE_CHUNK_S = 10.0  # --save writes the recording in chunks of this much simulated time (cost: see bench)
 # Bytes of recording per sample (measured: ARC streamed in 10 s chunks, every series and the 50 Hz scene,
 # ~330 B), with a margin: --save is refused before the run where the folder has less free space.
 RECORDING_BYTES_PER_SAMPLE = 512
@@ -462,7 +461,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     try:
         if args.connect or args.serve_web or args.spawn or args.save:
             from fosc_mj.study.runner import lyapunov_rate
-            from fosc_mj.viz.live import LiveSink, LiveStream
+            from fosc_mj.viz.live import FILE_CHUNK_S, LiveSink, LiveStream
 
             lyapunov = lyapunov_rate(scenario, scenario.controller)
             if args.save:  # written while the run goes: a long or interrupted run keeps what it computed

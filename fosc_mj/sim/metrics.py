@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from fosc_mj import outputs
-from fosc_mj.sim.simulation import SimulationResult
+from fosc_mj.sim.result import SimulationResult
 
 METRIC_KEYS = (
     "e_rms_m",

@@ -16,7 +16,6 @@ import time
 import warnings
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
-from dataclasses import dataclass, field
 
 import mujoco
 import numpy as np
@@ -25,6 +24,7 @@ from fosc_mj.controllers.base import Controller, Reference, State
 from fosc_mj.errors import ConfigError, FoscError, require
 from fosc_mj.plant.engine import Plant
 from fosc_mj.sim.native_layout import Stop
+from fosc_mj.sim.result import SimulationResult
 
 # Beyond |y| > limit or |y'| > 10 limit / s the run is called diverged: the testbed's rail is ~1 m.
 DEFAULT_POSITION_LIMIT_M = 1.0
@@ -97,42 +97,6 @@ def control_callback(callback: Callable[[mujoco.MjModel, mujoco.MjData], None]) 
         yield
     finally:
         mujoco.set_mjcb_control(previous)
-
-
-@dataclass
-class SimulationResult:
-    """Per-sample buffers (one row per control period, SI units) and how the run ended."""
-
-    controller: str
-    signal_names: tuple[str, ...]
-    t_s: np.ndarray  # (n,)
-    x: np.ndarray  # (n, 4): y1, y1dot, y2, y2dot
-    ref: np.ndarray  # (n, 5): y_d and derivatives 1..4
-    u_command_v: np.ndarray  # (n,) what the controller asked for
-    u_v: np.ndarray  # (n,) what the motor got (saturated)
-    signals: np.ndarray  # (n, len(signal_names))
-    voltage_limit_v: float
-    control_period_s: float
-    steps: int = 0
-    wall_time_s: float = 0.0
-    diverged: bool = False
-    interrupted: bool = False
-    stop_reason: str = ""
-    extras: dict = field(default_factory=dict)
-
-    def signal(self, name: str) -> np.ndarray:
-        if name not in self.signal_names:
-            raise ConfigError(f"no signal {name!r}; recorded: {', '.join(self.signal_names)}")
-        return self.signals[:, self.signal_names.index(name)]
-
-    @property
-    def samples(self) -> int:
-        return int(self.t_s.shape[0])
-
-    @property
-    def tracking_error_m(self) -> np.ndarray:
-        """z1 = y1 - y_d at every sample."""
-        return self.x[:, 0] - self.ref[:, 0]
 
 
 class Simulation:

@@ -47,9 +47,8 @@ def measure(duration_s: float, repeats: int) -> dict[str, float]:
     size = rrd.stat().st_size
 
     def streamed():  # what `fosc-mj run --save` does: write in chunks while the run goes
-        from fosc_mj.cli import FILE_CHUNK_S
         from fosc_mj.study.runner import lyapunov_rate, theta_reference
-        from fosc_mj.viz.live import LiveSink, LiveStream
+        from fosc_mj.viz.live import FILE_CHUNK_S, LiveSink, LiveStream
 
         stream = LiveStream(LiveSink(save_path=str(rrd), chunk_s=FILE_CHUNK_S), lyapunov=lyapunov_rate(scenario, "arc"))
         run = run_scenario(scenario, progress=stream)

@@ -14,7 +14,8 @@ from fosc_mj.errors import SimulationDiverged
 from fosc_mj.plant.builder import build_plant
 from fosc_mj.plant.effects import LoopEffects
 from fosc_mj.sim import metrics
-from fosc_mj.sim.simulation import ControllerFault, Simulation, SimulationResult
+from fosc_mj.sim.result import SimulationResult
+from fosc_mj.sim.simulation import ControllerFault, Simulation
 from fosc_mj.study import controller_registry
 from fosc_mj.study.controller_registry import build_controller
 from fosc_mj.study.scenario import Scenario, to_dict
