@@ -1,0 +1,241 @@
+"""Velocity estimators: what turns measured cart positions into the state a controller receives.
+
+Pure math (numpy/scipy, no engine). Two estimators, both run once per control period T:
+
+- `DifferenceFilter`: the backward difference (q_k - q_{k-1}) / T of one cart's measured position,
+  followed by a Butterworth low-pass of a given order and cutoff (scipy.signal.butter, digital,
+  run in direct form II transposed). Order 0 is the bare difference.
+- `KalmanEstimator`: a steady-state Kalman filter on the discrete (zero-order-hold) nominal linear
+  model of both carts, driven by the known applied voltage. Friction enters either as a known
+  sign term (-Ff sign(v_hat) with the nominal Coulomb levels) or as two disturbance-force states
+  (random walks) that the filter estimates. The gain comes from `scipy.linalg.solve_discrete_are`.
+
+State order everywhere: x = (y1, y1', y2, y2'[, d1, d2]), m, m/s, N.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg
+import scipy.signal
+
+FRICTION_MODES = ("disturbance", "sign")
+
+
+def butterworth(order: int, cutoff_hz: float, period_s: float) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    """(b, a) of the digital Butterworth low-pass (a[0] = 1); order 0: the identity (b = a = (1,))."""
+    if order == 0:
+        return (1.0,), (1.0,)
+    b, a = scipy.signal.butter(order, cutoff_hz, btype="low", fs=1.0 / period_s)
+    return tuple(float(v / a[0]) for v in b), tuple(float(v / a[0]) for v in a)
+
+
+def lowpass_step(b: tuple[float, ...], a: tuple[float, ...], z: list[float], x: float) -> float:
+    """One sample of the direct-form-II-transposed filter (b, a) with state `z` (len(b) - 1), in place."""
+    y = b[0] * x + (z[0] if z else 0.0)
+    n = len(z)
+    for i in range(n):
+        nxt = z[i + 1] if i + 1 < n else 0.0
+        z[i] = b[i + 1] * x - a[i + 1] * y + nxt
+    return y
+
+
+class DifferenceFilter:
+    """Backward difference of one position, low-pass filtered (module doc)."""
+
+    def __init__(self, order: int, cutoff_hz: float, period_s: float):
+        self.period_s = period_s
+        self.b, self.a = butterworth(order, cutoff_hz, period_s)
+        self.reset()
+
+    def reset(self) -> None:
+        self._last: float | None = None
+        self._z = [0.0] * (len(self.b) - 1)
+
+    def step(self, q_m: float) -> float:
+        """The velocity estimate (m/s) after measuring `q_m`; 0 differenced at the first sample."""
+        raw = 0.0 if self._last is None else (q_m - self._last) / self.period_s
+        self._last = q_m
+        return lowpass_step(self.b, self.a, self._z, raw)
+
+
+@dataclass(frozen=True)
+class NominalModel:
+    """The constants of the estimator's linear model (SI): masses, spring, motor, viscous damping,
+    and the nominal Coulomb levels (used by the 'sign' friction mode only)."""
+
+    m1_kg: float
+    m2_kg: float
+    k_n_per_m: float
+    a1_n_per_v: float
+    a2_n_s_per_m: float
+    b1_n_s_per_m: float
+    b2_n_s_per_m: float
+    coulomb1_n: float
+    coulomb2_n: float
+
+    def continuous(self, disturbance_states: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(A, B, F) of x' = A x + B u + F f, f = (force on cart 1, force on cart 2) in N."""
+        m1, m2, k = self.m1_kg, self.m2_kg, self.k_n_per_m
+        a = np.array(
+            [
+                [0.0, 1.0, 0.0, 0.0],
+                [-k / m1, -(self.a2_n_s_per_m + self.b1_n_s_per_m) / m1, k / m1, 0.0],
+                [0.0, 0.0, 0.0, 1.0],
+                [k / m2, 0.0, -k / m2, -self.b2_n_s_per_m / m2],
+            ]
+        )
+        b = np.array([[0.0], [self.a1_n_per_v / m1], [0.0], [0.0]])
+        f = np.array([[0.0, 0.0], [1.0 / m1, 0.0], [0.0, 0.0], [0.0, 1.0 / m2]])
+        if not disturbance_states:
+            return a, b, f
+        n = 6
+        a6 = np.zeros((n, n))
+        a6[:4, :4] = a
+        a6[:4, 4:] = f
+        b6 = np.vstack([b, np.zeros((2, 1))])
+        f6 = np.vstack([f, np.zeros((2, 2))])
+        return a6, b6, f6
+
+
+def discretise(a: np.ndarray, b: np.ndarray, period_s: float) -> tuple[np.ndarray, np.ndarray]:
+    """Zero-order-hold (Ad, Bd) of x' = a x + b u over `period_s` (one matrix exponential)."""
+    n, m = a.shape[0], b.shape[1]
+    block = np.zeros((n + m, n + m))
+    block[:n, :n], block[:n, n:] = a, b
+    e = scipy.linalg.expm(block * period_s)
+    return e[:n, :n], e[:n, n:]
+
+
+def steady_state_gain(a: np.ndarray, c: np.ndarray, q: np.ndarray, r: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(L, P): the steady-state Kalman (measurement-update) gain and the prior covariance P that
+    solves P = A P A' - A P C' (C P C' + R)^-1 C P A' + Q (scipy.linalg.solve_discrete_are)."""
+    p = scipy.linalg.solve_discrete_are(a.T, c.T, q, r)
+    s = c @ p @ c.T + r
+    gain = np.linalg.solve(s.T, (p @ c.T).T).T
+    return gain, p
+
+
+@dataclass(frozen=True)
+class KalmanDesign:
+    """Everything a `KalmanEstimator` runs on: the discrete model, its gain, the friction mode."""
+
+    ad: np.ndarray  # (n, n)
+    bd: np.ndarray  # (n,) the voltage column
+    fd: np.ndarray  # (n, 2) the columns of the cart forces (the sign term)
+    c: np.ndarray  # (2, n) measured positions
+    gain: np.ndarray  # (n, 2)
+    covariance: np.ndarray  # (n, n) prior
+    friction: str
+    coulomb_n: tuple[float, float]
+    sign_width_m_per_s: float
+
+
+def kalman_design(
+    model: NominalModel,
+    period_s: float,
+    *,
+    friction: str,
+    accel_std_m_per_s2: float,
+    force_std_n_per_sqrt_s: float,
+    measurement_std_m: tuple[float, float],
+    sign_width_m_per_s: float = 1e-3,
+) -> KalmanDesign:
+    """The discrete model and steady-state gain. Process noise: white accelerations of std
+    `accel_std_m_per_s2` on each cart held over a period (covariance G G' s^2, G = (T^2/2, T)), and
+    for the disturbance states random walks of `force_std_n_per_sqrt_s` (variance s^2 T per period);
+    measurement noise: `measurement_std_m` per cart (e.g. res / sqrt(12) for an encoder)."""
+    if friction not in FRICTION_MODES:
+        raise ValueError(f"friction {friction!r}: allowed {FRICTION_MODES}")
+    states = friction == "disturbance"
+    a, b, f = model.continuous(states)
+    ad, bd = discretise(a, np.hstack([b, f]), period_s)
+    n = ad.shape[0]
+    t = period_s
+    q = np.zeros((n, n))
+    g = np.array([0.5 * t * t, t])
+    for i in (0, 2):
+        q[i : i + 2, i : i + 2] = np.outer(g, g) * accel_std_m_per_s2**2
+    if states:
+        q[4, 4] = q[5, 5] = force_std_n_per_sqrt_s**2 * t
+    c = np.zeros((2, n))
+    c[0, 0] = c[1, 2] = 1.0
+    r = np.diag([s * s for s in measurement_std_m])
+    gain, p = steady_state_gain(ad, c, q, r)
+    return KalmanDesign(
+        ad=ad,
+        bd=bd[:, 0].copy(),
+        fd=bd[:, 1:].copy(),
+        c=c,
+        gain=gain,
+        covariance=p,
+        friction=friction,
+        coulomb_n=(model.coulomb1_n, model.coulomb2_n),
+        sign_width_m_per_s=sign_width_m_per_s,
+    )
+
+
+class KalmanEstimator:
+    """The steady-state filter of a `KalmanDesign`, as plain float loops (the compiled loop runs
+    the same operations in the same order). `step(y1, y2)` after the first sample predicts with the
+    voltage given to `applied` since the previous step, then corrects with the measurement."""
+
+    def __init__(self, design: KalmanDesign):
+        self.design = design
+        self.n = design.ad.shape[0]
+        self._ad = [[float(v) for v in row] for row in design.ad]
+        self._bd = [float(v) for v in design.bd]
+        self._fd = [[float(v) for v in row] for row in design.fd]
+        self._gain = [[float(v) for v in row] for row in design.gain]
+        self.reset()
+
+    def reset(self) -> None:
+        self.x: list[float] | None = None
+        self.u_v = 0.0
+
+    def applied(self, u_v: float) -> None:
+        """The voltage held over the coming period (the known input)."""
+        self.u_v = u_v
+
+    def _friction(self, x: list[float]) -> tuple[float, float]:
+        if self.design.friction != "sign":
+            return 0.0, 0.0
+        w = self.design.sign_width_m_per_s
+        c1, c2 = self.design.coulomb_n
+        return -c1 * math.tanh(x[1] / w), -c2 * math.tanh(x[3] / w)
+
+    def step(self, y1_m: float, y2_m: float) -> tuple[float, float, float, float]:
+        n = self.n
+        if self.x is None:  # at rest where first measured
+            self.x = [y1_m, 0.0, y2_m, 0.0] + [0.0] * (n - 4)
+            return (y1_m, 0.0, y2_m, 0.0)
+        x, u = self.x, self.u_v
+        f1, f2 = self._friction(x)
+        pred = [0.0] * n
+        for i in range(n):
+            s = self._bd[i] * u + self._fd[i][0] * f1 + self._fd[i][1] * f2
+            row = self._ad[i]
+            for j in range(n):
+                s = s + row[j] * x[j]
+            pred[i] = s
+        r1, r2 = y1_m - pred[0], y2_m - pred[2]
+        for i in range(n):
+            pred[i] = pred[i] + self._gain[i][0] * r1 + self._gain[i][1] * r2
+        self.x = pred
+        return (pred[0], pred[1], pred[2], pred[3])
+
+
+def error_bound_gain(design: KalmanDesign, horizon: int = 20000) -> np.ndarray:
+    """sum_j |((I - L C) A)^j L| (n, 2): with the plant exactly the filter's linear model, the
+    estimation error after the transient is at most this times the measurement error bound per cart
+    (e_k = (I - L C) A e_{k-1} + L n_k)."""
+    n = design.ad.shape[0]
+    m = (np.eye(n) - design.gain @ design.c) @ design.ad
+    term, total = design.gain.copy(), np.zeros_like(design.gain)
+    for _ in range(horizon):
+        total += np.abs(term)
+        term = m @ term
+    return total
