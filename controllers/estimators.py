@@ -78,17 +78,19 @@ class NominalModel:
     coulomb2_n: float
 
     def continuous(self, disturbance_states: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(A, B, F) of x' = A x + B u + F f, f = (force on cart 1, force on cart 2) in N."""
+        """(A, B, F) of x' = A x + B u + F f, f = (force on cart 1, force on cart 2) in N: eq. (1)-(3),
+        m1 y1'' = k (y2 - y1) - b1 y1' + f1 (the free cart), m2 y2'' = a1 u - (a2 + b2) y2' - k (y2 - y1) + f2
+        (the driven cart)."""
         m1, m2, k = self.m1_kg, self.m2_kg, self.k_n_per_m
         a = np.array(
             [
                 [0.0, 1.0, 0.0, 0.0],
-                [-k / m1, -(self.a2_n_s_per_m + self.b1_n_s_per_m) / m1, k / m1, 0.0],
+                [-k / m1, -self.b1_n_s_per_m / m1, k / m1, 0.0],
                 [0.0, 0.0, 0.0, 1.0],
-                [k / m2, 0.0, -k / m2, -self.b2_n_s_per_m / m2],
+                [k / m2, 0.0, -k / m2, -(self.a2_n_s_per_m + self.b2_n_s_per_m) / m2],
             ]
         )
-        b = np.array([[0.0], [self.a1_n_per_v / m1], [0.0], [0.0]])
+        b = np.array([[0.0], [0.0], [0.0], [self.a1_n_per_v / m2]])
         f = np.array([[0.0, 0.0], [1.0 / m1, 0.0], [0.0, 0.0], [0.0, 1.0 / m2]])
         if not disturbance_states:
             return a, b, f

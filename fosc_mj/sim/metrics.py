@@ -4,6 +4,8 @@ L2[e] = sqrt(mean(e^2)) (`e_rms_m`); e_M = max|e| (`e_max_m`); e_F = max|e| over
 `e_final_window_s` seconds (`e_final_max_m`); L2[u] (`u_rms_v`); u_M (`u_max_v`); the control
 variation c_u = L2[delta u] / L2[u] with delta u(j) = u(j) - u(j-1) (`c_u`). u is the applied
 (saturated) voltage; `saturation_fraction` is the share of samples where the command exceeded it.
+`v_est_rms_cart1_m_per_s`, `v_est_rms_cart2_m_per_s`: L2 of the velocity the controller received
+minus the engine's (the state estimator's error; 0 with exact sensing).
 """
 
 from __future__ import annotations
@@ -26,6 +28,8 @@ METRIC_KEYS = (
     "u_max_v",
     "c_u",
     "saturation_fraction",
+    "v_est_rms_cart1_m_per_s",
+    "v_est_rms_cart2_m_per_s",
     "theta_hat_in_bounds",
     "diverged",
     "steps",
@@ -62,6 +66,14 @@ def theta_hat_in_bounds(result: SimulationResult, lower, upper) -> bool:
     return bool(np.all(theta >= np.asarray(lower)) and np.all(theta <= np.asarray(upper)))
 
 
+def velocity_error_rms(result: SimulationResult, cart: int) -> float:
+    """L2 of the velocity of `cart` the controller received minus the engine's (0: it received x)."""
+    if result.x_estimated is None:
+        return 0.0 if result.samples else math.nan
+    column = 1 if cart == 1 else 3
+    return l2(result.x_estimated[:, column] - result.x[:, column])
+
+
 def settling_time(t_s: np.ndarray, e: np.ndarray, band: float) -> float:
     """The first time after which |e| stays within `band` (nan if it never does)."""
     outside = np.flatnonzero(np.abs(e) > band)
@@ -92,6 +104,8 @@ def compute(
         "u_max_v": float(np.max(np.abs(u))) if u.size else math.nan,
         "c_u": control_variation(u),
         "saturation_fraction": float(np.mean(saturated)) if u.size else math.nan,
+        "v_est_rms_cart1_m_per_s": velocity_error_rms(result, 1),
+        "v_est_rms_cart2_m_per_s": velocity_error_rms(result, 2),
         "theta_hat_in_bounds": in_bounds,
         "diverged": bool(result.diverged),
         "steps": int(result.steps),

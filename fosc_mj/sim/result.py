@@ -33,6 +33,10 @@ class SimulationResult:
     interrupted: bool = False
     stop_reason: str = ""
     extras: dict = field(default_factory=dict)
+    # what the controller received (n, 4) where a measurement stage stood between it and the engine
+    # (None: it received x); the positions the sensors gave (n, 2) where a sensing stage ran
+    x_estimated: np.ndarray | None = None
+    y_measured: np.ndarray | None = None
 
     def signal(self, name: str) -> np.ndarray:
         if name not in self.signal_names:

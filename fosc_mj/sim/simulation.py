@@ -116,6 +116,7 @@ class Simulation:
         progress_every_s: float = 0.1,
         position_limit_m: float = DEFAULT_POSITION_LIMIT_M,
         loop=None,
+        sensing=None,
         native: bool | None = None,
     ):
         timestep = plant.model.opt.timestep
@@ -142,6 +143,8 @@ class Simulation:
         self.plant_forces = plant_forces
         # loop effects (fosc_mj.plant.effects.LoopEffects): what the controller measures, when u arrives
         self.loop = loop
+        # the measurement stage (fosc_mj.sim.sensing.SensingStage): sensors, then the state estimator
+        self.sensing = sensing
         self.initial_state = initial_state
         self.substeps = round(ratio)
         self.control_period_s = self.substeps * timestep
@@ -163,6 +166,7 @@ class Simulation:
 
     def _allocate(self) -> SimulationResult:
         n, names = self.samples, tuple(self.controller.signal_names)
+        measuring = self.sensing is not None or (self.loop is not None and self.loop.measuring)
         return SimulationResult(
             controller=self.controller.name,
             signal_names=names,
@@ -174,6 +178,8 @@ class Simulation:
             signals=np.zeros((n, len(names))),
             voltage_limit_v=self.plant.params.voltage_limit_v,
             control_period_s=self.control_period_s,
+            x_estimated=np.zeros((n, 4)) if measuring else None,
+            y_measured=np.zeros((n, 2)) if self.sensing is not None else None,
         )
 
     def _callback(self, model: mujoco.MjModel, data: mujoco.MjData) -> None:
@@ -194,6 +200,9 @@ class Simulation:
         ref = self.reference(t)
         loop = self.loop
         measured = loop.measure(x) if loop is not None else x
+        sensing = self.sensing
+        if sensing is not None:
+            measured = sensing.measure(measured)
         u, sig = self.controller.sample(t, measured, ref, self.control_period_s)
         arriving = loop.actuate(u) if loop is not None else u
         limit = self._limit
@@ -202,6 +211,11 @@ class Simulation:
             applied = 0.0
         data.ctrl[self._motor] = applied
         row, res = self._row, self._result
+        if sensing is not None:
+            sensing.applied(applied)
+            res.y_measured[row] = sensing.measured
+        if res.x_estimated is not None:
+            res.x_estimated[row] = measured
         res.t_s[row] = t
         res.x[row] = x
         res.ref[row] = ref
@@ -218,6 +232,8 @@ class Simulation:
         self.controller.reset()
         if self.loop is not None:
             self.loop.reset()
+        if self.sensing is not None:
+            self.sensing.reset()
         self._result = result = self._allocate()
         self._limit = plant.params.voltage_limit_v
         self._index, self._motor = plant.state_index, plant.motor_index
@@ -250,8 +266,8 @@ class Simulation:
         if wanted is False or (wanted is None and not native.enabled()):
             return None
         blockers = []
-        if self.loop is not None or self.plant_forces is not None:
-            blockers.append("loop effects and plant forces run in Python")
+        if self.loop is not None or self.plant_forces is not None or self.sensing is not None:
+            blockers.append("loop effects, plant forces and sensing run in Python")
         kind = native.variant(self.controller)
         if kind is None:
             blockers.append(f"no native version of {type(self.controller).__name__}")
@@ -371,8 +387,10 @@ class Simulation:
 
     def _truncate(self, result: SimulationResult, rows: int) -> None:
         result.steps = rows * self.substeps
-        for name in ("t_s", "x", "ref", "u_command_v", "u_v", "signals"):
-            setattr(result, name, getattr(result, name)[:rows])
+        for name in ("t_s", "x", "ref", "u_command_v", "u_v", "signals", "x_estimated", "y_measured"):
+            value = getattr(result, name)
+            if value is not None:
+                setattr(result, name, value[:rows])
 
 
 def _stop_reason(code: int, time_s: float, x, control_time_s: float) -> str:

@@ -15,6 +15,7 @@ from fosc_mj.plant.builder import build_plant
 from fosc_mj.plant.effects import LoopEffects
 from fosc_mj.sim import metrics
 from fosc_mj.sim.result import SimulationResult
+from fosc_mj.sim.sensing import SensingStage
 from fosc_mj.sim.simulation import ControllerFault, Simulation
 from fosc_mj.study import controller_registry
 from fosc_mj.study.controller_registry import build_controller
@@ -109,6 +110,8 @@ def run_scenario(
     plant = build_plant(scenario)  # compiled before any callback
     ctrl = build_controller(scenario, name)
     loop = LoopEffects(scenario.effects, scenario.control_period_s, seed=scenario.seed)
+    sensing = scenario.sensing
+    stage = None if sensing.exact else SensingStage(sensing, scenario.plant, scenario.control_period_s, scenario.seed)
     sim = Simulation(
         plant,
         ctrl,
@@ -119,6 +122,7 @@ def run_scenario(
         initial_state=scenario.initial_state,
         position_limit_m=scenario.divergence_limit_m,
         loop=loop if loop.active else None,
+        sensing=stage,
         plant_forces=loop.forces(),
     )
     try:

@@ -34,6 +34,11 @@ class LoopEffects:
             stage.reset(self.rng)
 
     @property
+    def measuring(self) -> bool:
+        """Whether a measurement stage changes what the controller receives."""
+        return bool(self._measurements)
+
+    @property
     def active(self) -> bool:
         """Whether anything stands between the engine's state and the controller (or its voltage)."""
         return bool(self._measurements or self._actuations)

@@ -19,6 +19,7 @@ from fosc_mj.plant import builder
 from fosc_mj.plant.effects import validate as validate_effects
 from fosc_mj.plant.model import EngineOptions
 from fosc_mj.plant.params import PlantParams
+from fosc_mj.plant.sensing import Sensing
 from fosc_mj.study.controller_registry import CONTROLLERS
 from fosc_mj.study.scenario.tuned import EXPERIMENT_BOUNDS, PAPER_ARC, PROJECT_ARC
 
@@ -59,6 +60,9 @@ class Scenario:
     divergence_limit_m: float = 1.0
     # engine effects by name -> parameters (fosc_mj.plant.effects; `fosc-mj effects` lists them)
     effects: dict = field(default_factory=dict)
+    # what the controllers receive: per-cart sensors and a state estimator (fosc_mj.plant.sensing;
+    # the default is exact sensing: the engine's state)
+    sensing: Sensing = field(default_factory=Sensing)
 
     def __post_init__(self) -> None:
         for name in ("duration_s", "control_period_s"):
@@ -96,6 +100,8 @@ class Scenario:
             "a number > 0 m",
         )
         object.__setattr__(self, "effects", validate_effects(self.effects))
+        require(isinstance(self.sensing, Sensing), "sensing", type(self.sensing).__name__, "a [sensing] table")
+        self.sensing.check_period(self.control_period_s)
         for name in ("settling_band_m", "settling_spec_s"):
             value = getattr(self, name)
             require(is_finite_number(value) and value >= 0, name, value, "a number >= 0")

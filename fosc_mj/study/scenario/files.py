@@ -13,6 +13,7 @@ from fosc_mj.controllers.arc import ThetaBounds
 from fosc_mj.errors import ConfigError, unknown_name
 from fosc_mj.plant.model import EngineOptions
 from fosc_mj.plant.params import PlantParams
+from fosc_mj.plant.sensing import Sensing
 from fosc_mj.study import controller_registry
 from fosc_mj.study.scenario.definition import REFERENCES, Scenario
 from fosc_mj.study.scenario.presets import get_scenario
@@ -32,6 +33,7 @@ def sections() -> dict[str, type]:
         "plant": PlantParams,
         "engine": EngineOptions,
         "theta_bounds": ThetaBounds,
+        "sensing": Sensing,
         **controller_registry.sections(),
     }
 
