@@ -12,10 +12,7 @@ from fosc_mj import cli
 from fosc_mj.controllers.linear import PidGains
 from fosc_mj.sim import metrics
 from fosc_mj.study.scenario import SCENARIOS, Scenario
-
-
-def fosc(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "fosc_mj", *args], capture_output=True, text=True, timeout=300)
+from tests.support import fosc
 
 
 def test_run_writes_the_metrics_json_contract(tmp_path):

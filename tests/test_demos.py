@@ -5,15 +5,13 @@ from __future__ import annotations
 import os
 import subprocess
 import sys
-from pathlib import Path
 
 import matplotlib.image
 import pytest
 
 from fosc_mj.study.demos import DEMOS, run_demo
 from fosc_mj.viz import readback
-
-RERUN = Path(sys.executable).with_name("rerun")
+from tests.support import RERUN
 
 
 @pytest.mark.parametrize("name", list(DEMOS))

@@ -27,6 +27,7 @@ def _same(a, b) -> bool:
     return type(a) is type(b) and a == b
 
 
+@pytest.mark.slow
 def test_every_run_gives_the_pinned_metrics_bit_for_bit(pinned, current):
     assert sorted(current["runs"]) == sorted(pinned["runs"])
     changed = [
@@ -38,5 +39,6 @@ def test_every_run_gives_the_pinned_metrics_bit_for_bit(pinned, current):
     assert not changed, "\n".join(changed[:20])
 
 
+@pytest.mark.slow
 def test_the_recording_holds_the_pinned_series_bit_for_bit(pinned, current):
     assert current["recording"] == pinned["recording"]

@@ -17,9 +17,7 @@ from fosc_mj.study.runner import run_scenario, theta_reference
 from fosc_mj.study.scenario import Scenario
 from fosc_mj.viz import readback
 from fosc_mj.viz.live import LiveSink, LiveStream, rerun_executable, stop
-
-ENV = dict(os.environ, RERUN_ANALYTICS="0")
-RERUN = Path(sys.executable).with_name("rerun")
+from tests.support import ENV
 
 
 def free_port() -> int:
@@ -37,6 +35,26 @@ def listening_addresses(port: int) -> set[str]:
         if state == "0A" and int(hex_port, 16) == port:
             found.add(socket.inet_ntoa(bytes.fromhex(address)[::-1]))
     return found
+
+
+def connections_to(port: int) -> int:
+    """Established IPv4 connections whose remote end is `port` (from /proc/net/tcp)."""
+    count = 0
+    for line in Path("/proc/net/tcp").read_text().splitlines()[1:]:
+        remote, state = line.split()[2], line.split()[3]
+        if state == "01" and int(remote.split(":")[1], 16) == port:
+            count += 1
+    return count
+
+
+def wait_for(condition, timeout_s: float = 120.0) -> bool:
+    """Poll `condition` until it holds (a loaded machine may take long to start a process)."""
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if condition():
+            return True
+        time.sleep(0.05)
+    return False
 
 
 class FileLiveStream(LiveStream):
@@ -165,15 +183,13 @@ def test_a_viewer_that_dies_mid_run_is_a_warning_and_the_other_outputs_are_writt
         env=ENV,
     )
     try:
-        for _ in range(100):
-            if listening_addresses(port):
-                break
-            time.sleep(0.05)
+        assert wait_for(lambda: listening_addresses(port)), "the viewer never listened"
         url = f"rerun+http://127.0.0.1:{port}/proxy"
         out = tmp_path / "m.json"
         cmd = [sys.executable, "-m", "fosc_mj", "run", "--duration-s", "120", "--connect", url, "--metrics", str(out)]
         run = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV)
-        time.sleep(3.0)  # the run streams; then its viewer goes away
+        assert wait_for(lambda: connections_to(port) > 0 or run.poll() is not None), "the run never connected"
+        time.sleep(0.5)  # the run streams; then its viewer goes away
         stop(server)
         try:
             _, err = run.communicate(timeout=300)

@@ -168,6 +168,7 @@ def test_the_previous_callback_is_restored_and_the_controller_keeps_its_final_st
     assert finals["native"][0] != list(ctrl.bounds.initial)
 
 
+@pytest.mark.slow
 def test_ctrl_c_in_the_native_loop_keeps_every_finished_sample():
     scenario = SCENARIOS["paper"]
     plant, ctrl = Plant(scenario.engine_plant, scenario.engine), build_controller(scenario, "arc")

@@ -26,6 +26,7 @@ def wheel(tmp_path_factory) -> Path:
     return path
 
 
+@pytest.mark.slow
 def test_wheel_maps_controllers_and_viz_under_the_package(wheel):
     names = zipfile.ZipFile(wheel).namelist()
     top_level = {n.split("/")[0] for n in names}
@@ -36,6 +37,7 @@ def test_wheel_maps_controllers_and_viz_under_the_package(wheel):
     assert "fosc_mj/sim/native_loop.c" in names  # the compiled loop's source, built on first use
 
 
+@pytest.mark.slow
 def test_wheel_installs_into_a_fresh_venv_and_loads_the_model(wheel, tmp_path):
     env_dir = tmp_path / "venv"
     venv.EnvBuilder(with_pip=False).create(env_dir)

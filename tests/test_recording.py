@@ -3,12 +3,10 @@
 from __future__ import annotations
 
 import json
-import os
 import signal
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -16,9 +14,7 @@ import pytest
 from fosc_mj.study.runner import run_scenario
 from fosc_mj.study.scenario import Scenario
 from fosc_mj.viz import readback
-
-RERUN = Path(sys.executable).with_name("rerun")
-ENV = dict(os.environ, RERUN_ANALYTICS="0")
+from tests.support import ENV, RERUN
 
 
 def rrd(*args: str) -> subprocess.CompletedProcess:
@@ -82,6 +78,7 @@ def test_from_recording_reproduces_the_metrics_exactly(recorded, tmp_path):
     [(signal.SIGINT, 130, "1"), (signal.SIGTERM, 143, "1"), (signal.SIGINT, 130, "0")],
     ids=["sigint-native", "sigterm-native", "sigint-python"],
 )
+@pytest.mark.slow
 def test_an_interrupted_run_leaves_a_valid_recording_up_to_the_interruption(tmp_path, sig, code, native):
     path = tmp_path / "long.rrd"
     cmd = [sys.executable, "-m", "fosc_mj", "run", "--duration-s", "600", "--save", str(path)]

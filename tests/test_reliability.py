@@ -20,8 +20,7 @@ from fosc_mj.errors import FoscError
 from fosc_mj.study.runner import run_scenario
 from fosc_mj.study.scenario import SCENARIOS, from_dict
 from fosc_mj.viz import readback
-
-ENV = dict(os.environ, RERUN_ANALYTICS="0")
+from tests.support import ENV, fosc
 
 BAD_TOML = {
     "malformed.toml": "duration_s = \n",
@@ -58,12 +57,6 @@ BAD_ARGS = [
     (["compare", "--controllers", ""], "--controllers '' is empty"),
     (["plot", "/nonexistent.rrd"], "recording '/nonexistent.rrd' does not exist"),
 ]
-
-
-def fosc(*args: str, cwd=None) -> subprocess.CompletedProcess:
-    return subprocess.run(
-        [sys.executable, "-m", "fosc_mj", *args], capture_output=True, text=True, env=ENV, timeout=300, cwd=cwd
-    )
 
 
 def assert_one_line_error(result: subprocess.CompletedProcess, code: int = 2) -> str:
@@ -196,6 +189,7 @@ def test_two_simulations_in_one_process_never_share_controller_state():
     np.testing.assert_array_equal(first.result.signals, again.result.signals)
 
 
+@pytest.mark.slow
 def test_soak_a_600_s_run_grows_memory_only_by_its_buffers(tmp_path):
     """A 600 s run (600 000 steps) against a 60 s one: peak memory grows by about the buffers the
     run keeps (216 bytes per sample), not by what it streams to its recording in chunks."""
@@ -322,10 +316,7 @@ def _workspace(root: Path) -> Path:
 
 
 def fosc_in(cwd: Path, *args: str) -> subprocess.CompletedProcess:
-    env = ENV | {"HOME": str(cwd)}
-    return subprocess.run(
-        [sys.executable, "-m", "fosc_mj", *args], capture_output=True, text=True, env=env, timeout=300, cwd=cwd
-    )
+    return fosc(*args, cwd=cwd, env=ENV | {"HOME": str(cwd)})
 
 
 @pytest.mark.parametrize(
