@@ -1,10 +1,13 @@
 """Shared fixtures: guards that no test leaves MuJoCo's process-global control callback installed,
-and that no process started by the suite (viewer, server, Ray, worker pool) outlives it."""
+that no process started by the suite (viewer, server, Ray, worker pool) outlives it, and that no
+test leaves files outside its temporary folders (the kernel cache included: the suite has its own)."""
 
 from __future__ import annotations
 
 import os
+import shutil
 import signal
+import tempfile
 import time
 import uuid
 from pathlib import Path
@@ -16,6 +19,13 @@ import pytest
 # so one that outlives its parent and is re-parented to init is still found at the end.
 SESSION_MARK = "FOSC_MJ_TEST_SESSION"
 os.environ[SESSION_MARK] = uuid.uuid4().hex
+# The suite's own kernel and compiled-loop cache, so that no test writes into the user's
+# ~/.cache (set here, before any test module copies os.environ for its subprocesses).
+SUITE_CACHE = tempfile.mkdtemp(prefix="fosc-mj-test-cache-")
+os.environ["FOSC_MJ_CACHE"] = SUITE_CACHE
+REPO = Path(__file__).resolve().parents[1]
+# what the tooling itself writes in the checkout: environments, build output, tool caches
+_TOOLING = {".git", ".venv", ".uv", "build", "site", ".cache", ".pytest_cache", ".hypothesis", ".ruff_cache"}
 # helpers that end with this interpreter by design (they exit when its pipe to them closes)
 _ENDS_WITH_US = ("multiprocessing.resource_tracker", "multiprocessing.forkserver")
 
@@ -62,6 +72,30 @@ def no_process_outlives_the_suite():
     assert not left, "processes started by the tests outlived the suite: " + "; ".join(
         f"{pid}: {cmd[:120]}" for pid, cmd in sorted(left.items())
     )
+
+
+def _checkout_files() -> dict[str, int]:
+    """Every file of the checkout outside the tooling's folders, with its modification time (ns)."""
+    found = {}
+    for folder, dirs, files in os.walk(REPO):
+        dirs[:] = [d for d in dirs if d not in _TOOLING and d != "__pycache__" and not d.endswith(".egg-info")]
+        for name in files:
+            path = Path(folder) / name
+            try:
+                found[str(path.relative_to(REPO))] = path.stat().st_mtime_ns
+            except OSError:
+                continue
+    return found
+
+
+@pytest.fixture(scope="session", autouse=True)
+def no_files_outside_temporary_folders():
+    before = _checkout_files()
+    yield
+    after = _checkout_files()
+    shutil.rmtree(SUITE_CACHE, ignore_errors=True)
+    written = sorted(path for path, mtime in after.items() if before.get(path) != mtime)
+    assert not written, f"tests wrote into the checkout instead of a temporary folder: {written[:10]}"
 
 
 @pytest.fixture(autouse=True)
