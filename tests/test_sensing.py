@@ -181,3 +181,14 @@ def test_stage_quantises_delays_and_adds_seeded_noise():
         assert y1 == RES * round(1.234e-3 * k / RES) and (v1, v2) == (0.1, 0.2)
         j = max(0, k - 2)
         assert y2 == 1e-4 * j + expected_noise[j]
+
+
+def test_effects_command_lists_sensing_and_a_bad_setting_is_one_line(capsys):
+    from fosc_mj import cli
+
+    assert cli.main(["effects"]) == 0
+    out = capsys.readouterr().out
+    assert "estimator kalman" in out and "counts_per_m_cart2" in out and "kalman_friction: disturbance, sign" in out
+    code = cli.main(["run", "paper", "--set", "sensing.estimator=difference", "--set", "sensing.cutoff_hz=600"])
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and err.count("\n") == 0 and "sensing.cutoff_hz = 600 is invalid" in err

@@ -125,6 +125,9 @@ def describe() -> str:
         "  a sweep shrinks the timestep to divide it), mismatch.<plant parameter> (a factor, e.g.\n"
         "  mismatch.coulomb_cart1_n=3: friction beyond the adaptation bounds)."
     )
+    from fosc_mj.plant.sensing import describe as describe_sensing
+
+    lines.append(describe_sensing())
     return "\n".join(lines)
 
 
