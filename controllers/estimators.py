@@ -10,19 +10,24 @@ Pure math (numpy/scipy, no engine). Two estimators, both run once per control pe
   sign term (-Ff sign(v_hat) with the nominal Coulomb levels) or as two disturbance-force states
   (random walks) that the filter estimates. The gain comes from `scipy.linalg.solve_discrete_are`.
 
-State order everywhere: x = (y1, y1', y2, y2'[, d1, d2]), m, m/s, N.
+State order everywhere: x = (y1, y1', y2, y2'[, d1, d2]), m, m/s, N. The per-sample arithmetic
+is the formulas of `controllers.formulas` (quantise ... kalman_correct), which the compiled loop
+runs printed as C, so both paths give the same bits.
 """
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg
 import scipy.signal
 
+from .formulas import backward_difference, kalman_correct, kalman_row, lowpass4, sign_friction
+
 FRICTION_MODES = ("disturbance", "sign")
+MAX_ORDER = 4  # of the low-pass (formulas.lowpass4)
+STATES = 6  # the Kalman filter's state, padded with zeros where friction is a sign term
 
 
 def butterworth(order: int, cutoff_hz: float, period_s: float) -> tuple[tuple[float, ...], tuple[float, ...]]:
@@ -33,13 +38,18 @@ def butterworth(order: int, cutoff_hz: float, period_s: float) -> tuple[tuple[fl
     return tuple(float(v / a[0]) for v in b), tuple(float(v / a[0]) for v in a)
 
 
+def padded(b: tuple[float, ...], a: tuple[float, ...]) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    """(b0..b4, a1..a4) of a filter of order <= 4, zeros where the order is lower."""
+    order = len(b) - 1
+    if order > MAX_ORDER:
+        raise ValueError(f"low-pass order {order}: at most {MAX_ORDER}")
+    zeros = (0.0,) * (MAX_ORDER - order)
+    return tuple(b) + zeros, tuple(a[1:]) + zeros
+
+
 def lowpass_step(b: tuple[float, ...], a: tuple[float, ...], z: list[float], x: float) -> float:
-    """One sample of the direct-form-II-transposed filter (b, a) with state `z` (len(b) - 1), in place."""
-    y = b[0] * x + (z[0] if z else 0.0)
-    n = len(z)
-    for i in range(n):
-        nxt = z[i + 1] if i + 1 < n else 0.0
-        z[i] = b[i + 1] * x - a[i + 1] * y + nxt
+    """One sample of the filter (b0..b4, a1..a4) (`padded`) with state `z` (4 values), in place."""
+    y, z[0], z[1], z[2], z[3] = lowpass4(*b, *a, *z, x)
     return y
 
 
@@ -48,18 +58,20 @@ class DifferenceFilter:
 
     def __init__(self, order: int, cutoff_hz: float, period_s: float):
         self.period_s = period_s
-        self.b, self.a = butterworth(order, cutoff_hz, period_s)
+        self.b, self.a = butterworth(order, cutoff_hz, period_s)  # as scipy gives them
+        self.b4, self.a4 = padded(self.b, self.a)  # as the formulas take them
         self.reset()
 
     def reset(self) -> None:
-        self._last: float | None = None
-        self._z = [0.0] * (len(self.b) - 1)
+        self.first = 1
+        self.last = 0.0
+        self.z = [0.0] * MAX_ORDER
 
     def step(self, q_m: float) -> float:
         """The velocity estimate (m/s) after measuring `q_m`; 0 differenced at the first sample."""
-        raw = 0.0 if self._last is None else (q_m - self._last) / self.period_s
-        self._last = q_m
-        return lowpass_step(self.b, self.a, self._z, raw)
+        raw = backward_difference(q_m, self.last, self.period_s, self.first)
+        self.first, self.last = 0, q_m
+        return lowpass_step(self.b4, self.a4, self.z, raw)
 
 
 @dataclass(frozen=True)
@@ -187,47 +199,43 @@ class KalmanEstimator:
 
     def __init__(self, design: KalmanDesign):
         self.design = design
-        self.n = design.ad.shape[0]
-        self._ad = [[float(v) for v in row] for row in design.ad]
-        self._bd = [float(v) for v in design.bd]
-        self._fd = [[float(v) for v in row] for row in design.fd]
-        self._gain = [[float(v) for v in row] for row in design.gain]
+        n = design.ad.shape[0]
+
+        def pad(matrix: np.ndarray, columns: int) -> list[list[float]]:
+            out = np.zeros((STATES, columns))
+            out[: matrix.shape[0], : matrix.shape[1]] = matrix
+            return [[float(v) for v in row] for row in out]
+
+        # padded to STATES: the rows and columns beyond n are zero, so they stay zero
+        self.ad = pad(design.ad, STATES)
+        self.bd = [row[0] for row in pad(design.bd.reshape(n, 1), 1)]
+        self.fd = pad(design.fd, 2)
+        self.gain = pad(design.gain, 2)
+        self.sign = 1 if design.friction == "sign" else 0
         self.reset()
 
     def reset(self) -> None:
-        self.x: list[float] | None = None
+        self.first = 1
+        self.x = [0.0] * STATES
         self.u_v = 0.0
 
     def applied(self, u_v: float) -> None:
         """The voltage held over the coming period (the known input)."""
         self.u_v = u_v
 
-    def _friction(self, x: list[float]) -> tuple[float, float]:
-        if self.design.friction != "sign":
-            return 0.0, 0.0
-        w = self.design.sign_width_m_per_s
-        c1, c2 = self.design.coulomb_n
-        return -c1 * math.tanh(x[1] / w), -c2 * math.tanh(x[3] / w)
-
     def step(self, y1_m: float, y2_m: float) -> tuple[float, float, float, float]:
-        n = self.n
-        if self.x is None:  # at rest where first measured
-            self.x = [y1_m, 0.0, y2_m, 0.0] + [0.0] * (n - 4)
+        if self.first:  # at rest where first measured
+            self.first = 0
+            self.x = [y1_m, 0.0, y2_m, 0.0, 0.0, 0.0]
             return (y1_m, 0.0, y2_m, 0.0)
-        x, u = self.x, self.u_v
-        f1, f2 = self._friction(x)
-        pred = [0.0] * n
-        for i in range(n):
-            s = self._bd[i] * u + self._fd[i][0] * f1 + self._fd[i][1] * f2
-            row = self._ad[i]
-            for j in range(n):
-                s = s + row[j] * x[j]
-            pred[i] = s
+        x, u, d = self.x, self.u_v, self.design
+        w = d.sign_width_m_per_s
+        f1 = sign_friction(d.coulomb_n[0], x[1], w, self.sign)
+        f2 = sign_friction(d.coulomb_n[1], x[3], w, self.sign)
+        pred = [kalman_row(*self.ad[i], *x, self.bd[i], u, f1, self.fd[i][0], f2, self.fd[i][1]) for i in range(STATES)]
         r1, r2 = y1_m - pred[0], y2_m - pred[2]
-        for i in range(n):
-            pred[i] = pred[i] + self._gain[i][0] * r1 + self._gain[i][1] * r2
-        self.x = pred
-        return (pred[0], pred[1], pred[2], pred[3])
+        self.x = [kalman_correct(pred[i], self.gain[i][0], r1, self.gain[i][1], r2) for i in range(STATES)]
+        return (self.x[0], self.x[1], self.x[2], self.x[3])
 
 
 def error_bound_gain(design: KalmanDesign, horizon: int = 20000) -> np.ndarray:

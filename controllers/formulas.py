@@ -7,12 +7,15 @@ same arithmetic in the same order and agree bit for bit (the C is built with -ff
 The functions keep to what that printer knows: float arguments (`int` for flags), single
 assignments, + - * /, comparisons, and/or, conditional expressions, calls of the formulas above
 them, and a return of one expression or of a tuple of names (the names become the C output enum).
-No loops, no attribute access, no min/max (Python's min/max and C's ternaries disagree on NaN).
+No loops, no attribute access, no min/max (Python's min/max and C's ternaries disagree on NaN);
+of the math library only `tanh` (formula_c.LIBM), which Python takes from the same C library.
 
 theta = (b1, Ff1, Delta1n, b2, Ff2, Delta2n); all quantities in SI units (V, m, m/s, N, s).
 """
 
 from __future__ import annotations
+
+from math import tanh  # printed as C's tanh: the same libm function
 
 
 def saturate(u: float, limit: float) -> float:
@@ -149,6 +152,54 @@ def arc_step(
     return u_out, xi_next, v4, th_next1, th_next2, th_next3, th_next4, th_next5, th_next6
 
 
+# The measurement stage (fosc_mj.sim.sensing): sensors and state estimators, per sample.
+
+
+def quantise(y: float, resolution: float) -> float:
+    """An encoder's reading: y in whole counts of `resolution` (m), rounded half to even by adding
+    and removing 1.5 * 2^52 (exact for |y / resolution| < 2^51); resolution 0: y itself."""
+    return resolution * (y / resolution + 6755399441055744.0 - 6755399441055744.0) if resolution > 0.0 else y
+
+
+def backward_difference(q: float, last: float, period_s: float, first: int) -> float:
+    """(q_k - q_{k-1}) / T; 0 at the first sample."""
+    return 0.0 if first else (q - last) / period_s
+
+
+def lowpass4(
+    b0: float, b1: float, b2: float, b3: float, b4: float, a1: float, a2: float, a3: float, a4: float,
+    z1: float, z2: float, z3: float, z4: float, x: float,
+) -> tuple[float, float, float, float, float]:  # fmt: skip
+    """One sample of the direct-form-II-transposed filter b(z)/a(z) (a0 = 1) of order <= 4 (lower
+    orders: zero coefficients); returns the output and the next state."""
+    y = b0 * x + z1
+    n1 = b1 * x - a1 * y + z2
+    n2 = b2 * x - a2 * y + z3
+    n3 = b3 * x - a3 * y + z4
+    n4 = b4 * x - a4 * y
+    return y, n1, n2, n3, n4
+
+
+def sign_friction(coulomb: float, v: float, width: float, on: int) -> float:
+    """The Kalman filter's known friction term -Ff tanh(v / width) (on = 0: none)."""
+    return -coulomb * tanh(v / width) if on else 0.0
+
+
+def kalman_row(
+    a1: float, a2: float, a3: float, a4: float, a5: float, a6: float,
+    x1: float, x2: float, x3: float, x4: float, x5: float, x6: float,
+    b: float, u: float, f1: float, c1: float, f2: float, c2: float,
+) -> float:  # fmt: skip
+    """One component of the prediction A x + B u + F (f1, f2), summed in this order."""
+    s = b * u + c1 * f1 + c2 * f2
+    return s + a1 * x1 + a2 * x2 + a3 * x3 + a4 * x4 + a5 * x5 + a6 * x6
+
+
+def kalman_correct(p: float, l1: float, r1: float, l2: float, r2: float) -> float:
+    """One component of the measurement update x = p + L (y - C p)."""
+    return p + l1 * r1 + l2 * r2
+
+
 # What the compiled loop is given, in an order where each formula comes after those it calls.
 FORMULAS = (
     saturate,
@@ -161,4 +212,10 @@ FORMULAS = (
     arc_kernel_x4,
     arc_rates,
     arc_step,
+    quantise,
+    backward_difference,
+    lowpass4,
+    sign_friction,
+    kalman_row,
+    kalman_correct,
 )

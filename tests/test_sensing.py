@@ -10,7 +10,7 @@ import pytest
 import scipy.linalg
 import scipy.signal
 
-from controllers.estimators import (
+from fosc_mj.controllers.estimators import (
     DifferenceFilter,
     KalmanEstimator,
     NominalModel,
@@ -35,8 +35,8 @@ def _quantise(y: np.ndarray, res: float) -> np.ndarray:
 def test_lowpass_step_is_scipy_lfilter():
     f = DifferenceFilter(3, 40.0, PERIOD_S)
     x = np.random.default_rng(1).standard_normal(500)
-    z = [0.0] * (len(f.b) - 1)
-    ours = np.array([lowpass_step(f.b, f.a, z, float(v)) for v in x])
+    z = [0.0] * 4
+    ours = np.array([lowpass_step(f.b4, f.a4, z, float(v)) for v in x])
     np.testing.assert_allclose(ours, scipy.signal.lfilter(f.b, f.a, x), rtol=0, atol=1e-12)
 
 
@@ -192,3 +192,39 @@ def test_effects_command_lists_sensing_and_a_bad_setting_is_one_line(capsys):
     code = cli.main(["run", "paper", "--set", "sensing.estimator=difference", "--set", "sensing.cutoff_hz=600"])
     err = capsys.readouterr().err.strip()
     assert code == 2 and err.count("\n") == 0 and "sensing.cutoff_hz = 600 is invalid" in err
+
+
+NATIVE_SENSING = {
+    "kalman-sign": dict(sensor_cart1="encoder", sensor_cart2="encoder", estimator="kalman", kalman_friction="sign"),
+    "kalman-disturbance-noise-delay": dict(
+        sensor_cart1="encoder",
+        sensor_cart2="encoder",
+        estimator="kalman",
+        noise_std_m_cart1=2e-6,
+        delay_periods_cart2=2,
+    ),
+    "difference": dict(sensor_cart1="encoder", sensor_cart2="encoder", estimator="difference", filter_order=3),
+    "exact-noise-delay": dict(noise_std_m_cart1=1e-6, noise_std_m_cart2=3e-6, delay_periods_cart1=1),
+}
+
+
+@pytest.mark.parametrize("controller", ["arc", "lqr"])
+@pytest.mark.parametrize("kwargs", NATIVE_SENSING.values(), ids=NATIVE_SENSING.keys())
+def test_the_compiled_loop_runs_every_sensor_and_estimator_bit_for_bit_like_python(kwargs, controller, monkeypatch):
+    from fosc_mj.study.runner import run_scenario
+    from fosc_mj.study.scenario import SCENARIOS
+
+    scenario = SCENARIOS["paper"].replace(duration_s=2.5, effects={"hard_stiction": {}}, sensing=Sensing(**kwargs))
+    runs = {}
+    for flag in ("0", "1"):
+        monkeypatch.setenv("FOSC_MJ_NATIVE", flag)
+        runs[flag] = run_scenario(scenario, controller).result
+    python, compiled = runs["0"], runs["1"]
+    assert (python.extras["controller_path"], compiled.extras["controller_path"]) == ("python", "native")
+    for name in ("t_s", "x", "u_command_v", "u_v", "signals", "x_estimated", "y_measured"):
+        a, b = getattr(python, name), getattr(compiled, name)
+        assert a.shape == b.shape and a.tobytes() == b.tobytes(), name
+    # not vacuous: the controller got something other than the engine's state
+    assert np.abs(compiled.x_estimated - compiled.x).max() > 0
+    if kwargs.get("noise_std_m_cart1"):
+        assert len(np.unique(np.round(np.diff(compiled.y_measured[:, 0]) / RES, 6))) > 10  # noise, not counts

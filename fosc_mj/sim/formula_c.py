@@ -23,6 +23,8 @@ from fosc_mj.controllers import formulas
 _BINARY = {ast.Add: "+", ast.Sub: "-", ast.Mult: "*", ast.Div: "/"}
 _COMPARE = {ast.Lt: "<", ast.Gt: ">", ast.LtE: "<=", ast.GtE: ">=", ast.Eq: "==", ast.NotEq: "!="}
 _BOOL = {ast.And: "&&", ast.Or: "||"}
+# math functions a formula may call (imported from Python's math, which wraps the same C library)
+LIBM = ("tanh",)
 
 
 class FormulaSyntaxError(ValueError):
@@ -98,6 +100,10 @@ class _Printer:
             if value != value or value in (float("inf"), float("-inf")):
                 raise self.fail(node, "only finite constants")
             return repr(value)  # the shortest digits that read back as the same double
+        if isinstance(node, ast.Call) and isinstance(node.func, ast.Name) and node.func.id in LIBM:
+            if len(node.args) != 1 or node.keywords:
+                raise self.fail(node, f"{node.func.id} takes one positional argument")
+            return f"{node.func.id}({self.expr(node.args[0])})"
         if isinstance(node, ast.Call):
             callee = self.callee(node)
             if callee.outputs is not None:

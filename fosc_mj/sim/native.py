@@ -15,8 +15,9 @@ in the verified cache (`fosc_mj.cache`): it is loaded from the bytes whose diges
 a damaged entry is rebuilt and a planted or swapped file is never run. Where no compiler works,
 `build` raises `NativeUnavailable` and the simulation falls back to the Python reference path
 (`Simulation(native=None)` does so silently; `FOSC_MJ_NATIVE=0` forces Python). The Python path
-also serves what C does not: loop effects (sensors, delays, disturbance forces) and any controller
-other than ARC/DRC, PID and LQR-I.
+also serves what C does not: the loop effects (the effects' measurement and actuation stages,
+applied forces) and any controller other than ARC/DRC, PID and LQR-I. The measurement stage
+(`Scenario.sensing`: sensors, noise, delay, estimators) runs in C from the same formulas.
 """
 
 from __future__ import annotations
@@ -41,7 +42,7 @@ from fosc_mj.controllers.feedforward import CONSTANT_NAMES
 from fosc_mj.controllers.linear import LqrController, PidController
 from fosc_mj.errors import FoscError
 from fosc_mj.sim import formula_c, native_layout
-from fosc_mj.sim.native_layout import MAX_CONSTS, Context, Kind
+from fosc_mj.sim.native_layout import KALMAN_STATES, MAX_CONSTS, MAX_DELAY, Context, Estimator, Kind
 
 SOURCE = Path(__file__).with_name("native_loop.c")
 CFLAGS = ("-O2", "-std=c99", "-fPIC", "-shared", "-ffp-contract=off", "-fno-fast-math")
@@ -147,10 +148,154 @@ def _arc_sample_c(robust: str, formulas: dict[str, formula_c.Formula]) -> str:
     return "\n".join(lines) + "\n"
 
 
+# The sensor noise: a twin of fosc_mj.plant.sensing.Gaussian (integer arithmetic the formula printer
+# does not print), held to it draw for draw by tests/test_sensing.py.
+_GAUSSIAN_C = """
+static double sensing_uniform(fosc_ctx *c) {
+  uint64_t z = (c->rng_state += 0x9E3779B97F4A7C15ULL);
+  z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ULL;
+  z = (z ^ (z >> 27)) * 0x94D049BB133111EBULL;
+  z ^= z >> 31;
+  return ((double)(z >> 11) + 0.5) * (1.0 / 9007199254740992.0);
+}
+
+static double sensing_gaussian(fosc_ctx *c) {
+  if (c->rng_has_spare) {
+    c->rng_has_spare = 0;
+    return c->rng_spare;
+  }
+  const double u1 = sensing_uniform(c), u2 = sensing_uniform(c);
+  const double radius = sqrt(-2.0 * log(u1));
+  const double angle = (2.0 * 3.141592653589793) * u2;
+  c->rng_spare = radius * sin(angle);
+  c->rng_has_spare = 1;
+  return radius * cos(angle);
+}
+"""
+
+
+def _sensing_c(formulas: dict[str, formula_c.Formula]) -> str:
+    """`sensing_sample` (sensors, then the estimator: SensingStage.measure) and `sensing_after` (the
+    applied voltage to the estimator, the buffers), the formulas bound to the context by name."""
+    n = KALMAN_STATES
+    lines = [f"#define SENSING_MAX_DELAY {MAX_DELAY}", _GAUSSIAN_C]
+    lines += [
+        "static double sensing_one(fosc_ctx *c, int cart, double y) {",
+        "  double q = "
+        + formula_c.call(formulas["quantise"], {"y": "y", "resolution": "c->resolution_m[cart]"}.__getitem__)
+        + ";",
+        "  if (c->noise_std_m[cart] > 0.0) q = q + c->noise_std_m[cart] * sensing_gaussian(c);",
+        "  const int64_t d = c->delay_periods[cart];",
+        "  if (d == 0) return q;",
+        "  double *buf = c->delay_buffer + SENSING_MAX_DELAY * cart;",
+        "  if (c->sense_first)",
+        "    for (int64_t i = 0; i < d; i++) buf[i] = q;",
+        "  const int64_t h = c->delay_head[cart];",
+        "  const double out = buf[h];",
+        "  buf[h] = q;",
+        "  c->delay_head[cart] = (h + 1) % d;",
+        "  return out;",
+        "}",
+        "",
+        "static void sensing_sample(fosc_ctx *c, const double *x, double *out) {",
+        "  const double q[2] = {sensing_one(c, 0, x[0]), sensing_one(c, 1, x[2])};",
+        "  c->measured_m[0] = q[0];",
+        "  c->measured_m[1] = q[1];",
+        "  const int64_t first = c->sense_first;",
+        "  c->sense_first = 0;",
+        "  if (c->estimator == ESTIMATOR_KALMAN) {",
+        "    double *kx = c->kf_x;",
+        "    if (first) {",
+        f"      for (int i = 0; i < {n}; i++) kx[i] = 0.0;",
+        "      kx[0] = q[0];",
+        "      kx[2] = q[1];",
+        "      out[0] = q[0], out[1] = 0.0, out[2] = q[1], out[3] = 0.0;",
+        "      return;",
+        "    }",
+    ]
+    friction = formulas["sign_friction"]
+    for cart, v in ((0, 1), (1, 3)):
+        bind = {"coulomb": f"c->kf_coulomb[{cart}]", "v": f"kx[{v}]", "width": "c->kf_width", "on": "c->kf_sign"}
+        lines.append(f"    const double f{cart + 1} = {formula_c.call(friction, bind.__getitem__)};")
+    lines.append(f"    double pred[{n}];")
+    row = formulas["kalman_row"]
+    for i in range(n):
+        bind = {f"a{j + 1}": f"c->kf_a[{n * i + j}]" for j in range(n)}
+        bind.update({f"x{j + 1}": f"kx[{j}]" for j in range(n)})
+        bind.update(b=f"c->kf_b[{i}]", u="c->kf_u", f1="f1", f2="f2")
+        bind.update(c1=f"c->kf_f[{2 * i}]", c2=f"c->kf_f[{2 * i + 1}]")
+        lines.append(f"    pred[{i}] = {formula_c.call(row, bind.__getitem__)};")
+    lines += ["    const double r1 = q[0] - pred[0];", "    const double r2 = q[1] - pred[2];"]
+    correct = formulas["kalman_correct"]
+    for i in range(n):
+        bind = {"p": f"pred[{i}]", "l1": f"c->kf_l[{2 * i}]", "r1": "r1", "l2": f"c->kf_l[{2 * i + 1}]", "r2": "r2"}
+        lines.append(f"    kx[{i}] = {formula_c.call(correct, bind.__getitem__)};")
+    lines += ["    for (int i = 0; i < 4; i++) out[i] = kx[i];", "    return;", "  }"]
+    diff, lowpass = formulas["backward_difference"], formulas["lowpass4"]
+    lines += ["  if (c->estimator == ESTIMATOR_DIFFERENCE) {", "    for (int i = 0; i < 2; i++) {"]
+    lines.append(
+        "      const double raw = "
+        + formula_c.call(
+            diff, {"q": "q[i]", "last": "c->last_m[i]", "period_s": "c->period_s", "first": "first"}.__getitem__
+        )
+        + ";"
+    )
+    lines.append("      c->last_m[i] = q[i];")
+    lines.append("      double *z = c->lp_z + 4 * i;")
+    bind = {f"b{j}": f"c->lp_b[{j}]" for j in range(5)}
+    bind.update({f"a{j + 1}": f"c->lp_a[{j}]" for j in range(4)})
+    bind.update({f"z{j + 1}": f"z[{j}]" for j in range(4)})
+    bind["x"] = "raw"
+    lines += ["      double s[lowpass4__COUNT];", f"      {formula_c.call(lowpass, bind.__getitem__, 's')};"]
+    lines += [f"      z[{j}] = s[lowpass4__n{j + 1}];" for j in range(4)]
+    lines += ["      out[2 * i] = q[i];", "      out[2 * i + 1] = s[lowpass4__y];", "    }", "    return;", "  }"]
+    lines += ["  out[0] = q[0], out[1] = x[1], out[2] = q[1], out[3] = x[3];", "}", ""]
+    lines += [
+        "static void sensing_after(fosc_ctx *c, int64_t row, const double *xs, double applied) {",
+        "  c->kf_u = applied;",
+        "  for (int i = 0; i < 4; i++) c->xest_out[4 * row + i] = xs[i];",
+        "  for (int i = 0; i < 2; i++) c->ymeas_out[2 * row + i] = c->measured_m[i];",
+        "}",
+    ]
+    return "\n".join(lines) + "\n"
+
+
+def configure_sensing(ctx: Context, stage) -> None:
+    """Copy a `fosc_mj.sim.sensing.SensingStage` (just reset) into the context: the C side runs the
+    same sensors and estimator from the same constants and seed."""
+    from fosc_mj.plant.sensing import Gaussian
+
+    ctx.sense, ctx.sense_first = 1, 1
+    ctx.resolution_m[:] = stage.resolution_m
+    ctx.noise_std_m[:] = stage.noise_std_m
+    ctx.delay_periods[:] = stage.delays
+    ctx.delay_head[:] = (0, 0)
+    ctx.rng_state, ctx.rng_has_spare, ctx.rng_spare = Gaussian(stage.seed).state, 0, 0.0
+    if stage.kalman is not None:
+        k = stage.kalman
+        ctx.estimator = int(Estimator.KALMAN)
+        ctx.kf_a[:] = [v for row in k.ad for v in row]
+        ctx.kf_b[:] = k.bd
+        ctx.kf_f[:] = [v for row in k.fd for v in row]
+        ctx.kf_l[:] = [v for row in k.gain for v in row]
+        ctx.kf_x[:] = [0.0] * KALMAN_STATES
+        ctx.kf_u = 0.0
+        ctx.kf_coulomb[:] = k.design.coulomb_n
+        ctx.kf_width, ctx.kf_sign = k.design.sign_width_m_per_s, k.sign
+    elif stage.filters is not None:
+        f = stage.filters[0]
+        ctx.estimator = int(Estimator.DIFFERENCE)
+        ctx.lp_b[:], ctx.lp_a[:] = f.b4, f.a4
+        ctx.lp_z[:] = [0.0] * 8
+        ctx.last_m[:] = (0.0, 0.0)
+    else:
+        ctx.estimator = int(Estimator.IDEAL)
+
+
 def _generated(kind: tuple[str, ...], kernel: str) -> str:
     """The generated part of one library; `kernel` stands in for the sympy kernel's C."""
     formulas = formula_c.parse()
-    parts = [native_layout.c_declarations(), formula_c.c_source(), formula_c.c_exports()]
+    parts = [native_layout.c_declarations(), formula_c.c_source(), formula_c.c_exports(), _sensing_c(formulas)]
     if kind[0] == "arc":
         enums = "".join(
             "enum { " + ", ".join(f"{p}_{n} = {i}" for i, n in enumerate(names)) + f", {p}_COUNT = {len(names)} }};\n"

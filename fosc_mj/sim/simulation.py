@@ -266,8 +266,8 @@ class Simulation:
         if wanted is False or (wanted is None and not native.enabled()):
             return None
         blockers = []
-        if self.loop is not None or self.plant_forces is not None or self.sensing is not None:
-            blockers.append("loop effects, plant forces and sensing run in Python")
+        if self.loop is not None or self.plant_forces is not None:
+            blockers.append("loop effects and plant forces run in Python")
         kind = native.variant(self.controller)
         if kind is None:
             blockers.append(f"no native version of {type(self.controller).__name__}")
@@ -340,6 +340,9 @@ class Simulation:
         ctx.t_out, ctx.x_out = native.pointer(result.t_s), native.pointer(result.x)
         ctx.ucmd_out, ctx.u_out = native.pointer(result.u_command_v), native.pointer(result.u_v)
         ctx.sig_out = native.pointer(result.signals)
+        if self.sensing is not None:
+            native.configure_sensing(ctx, self.sensing)
+            ctx.xest_out, ctx.ymeas_out = native.pointer(result.x_estimated), native.pointer(result.y_measured)
         chunk = self.progress_every if self.progress is not None else max(1, round(1.0 / self.control_period_s))
         outer = lib.fosc_set_context(ctypes.addressof(ctx))
         done = issued = 0  # periods sampled by the callback, periods stepped
