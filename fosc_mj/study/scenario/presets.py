@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+from fosc_mj.controllers.arc import ArcGains
 from fosc_mj.controllers.reference import FilteredStep, MultiSine, PointToPoint, Setpoint, Sinusoid
 from fosc_mj.errors import unknown_name
+from fosc_mj.plant.sensing import TESTBED_RESOLUTION_M, Sensing
 from fosc_mj.study.scenario.definition import Scenario
 from fosc_mj.study.scenario.tuned import (
     WIE_BERNSTEIN_ARC,
@@ -11,6 +13,7 @@ from fosc_mj.study.scenario.tuned import (
     WIE_BERNSTEIN_LQR,
     WIE_BERNSTEIN_PID,
     WIE_BERNSTEIN_PLANT,
+    _tanh_robust,
 )
 
 WIE_BERNSTEIN = Scenario(
@@ -27,6 +30,47 @@ WIE_BERNSTEIN = Scenario(
     settling_band_m=0.1,
     settling_spec_s=15.0,
     divergence_limit_m=50.0,
+)
+
+# The testbed's sensing: incremental encoders of 22.75 um per count on both carts, the state from
+# the steady-state Kalman filter with friction as a known sign term (the best estimator on this
+# plant, docs/sensing.md). Its parameters and the ARC gains below come from the seeded search of
+# fosc_mj.study.testbed_search (`python -m fosc_mj.study.testbed_search`).
+TESTBED_SENSING = Sensing(
+    sensor_cart1="encoder",
+    sensor_cart2="encoder",
+    counts_per_m_cart1=1.0 / TESTBED_RESOLUTION_M,
+    counts_per_m_cart2=1.0 / TESTBED_RESOLUTION_M,
+    estimator="kalman",
+    kalman_friction="sign",
+    kalman_accel_std_m_per_s2=0.066,
+)
+# ARC for the testbed's sensing: the project's structure (weighted V4, tanh robust terms, desired
+# compensation, anti-windup) with gains from the search (seed 0, 40 steps, rounded to 4 digits):
+# k1 about 1.6x the project's, k2..k4 about half, a small-signal gain of 32.4 /s for the robust
+# terms instead of 80: less gain on the estimated velocities, so the voltage does not chatter.
+TESTBED_ARC = ArcGains(
+    k1=54.71,
+    k2=26.74,
+    k3=25.49,
+    k4=40.52,
+    w3=171.4,
+    w4=1110.0,
+    gamma=(1.0, 100.0, 50.0, 1.0, 300.0, 200.0),
+    friction_sign_width_m_per_s=0.002,
+    robust="tanh",
+    compensation="desired",
+    anti_windup_rate_per_s=10.0,
+    **_tanh_robust(h2=1.017, h3=0.4164, h4=3.398, small_signal_gain=32.4, w3=171.4, w4=1110.0),
+)
+
+TESTBED = Scenario(
+    name="testbed",
+    description="The paper's experiment as built: 22.75 um encoders on both carts, a Kalman estimate,"
+    " hard stiction, 6 V, 1 kHz; ARC tuned for it",
+    arc=TESTBED_ARC,
+    sensing=TESTBED_SENSING,
+    effects={"hard_stiction": {}},
 )
 
 SCENARIOS: dict[str, Scenario] = {
@@ -60,6 +104,7 @@ SCENARIOS: dict[str, Scenario] = {
             description="40 mm moves in 0.5 s with 0.5 s holds: near the 6 V limit",
             reference=PointToPoint(distance_m=0.04, move_s=0.5, hold_s=0.5),
         ),
+        TESTBED,
         WIE_BERNSTEIN,
         WIE_BERNSTEIN.replace(
             name="wie_bernstein_soft",

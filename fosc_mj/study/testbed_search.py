@@ -1,0 +1,141 @@
+"""The seeded local search that tuned ARC (and the Kalman filter's process noise) for `testbed`.
+
+Objective: the worst, over soft and hard stiction, of the four targets as ratios (RMS z1 / 0.25 mm,
+e_F / 0.5 mm, c_u / 0.5, saturated share / 3 %), plus a tenth of their mean to break ties; below 1
+every target is met on both plants. A diverged run scores infinity.
+
+Search: from a start point (the project's ARC gains), each step multiplies a random subset of the
+searched quantities by exp(N(0, sigma^2)), keeps the candidate if it scores lower, and halves sigma
+after `patience` steps without gain. Seeded (`--seed`), so the same command finds the same gains.
+Candidates run a shortened scenario (`--duration-s`, default 10 s: 5 moves); the best is rerun on
+the full 20 s. Run: `python -m fosc_mj.study.testbed_search --steps 40` (a few minutes); it prints
+every improvement and the gains to put in `fosc_mj.study.scenario.presets.TESTBED_ARC`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import math
+
+import numpy as np
+
+from fosc_mj.study.scenario import Scenario
+from fosc_mj.study.scenario.presets import TESTBED
+
+TARGETS = {"e_rms_m": 0.25e-3, "e_final_max_m": 0.5e-3, "c_u": 0.5, "saturation_fraction": 0.03}
+KAPPA = 0.2785  # the kappa of the kappa-tanh robust terms (scenario.tuned._tanh_robust)
+# the searched quantities: ARC gains, the robust terms' bounds h and small-signal gain, the
+# Kalman filter's acceleration noise
+SEARCHED = ("k1", "k2", "k3", "k4", "w3", "w4", "h2", "h3", "h4", "small_signal_gain", "accel_std")
+
+
+def point_of(scenario: Scenario) -> dict[str, float]:
+    a = scenario.arc
+    return {
+        "k1": a.k1,
+        "k2": a.k2,
+        "k3": a.k3,
+        "k4": a.k4,
+        "w3": a.w3,
+        "w4": a.w4,
+        "h2": a.h2,
+        "h3": a.h3,
+        "h4": a.h4,
+        "small_signal_gain": KAPPA * a.h2**2 / a.eps2,
+        "accel_std": scenario.sensing.kalman_accel_std_m_per_s2,
+    }
+
+
+def scenario_at(base: Scenario, x: dict[str, float]) -> Scenario:
+    g = x["small_signal_gain"]
+    arc = dataclasses.replace(
+        base.arc,
+        **{k: x[k] for k in ("k1", "k2", "k3", "k4", "w3", "w4", "h2", "h3", "h4")},
+        eps2=KAPPA * x["h2"] ** 2 / g,
+        eps3=KAPPA * x["h3"] ** 2 * x["w3"] / g,
+        eps4=KAPPA * x["h4"] ** 2 * x["w4"] / g,
+    )
+    sensing = dataclasses.replace(base.sensing, kalman_accel_std_m_per_s2=x["accel_std"])
+    return base.replace(arc=arc, sensing=sensing)
+
+
+def plants(scenario: Scenario) -> dict[str, Scenario]:
+    """The scenario under soft stiction (no hard_stiction effect) and hard stiction."""
+    soft = {k: v for k, v in scenario.effects.items() if k != "hard_stiction"}
+    return {"soft": scenario.replace(effects=soft), "hard": scenario.replace(effects={**soft, "hard_stiction": {}})}
+
+
+def evaluate(scenario: Scenario, controller: str = "arc") -> tuple[float, dict[str, dict]]:
+    """(score, metrics per plant) of `controller` on `scenario` (module doc)."""
+    from fosc_mj.study.runner import run_scenario
+
+    ratios, out = [], {}
+    for name, s in plants(scenario).items():
+        m = run_scenario(s, controller).metrics
+        out[name] = m
+        if m["diverged"]:
+            return math.inf, out
+        ratios += [m[k] / v for k, v in TARGETS.items()]
+    return max(ratios) + 0.1 * float(np.mean(ratios)), out
+
+
+def search(
+    base: Scenario, *, steps: int, seed: int, sigma: float = 0.3, patience: int = 6, duration_s: float = 10.0
+) -> tuple[dict[str, float], float]:
+    rng = np.random.default_rng(seed)
+    short = base.replace(duration_s=duration_s)
+    best = point_of(base)
+    best_score, _ = evaluate(scenario_at(short, best))
+    print(f"start: score {best_score:.3f}")
+    stale = 0
+    for step in range(steps):
+        candidate = dict(best)
+        chosen = rng.random(len(SEARCHED)) < 0.4
+        if not chosen.any():
+            chosen[rng.integers(len(SEARCHED))] = True
+        for key, pick in zip(SEARCHED, chosen, strict=True):
+            if pick:
+                candidate[key] = best[key] * math.exp(sigma * rng.standard_normal())
+        try:
+            score, metrics = evaluate(scenario_at(short, candidate))
+        except Exception as exc:  # a candidate outside a gain's allowed range: skip it
+            print(f"step {step}: skipped ({exc})")
+            continue
+        if score < best_score:
+            best, best_score, stale = candidate, score, 0
+            summary = "; ".join(
+                f"{p}: rms {m['e_rms_m'] * 1e3:.3f} mm, e_F {m['e_final_max_m'] * 1e3:.3f} mm, "
+                f"c_u {m['c_u']:.3f}, sat {100 * m['saturation_fraction']:.1f} %"
+                for p, m in metrics.items()
+            )
+            print(f"step {step}: score {score:.3f} ({summary})")
+        else:
+            stale += 1
+            if stale >= patience:
+                sigma, stale = sigma / 2, 0
+    return best, best_score
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--steps", type=int, default=40)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--duration-s", type=float, default=10.0)
+    args = parser.parse_args(argv)
+    best, _ = search(TESTBED, steps=args.steps, seed=args.seed, duration_s=args.duration_s)
+    score, metrics = evaluate(scenario_at(TESTBED, best))
+    print(f"full {TESTBED.duration_s:g} s: score {score:.3f}")
+    for p, m in metrics.items():
+        print(
+            f"  {p}: rms {m['e_rms_m'] * 1e3:.4f} mm, e_F {m['e_final_max_m'] * 1e3:.4f} mm, c_u {m['c_u']:.4f}, "
+            f"sat {100 * m['saturation_fraction']:.2f} %"
+        )
+    print("best point:", {k: float(f"{v:.6g}") for k, v in best.items()})
+    s = scenario_at(TESTBED, best)
+    print("arc:", {k: getattr(s.arc, k) for k in ("k1", "k2", "k3", "k4", "w3", "w4", "h2", "h3", "h4")})
+    print("eps:", s.arc.eps2, s.arc.eps3, s.arc.eps4)
+
+
+if __name__ == "__main__":
+    main()

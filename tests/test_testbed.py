@@ -1,0 +1,63 @@
+"""The `testbed` scenario (encoders of 22.75 um, the Kalman estimate, 6 V, 1 kHz): ARC meets its
+targets under soft and hard stiction and leads DRC, PID and LQR-I with the same sensing."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import pytest
+
+from fosc_mj.study.runner import run_scenario
+from fosc_mj.study.scenario import SCENARIOS
+from fosc_mj.study.testbed_search import TARGETS, evaluate, plants, point_of, scenario_at
+
+TESTBED = SCENARIOS["testbed"]
+
+
+@pytest.fixture(scope="module")
+def metrics() -> dict[str, dict[str, dict]]:
+    return {
+        p: {c: run_scenario(s, c).metrics for c in ("arc", "drc", "pid", "lqr")} for p, s in plants(TESTBED).items()
+    }
+
+
+def test_testbed_is_the_paper_experiment_as_built():
+    s = TESTBED.sensing
+    assert (s.sensor_cart1, s.sensor_cart2, s.estimator) == ("encoder", "encoder", "kalman")
+    assert s.resolution_m(1) == pytest.approx(22.75e-6, rel=1e-12) and s.resolution_m(2) == s.resolution_m(1)
+    assert "hard_stiction" in TESTBED.effects and TESTBED.control_period_s == 1e-3
+    assert TESTBED.plant.voltage_limit_v == 6.0 and TESTBED.reference == SCENARIOS["paper"].reference
+
+
+@pytest.mark.parametrize("plant", ["soft", "hard"])
+def test_arc_meets_every_target_on_both_plants(metrics, plant):
+    m = metrics[plant]["arc"]
+    assert not m["diverged"]
+    for key, limit in TARGETS.items():
+        assert m[key] <= limit, (key, m[key])
+    # the estimate the controller runs on is sub-count in velocity (one count per period is 22.75 mm/s)
+    assert m["v_est_rms_cart1_m_per_s"] < 1e-3 and m["v_est_rms_cart2_m_per_s"] < 2e-3
+
+
+@pytest.mark.parametrize("plant", ["soft", "hard"])
+@pytest.mark.parametrize("other", ["drc", "pid", "lqr"])
+def test_arc_leads_the_other_controllers_with_the_same_sensing(metrics, plant, other):
+    arc, m = metrics[plant]["arc"], metrics[plant][other]
+    assert m["diverged"] or (arc["e_rms_m"] < m["e_rms_m"] and arc["e_final_max_m"] < m["e_final_max_m"])
+
+
+def test_twice_the_encoder_count_at_most_doubles_arcs_final_error(metrics):
+    coarse = dataclasses.replace(TESTBED.sensing, counts_per_m_cart1=1 / 45.5e-6, counts_per_m_cart2=1 / 45.5e-6)
+    for plant, s in plants(TESTBED.replace(sensing=coarse)).items():
+        m = run_scenario(s, "arc").metrics
+        assert m["e_final_max_m"] <= 2 * metrics[plant]["arc"]["e_final_max_m"]
+
+
+def test_the_search_scores_the_preset_below_one_and_reads_back_its_gains():
+    point = point_of(TESTBED)
+    back = scenario_at(TESTBED, point)
+    for name in ("k1", "k4", "h3", "w4"):
+        assert getattr(back.arc, name) == getattr(TESTBED.arc, name)
+    assert back.arc.eps3 == pytest.approx(TESTBED.arc.eps3, rel=1e-12)
+    score, _ = evaluate(TESTBED.replace(duration_s=10.0))  # the search's duration
+    assert score < 1.0
