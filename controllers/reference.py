@@ -12,6 +12,10 @@ from fosc_mj.errors import require
 
 from .base import Reference
 
+# The most components a MultiSine may have: each is a sinusoid evaluated at every sample, so a
+# list of thousands (from a scenario file or a --set) would hold a run for minutes.
+MULTISINE_MAX_COMPONENTS = 64
+
 # 9th-order rest-to-rest polynomial: s(0) = 0, s(1) = 1, derivatives 1..4 zero at both ends.
 _P9 = (0, 0, 0, 0, 0, 126, -420, 540, -315, 70)
 
@@ -88,10 +92,10 @@ class MultiSine:
     def __post_init__(self) -> None:
         n = len(self.amplitudes_m)
         require(
-            n > 0 and len(self.frequencies_hz) == n and len(self.phases_rad) == n,
+            0 < n <= MULTISINE_MAX_COMPONENTS and len(self.frequencies_hz) == n and len(self.phases_rad) == n,
             "reference.amplitudes_m/frequencies_hz/phases_rad",
             (len(self.amplitudes_m), len(self.frequencies_hz), len(self.phases_rad)),
-            "three lists of the same non-zero length",
+            f"three lists of the same non-zero length, at most {MULTISINE_MAX_COMPONENTS}",
         )
         _ = self.parts  # validates each component
         require(_finite(self.ramp_s) and self.ramp_s >= 0, "reference.ramp_s", self.ramp_s, "a number >= 0 s")

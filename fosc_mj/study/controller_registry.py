@@ -28,6 +28,7 @@ from fosc_mj.controllers.base import Controller
 from fosc_mj.controllers.linear import LqrController, LqrWeights, PidController, PidGains
 from fosc_mj.errors import ConfigError, require
 from fosc_mj.registry import Registry, is_identifier
+from fosc_mj.study.names import NAME_MAX_CHARS, is_safe_name
 
 if TYPE_CHECKING:
     from fosc_mj.study.scenario import Scenario
@@ -49,7 +50,12 @@ class ControllerSpec:
     compiled: str | None = None  # which compiled loop serves it ("arc", "linear"), or None: Python
 
     def __post_init__(self) -> None:
-        require(is_identifier(self.name), "controller.name", self.name, "lower-case letters, digits and _")
+        require(
+            is_identifier(self.name) and is_safe_name(self.name),
+            "controller.name",
+            self.name,
+            f"lower-case letters, digits and _, not leading _, at most {NAME_MAX_CHARS} characters",
+        )
         require(
             isinstance(self.description, str) and self.description.strip() and "\n" not in self.description,
             f"controller {self.name}: description",

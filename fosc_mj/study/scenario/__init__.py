@@ -3,7 +3,7 @@
 - `definition`: the `Scenario` dataclass (validated on creation) and the reference types;
 - `tuned`: the tuned gains and bounds the presets use;
 - `presets`: the registered scenarios (`SCENARIOS`, `get_scenario`);
-- `files`: scenario documents (dict, TOML, `--set`).
+- `files`: scenario documents (dict, TOML, `--set`, a recording's JSON).
 
 Controllers come from `fosc_mj.study.controller_registry` (re-exported here: `CONTROLLERS`,
 `build_controller`), effects from `fosc_mj.plant.effects`.
@@ -14,6 +14,7 @@ from fosc_mj.study.scenario.definition import REFERENCES, Scenario
 from fosc_mj.study.scenario.files import (
     apply_settings,
     from_dict,
+    from_recorded,
     load_toml,
     resolve,
     sections,
@@ -35,6 +36,7 @@ __all__ = [
     "apply_settings",
     "build_controller",
     "from_dict",
+    "from_recorded",
     "get_scenario",
     "load_toml",
     "resolve",

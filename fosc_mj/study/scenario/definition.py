@@ -21,6 +21,7 @@ from fosc_mj.plant.model import EngineOptions
 from fosc_mj.plant.params import PlantParams
 from fosc_mj.plant.sensing import Sensing
 from fosc_mj.study.controller_registry import CONTROLLERS
+from fosc_mj.study.names import require_name
 from fosc_mj.study.scenario.tuned import EXPERIMENT_BOUNDS, PAPER_ARC, PROJECT_ARC
 
 REFERENCES = {
@@ -65,6 +66,7 @@ class Scenario:
     sensing: Sensing = field(default_factory=Sensing)
 
     def __post_init__(self) -> None:
+        require_name("scenario", self.name)  # part of default output names: runs/<name>_<controller>.json
         for name in ("duration_s", "control_period_s"):
             value = getattr(self, name)
             require(
@@ -79,7 +81,7 @@ class Scenario:
             type(self.reference).__name__,
             ", ".join(REFERENCES),
         )
-        if self.controller not in CONTROLLERS:
+        if not isinstance(self.controller, str) or self.controller not in CONTROLLERS:
             raise unknown_name("controller", str(self.controller), CONTROLLERS)
         CONTROLLERS[self.controller].gains(self)  # its gains field holds its gains type
         require(

@@ -15,8 +15,13 @@ from fosc_mj.plant.model import EngineOptions
 from fosc_mj.plant.params import PlantParams
 from fosc_mj.plant.sensing import Sensing
 from fosc_mj.study import controller_registry
+from fosc_mj.study.assignments import parse_assignment
+from fosc_mj.study.names import NAME_RULE, is_safe_name
 from fosc_mj.study.scenario.definition import REFERENCES, Scenario
 from fosc_mj.study.scenario.presets import get_scenario
+
+# Larger than any scenario file (`fosc-mj show` writes about 3 KiB); a file beyond it is refused unread.
+MAX_SCENARIO_FILE_BYTES = 1 << 20
 
 
 def to_dict(scenario: Scenario) -> dict:
@@ -41,16 +46,32 @@ def sections() -> dict[str, type]:
 def from_dict(data: dict, base: Scenario | None = None) -> Scenario:
     """Rebuild a scenario from `to_dict` output, or from a partial document laid over `base`
     (default: the paper's experiment; a document may name one with `base = "NAME"`). Unknown or
-    bad fields raise a one-line `ConfigError`."""
+    bad fields raise a one-line `ConfigError`, whatever the document holds (it may come from a
+    file or a recording someone else wrote)."""
+    try:
+        return _from_dict(data, base)
+    except RecursionError:  # a document nested thousands deep (its repr in a message recurses too)
+        raise ConfigError(
+            "the scenario document is nested too deeply; allowed: tables of fields (`fosc-mj show`)"
+        ) from None
+
+
+def _from_dict(data: dict, base: Scenario | None) -> Scenario:
+    if not isinstance(data, dict):
+        raise ConfigError(f"a scenario of type {type(data).__name__} is invalid; allowed: a table of scenario fields")
     data = dict(data)
     if "base" in data:
         base = get_scenario(str(data.pop("base")))
     base = base or Scenario()
     kwargs: dict = {}
     if "reference" in data:
-        reference = dict(data.pop("reference"))
+        reference = data.pop("reference")
+        if not isinstance(reference, dict):
+            allowed = f"a table with type = one of {', '.join(REFERENCES)}"
+            raise ConfigError(f"reference = {reference!r} is invalid; allowed: {allowed}")
+        reference = dict(reference)
         kind = reference.pop("type", _reference_name(base.reference))
-        if kind not in REFERENCES:
+        if not isinstance(kind, str) or kind not in REFERENCES:
             raise unknown_name("reference type", str(kind), REFERENCES)
         start = base.reference if type(base.reference) is REFERENCES[kind] else REFERENCES[kind]()
         kwargs["reference"] = _build(start, reference, f"reference ({kind})")
@@ -64,15 +85,20 @@ def from_dict(data: dict, base: Scenario | None = None) -> Scenario:
         elif key in top_level and key != "reference":
             kwargs[key] = tuple(value) if isinstance(value, list) else value
         else:
-            raise unknown_name("scenario field", key, sorted(top_level | {"base"}))
-    return dataclasses.replace(base, **kwargs)
+            raise unknown_name("scenario field", str(key), sorted(top_level | {"base"}))
+    if "controller" in kwargs and not isinstance(kwargs["controller"], str):
+        raise ConfigError(f"controller = {kwargs['controller']!r} is invalid; allowed: a registered controller's name")
+    try:
+        return dataclasses.replace(base, **kwargs)
+    except TypeError as exc:  # e.g. a number where a list belongs, caught by len() or a comparison
+        raise ConfigError(f"the scenario has a value of the wrong type ({exc}); allowed: see `fosc-mj show`") from None
 
 
 def _build(start, values: dict, section: str):
     names = {f.name for f in dataclasses.fields(start)}
     for key in values:
         if key not in names:
-            raise unknown_name(f"field of [{section}]", key, names)
+            raise unknown_name(f"field of [{section}]", str(key), names)
     converted = {k: tuple(v) if isinstance(v, list) else v for k, v in values.items()}
     try:
         return dataclasses.replace(start, **converted)
@@ -88,23 +114,67 @@ def _reference_name(reference: object) -> str:
 
 
 def load_toml(path: str) -> Scenario:
-    """A scenario from a TOML file: any subset of `to_dict`'s fields, over `base` (default: paper)."""
+    """A scenario from a TOML file: any subset of `to_dict`'s fields, over `base` (default: paper).
+    Its name is its `name` field, else the file's stem; a file over `MAX_SCENARIO_FILE_BYTES`, not
+    UTF-8, not TOML or nested too deeply is a one-line `ConfigError`."""
     import tomllib
     from pathlib import Path
 
     file = Path(path)
     try:
-        text = file.read_text()
+        with file.open("rb") as f:
+            raw = f.read(MAX_SCENARIO_FILE_BYTES + 1)
     except OSError as exc:
         raise ConfigError(
             f"cannot read scenario file {path!r}: {exc.strerror}; allowed: a readable TOML file"
         ) from None
+    if len(raw) > MAX_SCENARIO_FILE_BYTES:
+        raise ConfigError(
+            f"scenario file {path!r} is larger than {MAX_SCENARIO_FILE_BYTES} bytes; allowed: a scenario file "
+            "(`fosc-mj show` writes one of about 3 KiB)"
+        )
     try:
-        data = tomllib.loads(text)
+        data = tomllib.loads(raw.decode("utf-8"))
+    except UnicodeDecodeError:
+        raise ConfigError(f"scenario file {path!r} is not UTF-8 text; allowed: a TOML file") from None
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"scenario file {path!r} is not valid TOML: {exc}") from None
-    data.setdefault("name", file.stem)
+    except (RecursionError, ValueError):  # nested thousands deep; an integer of thousands of digits
+        raise ConfigError(
+            f"scenario file {path!r} is nested too deeply or holds a number too long to read; "
+            "allowed: tables of fields (`fosc-mj show`)"
+        ) from None
+    if "name" not in data:
+        if not is_safe_name(file.stem):
+            raise ConfigError(
+                f"scenario file {path!r}: its stem {file.stem!r} is not a valid scenario name; allowed: "
+                f'a file named {NAME_RULE}, or a name = "..." line in the file'
+            )
+        data["name"] = file.stem
     return from_dict(data)
+
+
+def from_recorded(text: object, source: str) -> Scenario:
+    """The scenario and controller of a recording, from the JSON text it holds (`Run.provenance`:
+    {"controller": NAME, "scenario": to_dict(...)}), checked as a scenario file is: text that is no
+    JSON, a document without those keys or with values of the wrong kind is a one-line
+    `ConfigError` naming `source`."""
+    import json
+
+    allowed = "allowed: a .rrd written by `fosc-mj run --save`"
+    try:
+        document = json.loads(text) if isinstance(text, str) else None
+    except (ValueError, RecursionError):  # JSONDecodeError, a number of thousands of digits, deep nesting
+        document = None
+    if not isinstance(document, dict):
+        raise ConfigError(f"recording {source!r} holds a scenario that is no JSON object; {allowed}")
+    scenario, controller = document.get("scenario"), document.get("controller")
+    if not isinstance(scenario, dict) or not isinstance(controller, str):
+        raise ConfigError(f"recording {source!r} holds no scenario table and controller name; {allowed}")
+    try:
+        return from_dict(scenario).replace(controller=controller)
+    except ConfigError as exc:
+        raise ConfigError(f"recording {source!r}: {exc}") from None
 
 
 def to_toml(scenario: Scenario) -> str:
@@ -122,26 +192,18 @@ def resolve(name_or_path: str) -> Scenario:
 
 def apply_settings(scenario: Scenario, settings: list[str]) -> Scenario:
     """`--set section.key=value` (or `key=value` for top-level fields); values are TOML literals,
-    and a bare word is taken as a string."""
-    import tomllib
-
+    and a bare word is taken as a string (`fosc_mj.study.assignments`)."""
     data = to_dict(scenario)
     for item in settings:
-        if "=" not in item:
-            raise ConfigError(f"--set {item!r} is invalid; allowed: section.key=value, e.g. arc.k1=25")
-        dotted, raw = item.split("=", 1)
-        try:
-            value = tomllib.loads(f"v = {raw}")["v"]
-        except tomllib.TOMLDecodeError:
-            value = raw
-        parts = dotted.strip().split(".")
+        setting = parse_assignment(item, error=f"--set {item!r} is invalid; allowed: section.key=value, e.g. arc.k1=25")
+        parts = setting.key.split(".")
         if len(parts) == 1:
-            data[parts[0]] = value
+            data[parts[0]] = setting.value
         elif len(parts) == 2:
             section, key = parts
             if section not in data or not isinstance(data[section], dict):
                 raise unknown_name("section", section, [*sections(), "reference"])
-            data[section][key] = value
+            data[section][key] = setting.value
         else:
             raise ConfigError(f"--set {item!r} is invalid; allowed: section.key=value with one dot")
     return from_dict(data, base=scenario)
