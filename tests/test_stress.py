@@ -3,9 +3,12 @@
 
 from __future__ import annotations
 
+import contextlib
 import csv
+import dataclasses
 import subprocess
 import sys
+import time
 
 import pytest
 
@@ -14,6 +17,11 @@ from fosc_mj.study import stress
 from fosc_mj.study.scenario import SCENARIOS
 
 BASE = SCENARIOS["paper"].replace(duration_s=0.5)
+
+
+def without_wall_time(rows):
+    """Rows with the one value that differs from run to run (wall time) left out."""
+    return [dataclasses.replace(r, metrics={k: v for k, v in r.metrics.items() if k != "wall_time_s"}) for r in rows]
 
 
 def fosc(*args, cwd):
@@ -36,8 +44,8 @@ def test_serial_and_parallel_sweeps_give_identical_rows():
     axes = [stress.parse_axis("mismatch.coulomb_cart1_n=0.8:1.5")]
     serial = stress.sweep(BASE, axes, ("arc", "lqr"), samples=3, seed=2, workers=1)
     parallel = stress.sweep(BASE, axes, ("arc", "lqr"), samples=3, seed=2, workers=2)
-    strip = [{k: v for k, v in r.items() if k != "wall_time_s"} for r in serial]
-    assert strip == [{k: v for k, v in r.items() if k != "wall_time_s"} for r in parallel]
+    assert all(isinstance(r, stress.Row) and isinstance(r.metrics["diverged"], bool) for r in serial)
+    assert without_wall_time(serial) == without_wall_time(parallel)
 
 
 def test_a_run_that_raises_is_a_row_and_the_sweep_goes_on(monkeypatch):
@@ -99,8 +107,52 @@ def test_a_local_ray_cluster_gives_the_rows_of_the_process_pool():
     axes = [stress.parse_axis("mismatch.coulomb_cart1_n=0.8:1.5")]
     pool = stress.sweep(BASE, axes, ("arc", "lqr"), samples=3, seed=4, workers=2)
     ray = stress.sweep(BASE, axes, ("arc", "lqr"), samples=3, seed=4, workers=2, backend="ray")
-    strip = [{k: v for k, v in r.items() if k != "wall_time_s"} for r in pool]
-    assert strip == [{k: v for k, v in r.items() if k != "wall_time_s"} for r in ray]
+    assert without_wall_time(pool) == without_wall_time(ray)
+
+
+LOOPBACK = {"127.0.0.1", "::1", "::ffff:127.0.0.1"}
+
+
+@pytest.mark.slow
+def test_a_local_ray_cluster_listens_on_loopback_only_with_token_authentication():
+    pytest.importorskip("ray", reason="the fosc-mj[ray] extra (installed by make test)")
+    psutil = pytest.importorskip("psutil")
+    from ray._raylet import AuthenticationMode, get_authentication_mode
+
+    seen = {}
+
+    def look(row, n, total):  # while the cluster runs: every listening socket of every Ray process
+        if seen:
+            return
+        for proc in (psutil.Process(), *psutil.Process().children(recursive=True)):  # the driver too
+            with contextlib.suppress(psutil.Error):
+                listening = [c.laddr for c in proc.net_connections(kind="inet") if c.status == psutil.CONN_LISTEN]
+                seen[(proc.pid, proc.name())] = (listening, proc.environ())
+        seen["mode"] = get_authentication_mode()
+
+    rows = stress.sweep(BASE.replace(duration_s=0.1), [stress.parse_axis("delay.periods=1,2")], ("arc",),
+                        samples=1, seed=0, workers=1, backend="ray", on_row=look)  # fmt: skip
+    assert [r.error for r in rows] == ["", ""]
+    assert seen.pop("mode") == AuthenticationMode.TOKEN
+    names = {name for _, name in seen}
+    assert {"gcs_server", "raylet"} <= names, names
+    sockets = [(name, addr) for (_, name), (listening, _) in seen.items() for addr in listening]
+    assert sockets and all(addr.ip in LOOPBACK for _, addr in sockets), sockets
+    gcs_env = next(env for (_, name), (_, env) in seen.items() if name == "gcs_server")
+    assert gcs_env["RAY_AUTH_MODE"] == "token" and len(gcs_env["RAY_AUTH_TOKEN"]) == 64
+    assert "dashboard" not in " ".join(names)
+
+
+@pytest.mark.parametrize(
+    ("address", "warned"),
+    [(None, False), ("local", False), ("127.0.0.1:6379", False), ("localhost:6379", False),
+     ("ray://[::1]:10001", False), ("10.0.0.5:6379", True), ("ray://cluster.example:10001", True), ("auto", True)],
+)  # fmt: skip
+def test_a_ray_address_beyond_loopback_is_warned_about(address, warned):
+    warning = stress.untrusted_cluster_warning(address)
+    assert (warning is not None) == warned
+    if warned:
+        assert "unpickled" in warning and "trust" in warning and "\n" not in warning
 
 
 def test_a_ray_address_that_does_not_answer_is_one_line_and_nothing_runs(tmp_path):
@@ -136,13 +188,16 @@ def test_zero_samples_is_refused(tmp_path):
 def test_sigint_during_a_sweep_keeps_the_finished_rows_and_resume_completes_it(tmp_path):
     import os
     import signal
-    import time
 
     args = [sys.executable, "-m", "fosc_mj", "stress", "--effect", "delay.periods=1,2,3,4,5,6,7,8,9,10,11,12"]
     args += ["--duration-s", "30", "--controllers", "arc", "--workers", "1", "--out", "out"]  # ~1 s a run
     proc = subprocess.Popen(args, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             env=dict(os.environ, RERUN_ANALYTICS="0"))  # fmt: skip
-    time.sleep(5.0)  # a few runs done, more to go
+    table = tmp_path / "out" / "stress_results.csv"
+    deadline = time.monotonic() + 240
+    while not (table.is_file() and len(table.read_text().splitlines()) > 1):  # rewritten as runs finish
+        assert proc.poll() is None and time.monotonic() < deadline, "no run finished"
+        time.sleep(0.1)
     proc.send_signal(signal.SIGINT)
     out, err = proc.communicate(timeout=300)
     assert proc.returncode == 130, err
@@ -168,8 +223,7 @@ def test_doubling_interpolates_between_the_grid_points_that_bracket_twice_nomina
     axis = stress.parse_axis("motor_lag.time_constant_s=0.001,0.01,0.1")
 
     def row(controller, point, e_f, diverged=False):
-        return {"controller": controller, "axis_values": repr(point), "error": "", "diverged": str(diverged),
-                "e_final_max_m": str(e_f)}  # fmt: skip
+        return stress.Row(0, controller, point, "", {"diverged": diverged, "e_final_max_m": e_f})
 
     label = axis.label
     rows = [row("arc", {}, 1.0), row("lqr", {}, 1.0), row("pid", {}, 1.0)]

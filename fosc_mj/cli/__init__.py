@@ -34,11 +34,15 @@ TABLE_SUFFIXES = (".csv", ".json")
 
 def _output(value: str | None, flag: str, label: str, stem: str, suffixes: tuple[str, ...]) -> str | None:
     """The file an output flag names, resolved and checked before any work (fosc_mj.outputs):
-    runs/<stem><suffix> for a flag given without a path, <folder>/<stem><suffix> for a folder."""
+    runs/<stem><suffix> for a flag given without a path, <folder>/<stem><suffix> for a folder
+    (<stem><suffix> one plain file name, so the file stays inside that folder)."""
+    from fosc_mj.study.names import default_file_name
+
     if value is None:
         return None
     value = "runs/" if value == AUTO else value
-    return str(outputs.resolve(value, flag=flag, label=label, default_name=stem + suffixes[0], suffixes=suffixes))
+    default_name = default_file_name(stem, suffixes[0])
+    return str(outputs.resolve(value, flag=flag, label=label, default_name=default_name, suffixes=suffixes))
 
 
 def _report_written(pairs) -> None:
@@ -279,21 +283,15 @@ def _scenario(args: argparse.Namespace):
 
 
 def _parse_effects(items: list[str]) -> dict:
-    import tomllib
+    """`--effect NAME[:key=value,key=value]` items: values are TOML literals (fosc_mj.study.assignments)."""
+    from fosc_mj.study.assignments import parse_assignment
 
     effects = {}
     for item in items:
         name, _, params = item.partition(":")
-        values = {}
-        for pair in filter(None, params.split(",")):
-            key, sep, raw = pair.partition("=")
-            if not sep:
-                raise ConfigError(f"--effect {item!r} is invalid; allowed: NAME or NAME:key=value,key=value")
-            try:
-                values[key.strip()] = tomllib.loads(f"v = {raw}")["v"]
-            except tomllib.TOMLDecodeError:
-                values[key.strip()] = raw
-        effects[name.strip()] = values
+        invalid = f"--effect {item!r} is invalid; allowed: NAME or NAME:key=value,key=value"
+        pairs = (parse_assignment(pair, error=invalid) for pair in filter(None, params.split(",")))
+        effects[name.strip()] = {pair.key: pair.value for pair in pairs}
     return effects
 
 
@@ -304,6 +302,9 @@ def cmd_stress(args: argparse.Namespace) -> int:
     controllers = compare.parse_controllers(args.controllers)
     if args.address is not None and args.backend != "ray":
         raise ConfigError(f"--address {args.address!r} needs --backend ray; allowed: --backend ray --address HOST:PORT")
+    warning = stress.untrusted_cluster_warning(args.address)
+    if warning:
+        print(f"fosc-mj: warning: {warning}", file=sys.stderr)
     if args.doubling:
         return _stress_doubling(args, scenario, controllers)
     axes = [stress.parse_axis(a) for a in (args.axes or stress.DEFAULT_AXES)]
@@ -311,12 +312,16 @@ def cmd_stress(args: argparse.Namespace) -> int:
         raise ConfigError(f"--workers {args.workers} is invalid; allowed: an integer >= 1")
     out = outputs.folder(args.out, flag="--out")
     table = out / f"stress_results.{args.format}"
-    previous, done = stress.read_done(table) if args.resume else ([], set())
-    rows: list[dict] = []
+    points = stress.plan(axes, args.samples, scenario.seed, controllers=len(controllers))
+    previous = stress.read_rows(table, points, controllers) if args.resume else []
+    done = {(r.run, r.controller) for r in previous}
+    writer = stress.TableWriter(table, axes, previous)  # rewritten as rows finish: a kill keeps them
+    rows: list = []
     start = time.perf_counter()
 
     def on_row(row, n, total):
         rows.append(row)
+        writer.add(row)
         if sys.stderr.isatty() and not args.quiet:
             elapsed = time.perf_counter() - start
             eta = elapsed / n * (total - n)
@@ -335,22 +340,16 @@ def cmd_stress(args: argparse.Namespace) -> int:
     if sys.stderr.isatty() and not args.quiet:
         sys.stderr.write("\r" + " " * 70 + "\r")
     all_rows = previous + rows
-    stress.write_table(all_rows, table, axes)
+    writer.write()
     if interrupted:
         print(f"stopped: interrupted after {len(rows)} runs; {table} holds {len(all_rows)} (use --resume)")
         return _INTERRUPT_EXIT.get(_received_signal[0], 130)
-    finished = [r for r in all_rows if r.get("e_final_max_m") not in ("", None)]
-    figures = stress.summary_figures(_as_text(finished), axes, out)
-    worst = stress.worst_recordings(scenario, _as_text(all_rows), out)
+    figures = stress.summary_figures(all_rows, axes, out)
+    worst = stress.worst_recordings(scenario, all_rows, out)
     if not args.quiet:
         print(f"{len(rows)} runs in {elapsed:.1f} s ({len(rows) / max(elapsed, 1e-9):.2f} runs/s); table: {table}")
-        for c in controllers:
-            mine = [r for r in _as_text(all_rows) if r["controller"] == c]
-            bad = sum(1 for r in mine if r["error"] or r["diverged"] == "True")
-            e_f = sorted(float(r["e_final_max_m"]) * 1e3 for r in mine if r["e_final_max_m"] not in ("", "None"))
-            median = e_f[len(e_f) // 2] if e_f else float("nan")
-            print(f"  {c:9s} {len(mine)} runs, {bad} diverged or failed, e_F median {median:.4f} mm, max "
-                  f"{(e_f[-1] if e_f else float('nan')):.4f} mm")  # fmt: skip
+        for line in stress.summary_lines(all_rows, controllers):
+            print(line)
         for path in (*figures, *worst):
             if outputs.written(path):
                 print(f"written: {path}")
@@ -366,9 +365,9 @@ def _stress_doubling(args: argparse.Namespace, scenario, controllers) -> int:
     axes, rows = stress.doubling_sweep(
         scenario, controllers, workers=args.workers, backend=args.backend, address=args.address
     )
-    table = stress.doubling_table(axes, _as_text(rows), controllers)
+    table = stress.doubling_table(axes, rows, controllers)
     out = outputs.folder(args.out, flag="--out") / f"stress_doubling.{args.format}"
-    stress.write_table([{**r, "run": i} for i, r in enumerate(rows)], out)
+    stress.write_table(rows, out)
     if not args.quiet:
         print(f"{len(rows)} runs in {time.perf_counter() - start:.1f} s; table: {out}")
         print(f"\nmagnitude at which e_F doubles (scenario {scenario.name}):\n")
@@ -377,11 +376,6 @@ def _stress_doubling(args: argparse.Namespace, scenario, controllers) -> int:
         for entry in table:
             print(f"| `{entry['axis']}` | " + " | ".join(entry[c] for c in controllers) + " |")
     return EXIT_OK
-
-
-def _as_text(rows: list[dict]) -> list[dict]:
-    """Rows as the CSV holds them (strings), whether fresh from a run or read back for --resume."""
-    return [{k: ("" if v is None else str(v)) for k, v in r.items()} for r in rows]
 
 
 def cmd_controllers(args: argparse.Namespace) -> int:
@@ -437,11 +431,14 @@ def cmd_run(args: argparse.Namespace) -> int:
     from fosc_mj.study.runner import run_scenario
 
     if args.from_recording:
-        from fosc_mj.study.scenario import from_dict
+        from fosc_mj.study.scenario import from_recorded
         from fosc_mj.viz import readback
 
-        recorded = readback.read(args.from_recording).scenario_json()
-        scenario = from_dict(recorded["scenario"]).replace(controller=recorded["controller"])
+        recording = readback.read(args.from_recording)
+        text = recording.properties.get("scenario:json")
+        if not isinstance(text, str):
+            recording.scenario_json()  # says, in one line, that the recording holds no scenario
+        scenario = from_recorded(text, args.from_recording)
         if args.duration_s is not None:
             scenario = scenario.replace(duration_s=args.duration_s)
     else:

@@ -7,6 +7,7 @@ import io
 import json
 from pathlib import Path
 
+from fosc_mj import outputs
 from fosc_mj.errors import ConfigError, unknown_name
 from fosc_mj.sim.metrics import METRIC_KEYS
 from fosc_mj.study.controller_registry import CONTROLLERS
@@ -35,6 +36,9 @@ def parse_controllers(text: str) -> tuple[str, ...]:
     for name in names:
         if name not in CONTROLLERS:
             raise unknown_name("controller", name, CONTROLLERS)
+    twice = next((name for name in names if names.count(name) > 1), None)
+    if twice is not None:
+        raise ConfigError(f"--controllers {text!r} names {twice} twice; allowed: each controller once")
     return names
 
 
@@ -93,7 +97,7 @@ def _plain(text: str) -> str:
 
 
 def write_table(runs: dict[str, Run], path: str | Path) -> Path:
-    """CSV or JSON by the file's suffix."""
+    """CSV or JSON by the file's suffix, written whole or not at all (`fosc_mj.outputs`)."""
     path = Path(path)
     table = rows(runs)
     if path.suffix == ".json":
@@ -106,12 +110,7 @@ def write_table(runs: dict[str, Run], path: str | Path) -> Path:
         text = buffer.getvalue()
     else:
         raise ConfigError(f"table file {str(path)!r} has an unknown type; allowed: a .csv or .json path")
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(text)
-    except OSError as exc:
-        raise ConfigError(f"cannot write table {str(path)!r}: {exc.strerror}; allowed: a writable path") from None
-    return path
+    return outputs.write_text(path, text, label="table")
 
 
 def save_recording(

@@ -11,7 +11,13 @@ that diverges or raises is a row saying so; it never stops the sweep.
 
 Backends: "process" (a process pool over this machine's cores) or "ray" (a Ray cluster: a local
 one by default, `address` for a running one; the `fosc-mj[ray]` extra). Tables: CSV or Parquet,
-chosen by the file's suffix; each axis also gets its own numeric column.
+chosen by the file's suffix; each axis also gets its own numeric column. Rows are `Row` records
+(typed) until `write_table` writes them; `read_rows` reads a table back for `--resume` and keeps
+only rows that are runs of the same sweep.
+
+Sizes are bounded before any work: `MAX_RUNS` runs (points x controllers), `MAX_WORKERS` workers,
+resumed tables of at most `MAX_TABLE_BYTES` and one row per run. A local Ray cluster listens on
+127.0.0.1 only, with token authentication and no dashboard (`_local_ray`).
 """
 
 from __future__ import annotations
@@ -19,20 +25,26 @@ from __future__ import annotations
 import contextlib
 import csv
 import dataclasses
+import ipaddress
 import math
 import os
+import secrets
 import socket
+import sys
+import time
 from concurrent.futures import ProcessPoolExecutor
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
+from fosc_mj import outputs
 from fosc_mj.errors import ConfigError, FoscError, unknown_name
 from fosc_mj.plant.effects import EFFECTS
 from fosc_mj.plant.model import INTEGRATORS, EngineOptions
 from fosc_mj.plant.params import PlantParams
 from fosc_mj.sim.metrics import METRIC_KEYS
+from fosc_mj.study.assignments import parse_assignment
 from fosc_mj.study.scenario import Scenario
 
 # The default sweep (no scenario, no axis): the paper's experiment over +-20 % on the plant's
@@ -47,6 +59,13 @@ DEFAULT_AXES = (
 FIELDS = ("run", "controller", "axis_values", "error", *METRIC_KEYS)
 BACKENDS = ("process", "ray")
 TABLE_FORMATS = ("csv", "parquet")
+BOOL_METRICS = ("theta_hat_in_bounds", "diverged")
+INT_METRICS = ("steps",)
+
+# Bounds on what a command line or a resumed table may ask for, checked before any run:
+MAX_RUNS = 100_000  # points x controllers: a day of 1 s runs on a 1-core machine... times a cluster
+MAX_WORKERS = 1024  # processes of the pool, or CPUs of a local Ray cluster
+MAX_TABLE_BYTES = 256 << 20  # a resumed table (MAX_RUNS rows of ~500 B fit in a tenth of it)
 
 
 # Scenario settings a sweep may walk besides effects and mismatch: (low, high) or the allowed names
@@ -72,10 +91,12 @@ class Axis:
 
 
 def parse_axis(text: str) -> Axis:
-    name, sep, spec = text.partition("=")
-    section, dot, key = name.strip().partition(".")
-    if not sep or not dot or not spec:
-        raise ConfigError(f"--effect {text!r} is invalid; allowed: SECTION.KEY=LOW:HIGH or SECTION.KEY=A,B,C")
+    invalid = f"--effect {text!r} is invalid; allowed: SECTION.KEY=LOW:HIGH or SECTION.KEY=A,B,C"
+    assignment = parse_assignment(text, error=invalid, toml=False)  # LOW:HIGH and A,B,C are no TOML
+    section, dot, key = assignment.key.partition(".")
+    spec = assignment.text
+    if not dot or not spec:
+        raise ConfigError(invalid)
     if section in ("engine", "scenario"):
         label = f"{section}.{key}"
         if label not in SETTINGS:
@@ -115,12 +136,21 @@ def parse_axis(text: str) -> Axis:
     return axis
 
 
-def plan(axes: list[Axis], samples: int, seed: int) -> list[dict[str, float]]:
-    """The points of the sweep: the grid's product, or `samples` uniform draws (grid axes cycle)."""
-    if samples < 1:
+def plan(axes: list[Axis], samples: int, seed: int, *, controllers: int = 1) -> list[dict[str, float]]:
+    """The points of the sweep: the grid's product, or `samples` uniform draws (grid axes cycle).
+    Refused before anything is drawn: more than `MAX_RUNS` runs (points x `controllers`)."""
+    if isinstance(samples, bool) or not isinstance(samples, int) or samples < 1:
         raise ConfigError(f"--samples {samples} is invalid; allowed: an integer >= 1")
+    grid = all(a.values is not None for a in axes)
+    points = math.prod(len(a.values) for a in axes) if grid else samples
+    if points * max(controllers, 1) > MAX_RUNS:
+        what = " x ".join(str(len(a.values)) for a in axes) + " grid points" if grid else f"--samples {samples}"
+        raise ConfigError(
+            f"{what} x {controllers} controller(s) is {points * controllers} runs; allowed: at most {MAX_RUNS} "
+            "runs in one sweep (fewer samples, grid values or controllers)"
+        )
     rng = np.random.default_rng(seed)
-    if all(a.values is not None for a in axes):
+    if grid:
         points = [{}]
         for a in axes:
             points = [{**p, a.label: v} for p in points for v in a.values]
@@ -152,21 +182,63 @@ def scenario_at(base: Scenario, point: dict) -> Scenario:
     return base.replace(effects=effects, mismatch=mismatch, engine=EngineOptions(**engine), **changes)
 
 
-def _one(job: tuple) -> dict:
+@dataclass(frozen=True)
+class Row:
+    """One run of a sweep, typed: what ran (`run`, the index of its point; `controller`; `point`,
+    axis label -> value) and what came out (`metrics`, METRIC_KEYS -> value, only `diverged` for
+    a run that raised; `error`, what broke, "" for a run that finished). `write_table` turns rows
+    into the table's text; `row[column]` reads one column's value."""
+
+    run: int
+    controller: str
+    point: dict  # axis label -> a number, or a name (engine.integrator)
+    error: str = ""
+    metrics: dict = field(default_factory=dict)
+
+    @property
+    def axis_values(self) -> str:
+        """The point as the table's `axis_values` column holds it."""
+        return repr(self.point)
+
+    @property
+    def diverged(self) -> bool:
+        return self.metrics.get("diverged") is True
+
+    @property
+    def failed(self) -> bool:
+        """Raised or diverged: drawn on the divergence line, counted as worst."""
+        return bool(self.error) or self.diverged
+
+    @property
+    def e_final_max_m(self) -> float | None:
+        return self.metrics.get("e_final_max_m")
+
+    def __getitem__(self, column: str):
+        if column in ("run", "controller", "error", "axis_values"):
+            return getattr(self, column)
+        if column in METRIC_KEYS:
+            return self.metrics.get(column)
+        raise KeyError(column)
+
+    def columns(self, labels: tuple[str, ...] = ()) -> dict:
+        """The table's columns of this row (FIELDS, then one per axis label), typed; None: empty."""
+        return {**{k: self[k] for k in FIELDS}, **{label: self.point.get(label) for label in labels}}
+
+
+def _one(job: tuple) -> Row:
     from fosc_mj.study.runner import run_scenario
 
     index, base, point, controller = job
-    row = {"run": index, "controller": controller, "axis_values": repr(point), "error": ""}
     try:
         run = run_scenario(scenario_at(base, point), controller)
         if run.result.interrupted:  # Ctrl-C landed inside this run: stop the sweep, drop the partial row
             raise KeyboardInterrupt
-        row.update(run.metrics)
+        metrics = {k: run.metrics[k] for k in METRIC_KEYS if k in run.metrics}
+        return Row(index, controller, dict(point), "", metrics)
     except FoscError as exc:
-        row.update(error=str(exc), diverged=True)
+        return Row(index, controller, dict(point), str(exc), {"diverged": True})
     except Exception as exc:  # a sweep records what broke and goes on
-        row.update(error=f"{type(exc).__name__}: {exc}", diverged=True)
-    return row
+        return Row(index, controller, dict(point), f"{type(exc).__name__}: {exc}", {"diverged": True})
 
 
 def sweep(
@@ -181,9 +253,9 @@ def sweep(
     on_row=None,
     backend: str = "process",
     address: str | None = None,
-) -> list[dict]:
+) -> list[Row]:
     """Run every (point, controller) not in `done`; rows in a fixed order whatever `workers` is."""
-    points = plan(axes, samples, seed)
+    points = plan(axes, samples, seed, controllers=len(controllers))
     jobs = [(i, base, p, c) for i, p in enumerate(points) for c in controllers if (i, c) not in done]
     return run_jobs(jobs, workers=workers, on_row=on_row, backend=backend, address=address)
 
@@ -192,6 +264,12 @@ def run_jobs(jobs: list[tuple], *, workers: int | None, on_row=None, backend: st
     """`_one` over `jobs` (index, scenario, point, controller) on the backend; rows in job order."""
     if backend not in BACKENDS:
         raise unknown_name("backend", backend, BACKENDS)
+    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int)):
+        raise ConfigError(f"--workers {workers!r} is invalid; allowed: an integer in [1, {MAX_WORKERS}]")
+    if workers is not None and not 1 <= workers <= MAX_WORKERS:
+        raise ConfigError(f"--workers {workers} is invalid; allowed: an integer in [1, {MAX_WORKERS}]")
+    if len(jobs) > MAX_RUNS:
+        raise ConfigError(f"{len(jobs)} runs in one sweep; allowed: at most {MAX_RUNS}")
     workers = workers or os.cpu_count() or 1
     rows = []
     with contextlib.ExitStack() as stack:
@@ -209,34 +287,131 @@ def run_jobs(jobs: list[tuple], *, workers: int | None, on_row=None, backend: st
     return rows
 
 
-def _ray_map(jobs: list[tuple], address: str | None, workers: int):
-    """`_one` over `jobs` on Ray, in order. A local cluster (`address` None) gets `workers` CPUs and
-    is shut down after; a given address must answer, or nothing runs."""
+# --- Ray --------------------------------------------------------------------------------------
+# A local cluster is this machine's only: its GCS, raylet and workers listen on 127.0.0.1 (Ray binds
+# its gRPC servers to loopback when the node's address is 127.0.0.1, which Ray chooses when
+# RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER=0), token authentication is on with a token made in this
+# process (RAY_AUTH_TOKEN, inherited by the cluster's processes only; Ray keeps the first token it
+# reads for the life of the process, so one token serves every local cluster of a process), and no
+# dashboard. Results come back unpickled, so a cluster given by --address must be trusted.
+_LOOPBACK_ENV = "RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER"
+_TOKEN: list[str] = []
+
+
+def _local_ray_environment() -> dict[str, str | None]:
+    if not _TOKEN:
+        _TOKEN.append(secrets.token_hex(32))
+    return {_LOOPBACK_ENV: "0", "RAY_AUTH_MODE": "token", "RAY_AUTH_TOKEN": _TOKEN[0], "RAY_AUTH_TOKEN_PATH": None}
+
+
+@contextlib.contextmanager
+def _local_ray():
+    """The environment a local cluster starts in (see above), put back as it was afterwards."""
+    wanted = _local_ray_environment()
+    saved = {k: os.environ.get(k) for k in wanted}
+    constants = sys.modules.get("ray._private.ray_constants")  # read at import: set it if Ray is loaded
+    saved_flag = getattr(constants, "ENABLE_RAY_CLUSTER", None)
+    for key, value in wanted.items():
+        if value is None:
+            os.environ.pop(key, None)
+        else:
+            os.environ[key] = value
+    if constants is not None:
+        constants.ENABLE_RAY_CLUSTER = False
     try:
-        import ray
-    except ImportError:
-        raise ConfigError("--backend ray needs Ray: pip install 'fosc-mj[ray]'; nothing ran") from None
-    if address is not None:
-        _require_ray_address(address)
-    options = dict(include_dashboard=False, logging_level="ERROR", log_to_driver=False)
-    started = not ray.is_initialized()
-    try:
-        if started:
-            if address is None:
-                ray.init(num_cpus=workers, **options)
+        yield
+    finally:
+        for key, value in saved.items():
+            if value is None:
+                os.environ.pop(key, None)
             else:
-                ray.init(address=address, **options)
-    except Exception as exc:  # Ray raises ConnectionError, RuntimeError, ValueError... for a bad cluster
-        first = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
-        raise ConfigError(f"cannot join the Ray cluster at {address or 'local'}: {first}; nothing ran") from None
-    try:
+                os.environ[key] = value
+        if constants is not None:
+            constants.ENABLE_RAY_CLUSTER = saved_flag
+
+
+def _require_loopback(ray) -> None:
+    """Refuse (one line) a local cluster whose node address is not 127.0.0.1: its servers would
+    listen on every interface."""
+    node_ip = ray.util.get_node_ip_address()
+    if node_ip != "127.0.0.1":
+        raise ConfigError(
+            f"the local Ray cluster would listen on {node_ip}, not 127.0.0.1 only; allowed: a cluster on this "
+            "machine's loopback (or --backend process); nothing ran"
+        )
+
+
+def _ray_map(jobs: list[tuple], address: str | None, workers: int):
+    """`_one` over `jobs` on Ray, in order. A local cluster (`address` None or "local") gets
+    `workers` CPUs, listens on loopback with a token and is shut down after; a given address must
+    answer, or nothing runs."""
+    local = address in (None, "local")
+    with contextlib.ExitStack() as stack:
+        if local:
+            stack.enter_context(_local_ray())  # before `import ray`: Ray reads some of it at import
+        try:
+            import ray
+        except ImportError:
+            raise ConfigError("--backend ray needs Ray: pip install 'fosc-mj[ray]'; nothing ran") from None
+        if not local:
+            _require_ray_address(address)
+        options = dict(include_dashboard=False, logging_level="ERROR", log_to_driver=False)
+        started = not ray.is_initialized()
+        if started and local:
+            _require_token_mode()
+        try:
+            if started:
+                if local:
+                    ray.init(num_cpus=workers, **options)
+                else:
+                    ray.init(address=address, **options)
+        except Exception as exc:  # Ray raises ConnectionError, RuntimeError, ValueError... for a bad cluster
+            first = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
+            raise ConfigError(f"cannot join the Ray cluster at {address or 'local'}: {first}; nothing ran") from None
+        if started:
+            stack.callback(ray.shutdown)
+            if local:
+                _require_loopback(ray)
         remote = ray.remote(num_cpus=1)(_one)
         refs = [remote.remote(job) for job in jobs]
         for ref in refs:
             yield ray.get(ref)
-    finally:
-        if started:
-            ray.shutdown()
+
+
+def _require_token_mode() -> None:
+    from ray._raylet import AuthenticationMode, get_authentication_mode
+
+    if get_authentication_mode() != AuthenticationMode.TOKEN:
+        raise ConfigError(
+            "a local Ray cluster runs with token authentication only, and this process loaded Ray with it off "
+            "(RAY_AUTH_MODE=disabled); allowed: RAY_AUTH_MODE unset or token; nothing ran"
+        )
+
+
+def address_host(address: str) -> str | None:
+    """The host of HOST:PORT or ray://HOST:PORT (brackets of an IPv6 literal removed), or None."""
+    host, sep, port = address.split("://", 1)[-1].rpartition(":")
+    return host.strip("[]") if sep and host else None
+
+
+def is_loopback_host(host: str | None) -> bool:
+    if host == "localhost":
+        return True
+    try:
+        return host is not None and ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        return False
+
+
+def untrusted_cluster_warning(address: str | None) -> str | None:
+    """A one-line warning for `--address` to a cluster that is not this machine's loopback (or
+    `auto`, whatever cluster the address file names), else None."""
+    if address in (None, "local") or is_loopback_host(address_host(address)):
+        return None
+    return (
+        f"results are unpickled from the Ray cluster at {address}, which can run any code as you: "
+        "use a cluster you trust (started by you, reachable only by you, with token authentication)"
+    )
 
 
 def _require_ray_address(address: str) -> None:
@@ -248,10 +423,15 @@ def _require_ray_address(address: str) -> None:
     if not sep or not port.isdigit() or not host:
         raise ConfigError(f"--address {address!r} is invalid; allowed: HOST:PORT, ray://HOST:PORT or auto")
     try:
-        socket.create_connection((host, int(port)), timeout=3.0).close()
+        socket.create_connection((host.strip("[]"), int(port)), timeout=3.0).close()
     except OSError as exc:
         reason = exc.strerror or exc
         raise ConfigError(f"the Ray cluster at {address} does not answer ({reason}); nothing ran") from None
+    except (ValueError, OverflowError):  # a port beyond 65535
+        raise ConfigError(f"--address {address!r} is invalid; allowed: HOST:PORT with a port up to 65535") from None
+
+
+# --- tables -----------------------------------------------------------------------------------
 
 
 def table_format(path: Path) -> str:
@@ -261,90 +441,197 @@ def table_format(path: Path) -> str:
     return fmt
 
 
-def read_done(path: Path) -> tuple[list[dict], set[tuple[int, str]]]:
-    """The rows of an earlier sweep's table (as strings, as a CSV holds them) and their keys."""
-    if not path.is_file():
-        return [], set()
-    if table_format(path) == "parquet":
-        import pyarrow.parquet as pq
-
-        rows = [{k: ("" if v is None else str(v)) for k, v in r.items()} for r in pq.read_table(path).to_pylist()]
-    else:
-        with path.open() as f:
-            rows = list(csv.DictReader(f))
-    return rows, {(int(r["run"]), r["controller"]) for r in rows}
-
-
-def write_table(rows: list[dict], path: Path, axes: list[Axis] = ()) -> Path:
+def write_table(rows: list[Row], path: Path, axes: list[Axis] = ()) -> Path:
     """One row per run: the inputs (the point as text and one column per axis), Yao's indices, the
-    diverged flag and wall time; CSV or Parquet by the file's suffix."""
-    import ast
-
+    diverged flag and wall time; CSV or Parquet by the file's suffix, written whole or not at all."""
     fmt = table_format(path)
-    labels = [a.label for a in axes]
-    ordered = sorted(rows, key=lambda r: (int(r["run"]), str(r["controller"])))
-    table = []
-    for r in ordered:
-        point = ast.literal_eval(r["axis_values"]) if isinstance(r["axis_values"], str) else r["axis_values"]
-        row = {k: r.get(k) for k in FIELDS}
-        row.update({label: point.get(label) for label in labels})
-        table.append(row)
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
+    labels = tuple(a.label for a in axes)
+    table = [r.columns(labels) for r in sorted(rows, key=lambda r: (r.run, r.controller))]
+    with outputs.atomic(path, label="results") as tmp:
         if fmt == "parquet":
             import pyarrow as pa
             import pyarrow.parquet as pq
 
-            pq.write_table(pa.Table.from_pylist([_typed(row) for row in table]), path)
+            pq.write_table(pa.Table.from_pylist([_parquet_row(row) for row in table]), tmp)
         else:
-            with path.open("w", newline="") as f:
+            with tmp.open("w", newline="") as f:
                 writer = csv.DictWriter(f, fieldnames=[*FIELDS, *labels], extrasaction="ignore")
                 writer.writeheader()
                 writer.writerows(table)
-    except OSError as exc:
-        raise ConfigError(f"cannot write results {str(path)!r}: {exc.strerror}; allowed: a writable folder") from None
     return path
 
 
-def _typed(row: dict) -> dict:
-    """A row with numbers and flags as such (rows read back from a CSV for --resume are strings)."""
+def _parquet_row(row: dict) -> dict:
+    """A row's columns as Parquet holds them: numbers as doubles (run and steps as integers),
+    flags as booleans, names and text as strings, empty as null."""
     out = {}
     for key, value in row.items():
-        if key in ("controller", "axis_values", "error"):
-            out[key] = "" if value is None else str(value)
-        elif value in ("", None):
-            out[key] = None
-        elif isinstance(value, bool) or value in ("True", "False"):
-            out[key] = value is True or value == "True"
-        elif isinstance(value, str) and value in INTEGRATORS:  # a categorical axis
+        if value is None or isinstance(value, (bool, str)):
             out[key] = value
         else:
-            out[key] = float(value) if key != "run" and key != "steps" else int(float(value))
+            out[key] = int(value) if key in ("run", *INT_METRICS) else float(value)
     return out
 
 
-def summary_figures(rows: list[dict], axes: list[Axis], out: Path) -> list[Path]:
-    """Per axis: e_F against the axis value, one series per controller; diverged runs on the
-    divergence line (drawn at the largest finite e_F times 2)."""
-    import ast
+class TableWriter:
+    """The results table of a sweep in progress, rewritten whole as rows arrive (the first at
+    once, then at most every `every_s` seconds, and never more than a tenth of the time), so that a
+    sweep stopped by any means leaves the rows it finished; `write()` writes all of them."""
 
+    def __init__(self, path: Path, axes: list[Axis], rows: list[Row] = (), *, every_s: float = 2.0):
+        self.path, self.axes, self.rows, self.every_s = path, axes, list(rows), every_s
+        self._next = 0.0
+
+    def add(self, row: Row) -> None:
+        self.rows.append(row)
+        if time.monotonic() >= self._next:
+            self.write()
+
+    def write(self) -> Path:
+        start = time.monotonic()
+        write_table(self.rows, self.path, self.axes)
+        now = time.monotonic()
+        self._next = now + max(self.every_s, 10 * (now - start))
+        return self.path
+
+
+def read_rows(path: Path, points: list[dict], controllers: tuple[str, ...]) -> list[Row]:
+    """The rows of an earlier run of this sweep (`points`, `controllers`) in the table at `path`,
+    for --resume; none where there is no table. Each row is checked as the command line's input is:
+    its run index names one of `points`, its controller is one of `controllers`, its
+    `axis_values` is that point's text exactly, its metrics are numbers and flags, and no run
+    appears twice. Anything else (a table of another sweep, edited or planted) is a one-line
+    `ConfigError` and nothing runs."""
+    if not path.is_file():
+        return []
+    size = path.stat().st_size
+    if size > MAX_TABLE_BYTES:
+        raise ConfigError(
+            f"--resume: {str(path)!r} is {outputs.format_bytes(size)}; allowed: a results table of at most "
+            f"{outputs.format_bytes(MAX_TABLE_BYTES)}"
+        )
+    limit = len(points) * len(controllers)
+    records = _read_records(path, limit)
+    rows, seen = [], set()
+    for number, record in enumerate(records, start=1):
+        row = _row_of(record, number, path, points, controllers)
+        if (row.run, row.controller) in seen:
+            raise ConfigError(f"--resume: {_where(path, number)} repeats run {row.run} of {row.controller}; {_SAME}")
+        seen.add((row.run, row.controller))
+        rows.append(row)
+    return rows
+
+
+_SAME = "allowed: a table this sweep wrote (same axes, seed and controllers; --samples no smaller)"
+
+
+def _where(path: Path, number: int) -> str:
+    return f"{str(path)!r} row {number}"
+
+
+def _read_records(path: Path, limit: int) -> list[dict[str, str]]:
+    """The table's rows as text (as a CSV holds them), at most `limit` of them."""
+    too_many = ConfigError(f"--resume: {str(path)!r} has more than {limit} rows, the runs of this sweep; {_SAME}")
+    try:
+        if table_format(path) == "parquet":
+            import pyarrow.parquet as pq
+
+            if pq.ParquetFile(path).metadata.num_rows > limit:
+                raise too_many
+            table = pq.read_table(path)
+            return [{k: ("" if v is None else str(v)) for k, v in r.items()} for r in table.to_pylist()]
+        records = []
+        with path.open(newline="", encoding="utf-8") as f:
+            reader = csv.DictReader(f)
+            missing = [k for k in FIELDS if k not in (reader.fieldnames or ())]
+            if missing:
+                raise ConfigError(f"--resume: {str(path)!r} has no column {missing[0]!r}; {_SAME}")
+            for record in reader:
+                if len(records) == limit:
+                    raise too_many
+                records.append(record)
+        return records
+    except FoscError:
+        raise
+    except (OSError, ValueError, csv.Error) as exc:  # unreadable, not UTF-8, a field over csv's limit
+        reason = getattr(exc, "strerror", None) or (str(exc).splitlines() or [type(exc).__name__])[0]
+        raise ConfigError(f"--resume: cannot read {str(path)!r} ({reason}); {_SAME}") from None
+    except Exception as exc:  # pyarrow's errors for a file that is no Parquet
+        raise ConfigError(f"--resume: cannot read {str(path)!r} ({type(exc).__name__}); {_SAME}") from None
+
+
+def _row_of(record: dict, number: int, path: Path, points: list[dict], controllers: tuple[str, ...]) -> Row:
+    where = _where(path, number)
+    for key in FIELDS:
+        if record.get(key) is None:
+            raise ConfigError(f"--resume: {where} has no {key!r}; {_SAME}")
+    run_text, controller = record["run"], record["controller"]
+    if not (run_text.isascii() and run_text.isdecimal() and len(run_text) <= 12 and int(run_text) < len(points)):
+        raise ConfigError(
+            f"--resume: {where}: run {run_text[:40]!r} is not one of this sweep's {len(points)} points; {_SAME}"
+        )
+    run = int(run_text)
+    if controller not in controllers:
+        raise ConfigError(
+            f"--resume: {where}: controller {controller[:40]!r} is not one of {', '.join(controllers)}; {_SAME}"
+        )
+    if record["axis_values"] != repr(points[run]):
+        raise ConfigError(f"--resume: {where}: run {run} is not at this sweep's point {run}; {_SAME}")
+    metrics = {}
+    for key in METRIC_KEYS:
+        text = record[key]
+        if text == "":
+            continue
+        try:
+            if key in BOOL_METRICS:
+                if text not in ("True", "False"):
+                    raise ValueError(text)
+                metrics[key] = text == "True"
+            elif key in INT_METRICS:
+                metrics[key] = int(text)
+            else:
+                metrics[key] = float(text)
+        except ValueError:
+            kind = "True or False" if key in BOOL_METRICS else "a number"
+            raise ConfigError(f"--resume: {where}: {key} = {text[:40]!r} is invalid; allowed: {kind}") from None
+    return Row(run, controller, dict(points[run]), record["error"], metrics)
+
+
+def summary_lines(rows: list[Row], controllers: tuple[str, ...]) -> list[str]:
+    """Per controller: its runs, how many diverged or failed, the median and largest e_F."""
+    lines = []
+    for c in controllers:
+        mine = [r for r in rows if r.controller == c]
+        bad = sum(1 for r in mine if r.failed)
+        e_f = sorted(r.e_final_max_m * 1e3 for r in mine if r.e_final_max_m is not None)
+        median = e_f[len(e_f) // 2] if e_f else float("nan")
+        largest = e_f[-1] if e_f else float("nan")
+        lines.append(
+            f"  {c:9s} {len(mine)} runs, {bad} diverged or failed, e_F median {median:.4f} mm, max {largest:.4f} mm"
+        )
+    return lines
+
+
+def summary_figures(rows: list[Row], axes: list[Axis], out: Path) -> list[Path]:
+    """Per axis: e_F against the axis value, one series per controller; diverged runs on the
+    divergence line (drawn at the largest finite e_F times 2). Rows without an e_F are left out."""
     from fosc_mj.viz import figures
 
+    rows = [r for r in rows if r.e_final_max_m is not None]
     paths = []
     for axis in axes:
         lines = []
-        finite = [float(r["e_final_max_m"]) for r in rows if r["error"] == "" and str(r["diverged"]) == "False"]
+        finite = [r.e_final_max_m for r in rows if not r.failed]
         ceiling = 2 * max(finite) * 1e3 if finite else 1.0
-        for controller in sorted({r["controller"] for r in rows}):
+        for controller in sorted({r.controller for r in rows}):
             pts = []
             for r in rows:
-                if r["controller"] != controller:
+                if r.controller != controller:
                     continue
-                x = ast.literal_eval(r["axis_values"])[axis.label]
+                x = r.point[axis.label]
                 if isinstance(x, str):  # a named choice: plotted at its index in the axis
                     x = axis.values.index(x)
-                bad = r["error"] != "" or str(r["diverged"]) == "True"
-                pts.append((x, ceiling if bad else float(r["e_final_max_m"]) * 1e3))
+                pts.append((x, ceiling if r.failed else r.e_final_max_m * 1e3))
             pts.sort()
             lines.append((controller, np.array([p[0] for p in pts]), np.array([p[1] for p in pts])))
         xs = np.array(sorted({x for _, xv, _ in lines for x in xv}))
@@ -358,23 +645,17 @@ def summary_figures(rows: list[dict], axes: list[Axis], out: Path) -> list[Path]
     return paths
 
 
-def worst_recordings(base: Scenario, rows: list[dict], out: Path) -> list[Path]:
+def worst_recordings(base: Scenario, rows: list[Row], out: Path) -> list[Path]:
     """The .rrd of the worst run (largest e_F, diverged counting as worst) of each controller."""
-    import ast
-
     from fosc_mj.study.runner import run_scenario
 
     paths = []
-    for controller in sorted({r["controller"] for r in rows}):
-        mine = [r for r in rows if r["controller"] == controller and not r["error"]]
+    for controller in sorted({r.controller for r in rows}):
+        mine = [r for r in rows if r.controller == controller and not r.error]
         if not mine:
             continue
-
-        def badness(r):
-            return (str(r["diverged"]) == "True", float(r["e_final_max_m"] or "nan") if r["e_final_max_m"] else 0.0)
-
-        worst = max(mine, key=badness)
-        run = run_scenario(scenario_at(base, ast.literal_eval(worst["axis_values"])), controller)
+        worst = max(mine, key=lambda r: (r.diverged, float(r.e_final_max_m or 0.0)))
+        run = run_scenario(scenario_at(base, worst.point), controller)
         paths.append(run.save_recording(out / f"worst_{controller}.rrd"))
     return paths
 
@@ -411,30 +692,23 @@ def doubling_sweep(
 ):
     """Every axis of DOUBLING_AXES (one at a time) and the nominal run, for every controller."""
     axes = [parse_axis(text) for text in DOUBLING_AXES]
-    jobs = [(0, base, {}, c) for c in controllers]
-    for axis in axes:
-        jobs += [(0, base, {axis.label: v}, c) for v in axis.values for c in controllers]
+    points = [{}] + [{axis.label: v} for axis in axes for v in axis.values]
+    jobs = [(i, base, p, c) for i, (p, c) in enumerate((p, c) for p in points for c in controllers)]
     return axes, run_jobs(jobs, workers=workers, on_row=on_row, backend=backend, address=address)
 
 
-def doubling_table(axes: list[Axis], rows: list[dict], controllers: tuple[str, ...]) -> list[dict]:
+def doubling_table(axes: list[Axis], rows: list[Row], controllers: tuple[str, ...]) -> list[dict]:
     """Per axis and controller: the magnitude at which e_F reaches twice its nominal value
     (interpolated linearly between the grid points that bracket it), as text."""
-    import ast
-
-    def bad(r):
-        return bool(r["error"]) or str(r["diverged"]) == "True"
-
-    nominal = {r["controller"]: float(r["e_final_max_m"]) for r in rows if ast.literal_eval(r["axis_values"]) == {}}
+    nominal = {r.controller: r.e_final_max_m for r in rows if r.point == {}}
     table = []
     for axis in axes:
         entry = {"axis": axis.label}
         for c in controllers:
             points = []
             for r in rows:
-                point = ast.literal_eval(r["axis_values"])
-                if r["controller"] == c and axis.label in point:
-                    points.append((point[axis.label], math.inf if bad(r) else float(r["e_final_max_m"])))
+                if r.controller == c and axis.label in r.point:
+                    points.append((r.point[axis.label], math.inf if r.failed else r.e_final_max_m))
             order = {v: i for i, v in enumerate(axis.values)}
             points.sort(key=lambda p: order[p[0]])
             entry[c] = _crossing(points, 2 * nominal[c])
