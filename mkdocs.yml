@@ -50,6 +50,7 @@ nav:
       - Recording: recording.md
       - Environment: environment.md
       - Performance: performance.md
+      - Security: security.md
   - Architecture:
       - Architecture: architecture.md
       - Generated parts of the compiled loop: architecture-generated.md
