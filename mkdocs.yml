@@ -45,6 +45,7 @@ nav:
   - Results:
       - Results: results.md
       - Effects and stress: effects.md
+      - Sensing and the testbed: sensing.md
       - Theorem checks: theorems.md
   - Using the runs:
       - Recording: recording.md

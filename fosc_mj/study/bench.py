@@ -74,6 +74,7 @@ def measure(duration_s: float, repeats: int) -> dict[str, float]:
         ctrl = build_controller(scenario, "arc")
         sim = Simulation(plant, ctrl, scenario.reference, duration_s=duration_s, native=path)
         loops[path] = statistics.median(sim.run().wall_time_s for _ in range(repeats))
+    sensing_cost = _sensing_cost(duration_s, repeats)
 
     from fosc_mj.study import scipy_peer
 
@@ -101,6 +102,7 @@ def measure(duration_s: float, repeats: int) -> dict[str, float]:
         "repeats": repeats,
         "closed_loop_over_bare_step": loops[True] / bare_s,
         "python_loop_over_bare_step": loops[False] / bare_s,
+        "encoder_kalman_over_exact_sensing": sensing_cost,
         "closed_loop_us_per_step": 1e6 * loops[True] / steps,
         "python_loop_us_per_step": 1e6 * loops[False] / steps,
         "bare_mj_step_us_per_step": 1e6 * bare_s / steps,
@@ -125,6 +127,29 @@ def measure(duration_s: float, repeats: int) -> dict[str, float]:
         "cold_fosc_mj_run_save_s": cold_save_s,
         "cli_run_save_over_cli_run": cold_save_s / cold_s,
     }
+
+
+def _sensing_cost(duration_s: float, repeats: int) -> float:
+    """The compiled loop's time on `testbed` (encoders, the Kalman filter) over its time on the same
+    scenario with exact sensing; the runs alternate, and the ratio is of the medians."""
+    from fosc_mj.plant.sensing import Sensing
+    from fosc_mj.sim.sensing import SensingStage
+    from fosc_mj.study.scenario import SCENARIOS
+
+    scenario = SCENARIOS["testbed"].replace(duration_s=duration_s)
+    plant = build_plant(scenario)
+
+    def once(sensing: Sensing) -> float:
+        stage = None if sensing.exact else SensingStage(sensing, scenario.plant, scenario.control_period_s)
+        ctrl = build_controller(scenario, "arc")
+        sim = Simulation(plant, ctrl, scenario.reference, duration_s=duration_s, sensing=stage, native=True)
+        return sim.run().wall_time_s
+
+    times: dict[bool, list[float]] = {True: [], False: []}
+    for _ in range(max(3, repeats)):
+        for exact in (True, False):
+            times[exact].append(once(Sensing() if exact else scenario.sensing))
+    return statistics.median(times[False]) / statistics.median(times[True])
 
 
 def _python_path_recording(scenario: Scenario, rrd: Path, repeats: int) -> tuple[float, float]:
