@@ -10,7 +10,7 @@ exactly as in `fosc-mj run`.
 Loop effects: measurement stages (encoder, sensor_noise) act on the observation's position and
 velocity, and actuation stages (delay) on the action, exactly as the run's loop applies them
 (once per control period, from the same seed). Effects that apply a force inside the control loop
-(disturbance, asymmetric_friction) need a control callback, which the environment does not run:
+(disturbance) need a control callback, which the environment does not run:
 `load` refuses them with a one-line `ConfigError`.
 
 Reward: exp(-(z1 / 1 mm)^2), z1 = y1 - y_d after the step: 1 on the reference, 0.37 at 1 mm off.

@@ -128,14 +128,45 @@ def test_cart_collision_stops_cart_1_at_the_gap_and_only_there():
     np.testing.assert_allclose(hit[:first], free[:first], atol=1e-12)
 
 
-def test_asymmetric_friction_resists_one_direction_only():
-    chosen = effects.validate({"asymmetric_friction": {"cart": 2, "extra_n": 0.4}})
-    force = effects.LoopEffects(chosen, 1e-3).forces()
-    forward, backward = force(0.0, (0, 0, 0, 0.1)), force(0.0, (0, 0, 0, -0.1))
-    assert forward == pytest.approx((0.0, -0.4)) and backward == (0.0, 0.0)
-    reverse = effects.LoopEffects(effects.validate({"asymmetric_friction": {"extra_n": -0.4}}), 1e-3).forces()
-    assert reverse(0.0, (0, -0.1, 0, 0)) == pytest.approx((0.4, 0.0)) and reverse(0.0, (0, 0.1, 0, 0)) == (0.0, 0.0)
-    assert force(0.0, (0, 0, 0, 0.0)) == (0.0, 0.0)  # continuous through v = 0 (a plant force, every stage)
+def test_asymmetric_friction_is_symmetric_frictionloss_plus_a_constant_force():
+    plant = PAPER.plant
+    forward = effects.engine_plant(plant, effects.validate({"asymmetric_friction": {"cart": 2, "extra_n": 0.4}}))
+    assert forward.coulomb_cart2_n == plant.coulomb_cart2_n + 0.2 and forward.disturbance_cart2_n == 0.2
+    assert forward.coulomb_cart1_n == plant.coulomb_cart1_n and forward.disturbance_cart1_n == 0.0
+    back = effects.engine_plant(plant, effects.validate({"asymmetric_friction": {"extra_n": -0.4}}))
+    assert back.coulomb_cart1_n == plant.coulomb_cart1_n + 0.2 and back.disturbance_cart1_n == -0.2
+    assert effects.EFFECTS["asymmetric_friction"].hooks == ("engine_plant",)
+
+
+@pytest.mark.parametrize(("push_n", "moves"), [(1.3, False), (1.6, True), (-1.1, True), (-0.9, False)])
+def test_asymmetric_friction_sticks_and_breaks_away_at_its_levels(push_n, moves):
+    """Hard stiction, cart 1 with 0.5 N more friction forward: it breaks away forward beyond
+    Ff + 0.5 = 1.534 N and backward beyond Ff = 1.034 N."""
+    from fosc_mj.plant.builder import build_plant
+
+    s = PAPER.replace(effects={"hard_stiction": {}, "asymmetric_friction": {"extra_n": 0.5}})
+    plant = build_plant(s)
+    plant.apply_disturbances(push_n, 0.0)
+    plant.step(200)
+    y1 = plant.y1_m
+    assert (abs(y1) > 1e-5) == moves and (not moves or y1 * push_n > 0), y1
+
+
+def test_hard_stiction_keeps_a_higher_engine_noslip():
+    from fosc_mj.plant.builder import build_plant
+    from fosc_mj.plant.model import EngineOptions
+
+    s = PAPER.replace(engine=EngineOptions(noslip_iterations=7), effects={"hard_stiction": {}})
+    assert build_plant(s).model.opt.noslip_iterations == 7
+
+
+def test_disturbance_starts_at_the_sample_the_summed_clock_calls_its_start():
+    clock = 0.0
+    for _ in range(1100):
+        clock += 1e-3
+    assert clock < 1.1  # 1.0999999999999897: the step that reaches 1.1 s
+    force = effects.LoopEffects(effects.validate({"disturbance": {"start_s": 1.1}}), 1e-3).forces()
+    assert force(clock, None) == (0.5, 0.0) and force(clock - 1e-3, None) == (0.0, 0.0)
 
 
 def test_effects_round_trip_through_the_scenario_document():

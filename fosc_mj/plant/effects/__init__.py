@@ -33,7 +33,6 @@ from fosc_mj.plant.effects import (
     stiction_stiffness,
     voltage_limit,
 )
-from fosc_mj.plant.effects.asymmetric_friction import ASYMMETRY_WIDTH_M_PER_S
 from fosc_mj.plant.effects.base import Actuation, CartForce, Effect, Measurement, Parameter, Params
 from fosc_mj.plant.effects.cart_collision import BUMPER_RADIUS_M
 from fosc_mj.plant.effects.loop import LoopEffects
@@ -132,7 +131,6 @@ def describe() -> str:
 
 
 __all__ = [
-    "ASYMMETRY_WIDTH_M_PER_S",
     "BUMPER_RADIUS_M",
     "EFFECTS",
     "Actuation",

@@ -1,5 +1,10 @@
 """disturbance: an external force on one cart, a step (frequency 0) or a sinusoid, from start_s for
-duration_s (0: to the end; a short duration makes an impulse of amplitude x duration)."""
+duration_s (0: to the end; a short duration makes an impulse of amplitude x duration).
+
+Sign: a positive amplitude pushes the cart toward +x, the opposite of eq. (1)'s Delta (which enters
+with a minus sign): amplitude_n = a is Delta = -a. The onset is exact: MuJoCo's clock is a sum of
+timesteps (1.1 s is reached as 1.0999999999999897 s), so instants within ONSET_TOLERANCE_S of the
+start or the end count as reached."""
 
 from __future__ import annotations
 
@@ -7,13 +12,17 @@ import math
 
 from fosc_mj.plant.effects.base import CartForce, Effect, Parameter, Params
 
+# well above the summed clock's rounding (1e-11 s after 1e4 s of 1 ms steps), well below a timestep
+ONSET_TOLERANCE_S = 1e-9
+
 
 def force(p: Params) -> CartForce:
     cart, amp, f, start = int(p["cart"]), p["amplitude_n"], p["frequency_hz"], p["start_s"]
-    end = start + p["duration_s"] if p["duration_s"] > 0 else math.inf
+    end = start + p["duration_s"] - ONSET_TOLERANCE_S if p["duration_s"] > 0 else math.inf
+    begin = start - ONSET_TOLERANCE_S
 
     def disturbance(t: float, x) -> tuple[int, float]:
-        if not start <= t < end:
+        if not begin <= t < end:
             return cart, 0.0
         return cart, amp * (math.sin(2 * math.pi * f * (t - start)) if f > 0 else 1.0)
 
@@ -22,8 +31,8 @@ def force(p: Params) -> CartForce:
 
 EFFECT = Effect(
     name="disturbance",
-    breaks="Delta bounded and constant: an external force on a cart, a step (frequency 0) or a sinusoid,"
-    " lasting duration_s (0: to the end; e.g. 0.01 s: an impulse of amplitude x duration N s)",
+    breaks="Delta bounded and constant: an external force on a cart (positive: toward +x), a step (frequency 0)"
+    " or a sinusoid, lasting duration_s (0: to the end; e.g. 0.01 s: an impulse of amplitude x duration N s)",
     parameters={
         "cart": Parameter(1, 1, 2, "", integer=True),
         "amplitude_n": Parameter(0.5, -20.0, 20.0, "N"),

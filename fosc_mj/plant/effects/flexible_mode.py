@@ -1,4 +1,8 @@
-"""flexible_mode: an unmodelled mass on a spring (a structural mode) rides on cart 1."""
+"""flexible_mode: an unmodelled mass on a spring (a structural mode) rides on cart 1.
+
+`frequency_hz` sets the appendage's own frequency, sqrt(stiffness / mass_kg) / 2 pi, with cart 1
+held still; coupled to the free carts the mode sits higher (at the defaults about 20.9 Hz for
+20 Hz, and 28 Hz with mass_kg = 1)."""
 
 from __future__ import annotations
 
@@ -24,7 +28,7 @@ def edit_spec(spec: mujoco.MjSpec, p: Params) -> None:
 
 EFFECT = Effect(
     name="flexible_mode",
-    breaks="two rigid carts: an unmodelled mass on a spring rides on cart 1",
+    breaks="two rigid carts: an unmodelled mass on a spring rides on cart 1 (frequency_hz: with cart 1 held)",
     parameters={
         "mass_kg": Parameter(0.1, 0.01, 1.0, "kg"),
         "frequency_hz": Parameter(20.0, 2.0, 200.0, "Hz"),

@@ -8,7 +8,8 @@ from fosc_mj.plant.effects.base import Effect, Parameter, Params
 
 
 def edit_spec(spec: mujoco.MjSpec, p: Params) -> None:
-    spec.option.noslip_iterations = int(p["noslip_iterations"])
+    # at least the effect's iterations: a higher engine.noslip_iterations is kept
+    spec.option.noslip_iterations = max(int(spec.option.noslip_iterations), int(p["noslip_iterations"]))
 
 
 EFFECT = Effect(

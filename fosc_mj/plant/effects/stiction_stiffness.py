@@ -8,7 +8,7 @@ from fosc_mj.plant.effects.base import Effect, Parameter, Params
 
 
 def edit_spec(spec: mujoco.MjSpec, p: Params) -> None:
-    d0 = p["impedance"]  # creep ~ push * timeconst * (1 - d0) / d0
+    d0 = p["impedance"]  # creep ~ push * timeconst * (1 - d0) / (2 d0): ~1e-3 m/s at 1 N, the defaults
     for joint in ("y1", "y2"):
         spec.joint(joint).solimp_friction[:2] = [d0, d0]
 
