@@ -8,7 +8,7 @@ The functions keep to what that printer knows: float arguments (`int` for flags)
 assignments, + - * /, comparisons, and/or, conditional expressions, calls of the formulas above
 them, and a return of one expression or of a tuple of names (the names become the C output enum).
 No loops, no attribute access, no min/max (Python's min/max and C's ternaries disagree on NaN);
-of the math library only `tanh` (formula_c.LIBM), which Python takes from the same C library.
+of the math library only `tanh` (formula_c.LIBM has `sin` too), which Python takes from the same C library.
 
 theta = (b1, Ff1, Delta1n, b2, Ff2, Delta2n); all quantities in SI units (V, m, m/s, N, s).
 """

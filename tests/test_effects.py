@@ -235,3 +235,44 @@ def test_the_builder_applies_engine_plant_changes_to_the_model_only():
     plant = build_plant(scenario)
     assert tuple(plant.model.actuator_ctrlrange[plant.motor_index]) == (-3.0, 3.0)
     assert plant.params == scenario.engine_plant and scenario.design_model.voltage_limit_v == 6.0
+
+
+@pytest.mark.parametrize(
+    "chosen",
+    [
+        {"disturbance": {}},
+        {"disturbance": {"cart": 2, "frequency_hz": 3.0, "start_s": 1.1, "amplitude_n": 1.5, "duration_s": 0.7}},
+        {"disturbance": {"amplitude_n": 5.0, "start_s": 0.5, "duration_s": 0.01}, "hard_stiction": {}},
+        {"asymmetric_friction": {"extra_n": -0.8}, "hard_stiction": {}},
+    ],
+    ids=["step", "sine-cart2", "impulse-hard", "asymmetric"],
+)
+def test_applied_force_effects_run_on_the_compiled_loop_bit_for_bit(chosen, monkeypatch):
+    scenario = with_effects(2.0, **chosen)
+    runs = {}
+    for flag in ("0", "1"):
+        monkeypatch.setenv("FOSC_MJ_NATIVE", flag)
+        runs[flag] = run_scenario(scenario, "arc").result
+    python, compiled = runs["0"], runs["1"]
+    assert (python.extras["controller_path"], compiled.extras["controller_path"]) == ("python", "native")
+    for name in ("x", "u_command_v", "u_v", "signals"):
+        assert getattr(python, name).tobytes() == getattr(compiled, name).tobytes(), name
+    assert np.abs(compiled.x - run_scenario(with_effects(2.0), "arc").result.x).max() > 1e-6  # it acted
+
+
+def test_the_printed_disturbance_force_equals_its_python_definition_bit_for_bit():
+    from fosc_mj.plant.effects.disturbance import disturbance_force
+    from fosc_mj.sim import native
+
+    lib = native.build(("linear",))
+    rng = np.random.default_rng(3)
+    out = np.zeros(1)
+    edges = (0.0, -0.0, 1.0, 0.5, 1.1, 1.0999999999999897, math.inf, -math.inf, math.nan)
+    for _ in range(2000):
+        args = [edges[rng.integers(len(edges))] if rng.random() < 0.3 else float(rng.normal() * 3) for _ in range(6)]
+        try:
+            expected = disturbance_force(*args)
+        except ValueError:  # Python's sin(inf) raises, C's is NaN; a run's clock and start are finite
+            continue
+        lib.fosc_formula_disturbance_force(native.pointer(np.array(args)), native.pointer(out))
+        assert np.array([expected]).tobytes() == out.tobytes(), args

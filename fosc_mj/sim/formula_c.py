@@ -19,12 +19,16 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 from fosc_mj.controllers import formulas
+from fosc_mj.plant.effects.disturbance import disturbance_force
 
 _BINARY = {ast.Add: "+", ast.Sub: "-", ast.Mult: "*", ast.Div: "/"}
 _COMPARE = {ast.Lt: "<", ast.Gt: ">", ast.LtE: "<=", ast.GtE: ">=", ast.Eq: "==", ast.NotEq: "!="}
 _BOOL = {ast.And: "&&", ast.Or: "||"}
 # math functions a formula may call (imported from Python's math, which wraps the same C library)
-LIBM = ("tanh",)
+LIBM = ("sin", "tanh")
+# what the compiled loop is given: the controllers' and the measurement stage's formulas, then the
+# plant's (the disturbance effect's force)
+FUNCTIONS = (*formulas.FORMULAS, disturbance_force)
 
 
 class FormulaSyntaxError(ValueError):
@@ -48,7 +52,7 @@ def _definition(fn: Callable) -> ast.FunctionDef:
     return node
 
 
-def parse(functions: Sequence[Callable] = formulas.FORMULAS) -> dict[str, Formula]:
+def parse(functions: Sequence[Callable] = FUNCTIONS) -> dict[str, Formula]:
     """Every formula of `functions` (by name, in order), read from its source."""
     out: dict[str, Formula] = {}
     for fn in functions:
@@ -172,7 +176,7 @@ class _Printer:
         return "\n".join(lines) + "\n"
 
 
-def c_source(functions: Sequence[Callable] = formulas.FORMULAS) -> str:
+def c_source(functions: Sequence[Callable] = FUNCTIONS) -> str:
     """The C99 of every formula of `functions`, each after those it calls."""
     parsed = parse(functions)
     known: dict[str, Formula] = {}
@@ -183,7 +187,7 @@ def c_source(functions: Sequence[Callable] = formulas.FORMULAS) -> str:
     return "\n".join(parts)
 
 
-def c_exports(functions: Sequence[Callable] = formulas.FORMULAS) -> str:
+def c_exports(functions: Sequence[Callable] = FUNCTIONS) -> str:
     """`void fosc_formula_<name>(const double *in, double *out)` for each formula: its arguments in
     order from `in` (flags rounded to int64), its outputs into `out`. Tests call them to hold the
     printed C to the Python definitions bit for bit; the loop never does."""

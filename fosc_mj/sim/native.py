@@ -15,9 +15,10 @@ in the verified cache (`fosc_mj.cache`): it is loaded from the bytes whose diges
 a damaged entry is rebuilt and a planted or swapped file is never run. Where no compiler works,
 `build` raises `NativeUnavailable` and the simulation falls back to the Python reference path
 (`Simulation(native=None)` does so silently; `FOSC_MJ_NATIVE=0` forces Python). The Python path
-also serves what C does not: the loop effects (the effects' measurement and actuation stages,
-applied forces) and any controller other than ARC/DRC, PID and LQR-I. The measurement stage
-(`Scenario.sensing`: sensors, noise, delay, estimators) runs in C from the same formulas.
+also serves what C does not: the effects' measurement and actuation stages (encoder, sensor_noise,
+delay), plant forces other than the disturbance effect's, and any controller other than ARC/DRC,
+PID and LQR-I. The measurement stage (`Scenario.sensing`: sensors, noise, delay, estimators) and
+the disturbance force run in C from the same formulas.
 """
 
 from __future__ import annotations
@@ -260,6 +261,33 @@ def _sensing_c(formulas: dict[str, formula_c.Formula]) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _force_c(formulas: dict[str, formula_c.Formula]) -> str:
+    """`plant_force`: Plant.apply_disturbances with the disturbance effect's force, at every callback
+    (LoopEffects.forces sums from 0.0; the applied force is -Delta_n plus that sum)."""
+    names = ("amplitude", "frequency", "start", "begin", "end")
+    bind = {"t": "d->time", **{n: f"c->force_args[{i}]" for i, n in enumerate(names)}}
+    return (
+        "\n".join(
+            [
+                "static void plant_force(fosc_ctx *c, mjData *d) {",
+                f"  const double f = 0.0 + {formula_c.call(formulas['disturbance_force'], bind.__getitem__)};",
+                "  d->qfrc_applied[c->qvel[0]] = c->force_base[0] + (c->force_cart == 1 ? f : 0.0);",
+                "  d->qfrc_applied[c->qvel[1]] = c->force_base[1] + (c->force_cart == 2 ? f : 0.0);",
+                "}",
+            ]
+        )
+        + "\n"
+    )
+
+
+def configure_force(ctx: Context, native_args: tuple, disturbance_n: tuple[float, float]) -> None:
+    """The disturbance effect's force (`LoopEffects.forces().native`) and the plant's Delta_n."""
+    cart, *args = native_args
+    ctx.force_on, ctx.force_cart = 1, int(cart)
+    ctx.force_args[:] = args
+    ctx.force_base[:] = (-disturbance_n[0], -disturbance_n[1])
+
+
 def configure_sensing(ctx: Context, stage) -> None:
     """Copy a `fosc_mj.sim.sensing.SensingStage` (just reset) into the context: the C side runs the
     same sensors and estimator from the same constants and seed."""
@@ -295,7 +323,8 @@ def configure_sensing(ctx: Context, stage) -> None:
 def _generated(kind: tuple[str, ...], kernel: str) -> str:
     """The generated part of one library; `kernel` stands in for the sympy kernel's C."""
     formulas = formula_c.parse()
-    parts = [native_layout.c_declarations(), formula_c.c_source(), formula_c.c_exports(), _sensing_c(formulas)]
+    parts = [native_layout.c_declarations(), formula_c.c_source(), formula_c.c_exports()]
+    parts += [_sensing_c(formulas), _force_c(formulas)]
     if kind[0] == "arc":
         enums = "".join(
             "enum { " + ", ".join(f"{p}_{n} = {i}" for i, n in enumerate(names)) + f", {p}_COUNT = {len(names)} }};\n"

@@ -123,6 +123,10 @@ FIELDS = (
     Field("kf_coulomb", "double", 2),
     Field("kf_width", "double"),
     Field("kf_sign", "int64_t", doc="Kalman: 1 for the sign friction term"),
+    Field("force_on", "int64_t", doc="1: the disturbance effect's force acts at every callback"),
+    Field("force_cart", "int64_t", doc="the cart it pushes, 1 or 2"),
+    Field("force_args", "double", 5, "amplitude, frequency, start, begin, end of disturbance_force"),
+    Field("force_base", "double", 2, "-Delta_n of each cart: the applied force without the effect"),
     Field("xest_out", "double *", doc="(rows, 4) what the controller received"),
     Field("ymeas_out", "double *", doc="(rows, 2) what the sensors gave"),
 )

@@ -50,6 +50,7 @@ void fosc_control(const mjModel *m, mjData *d) {
   (void)m;
   fosc_ctx *c = current;
   if (c == NULL || (const void *)d != c->data || c->stop) return;
+  if (c->force_on) plant_force(c, d); /* a plant force acts at every stage, as in Python */
   const double t = d->time, h = c->timestep_s;
   const double previous = c->last_call_s;
   c->last_call_s = t;

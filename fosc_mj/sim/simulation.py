@@ -141,6 +141,8 @@ class Simulation:
         )
         self.plant, self.controller, self.reference = plant, controller, reference
         self.plant_forces = plant_forces
+        # a plant force the compiled loop can apply declares its formula's arguments (`native`)
+        self._native_force = getattr(plant_forces, "native", None)
         # loop effects (fosc_mj.plant.effects.LoopEffects): what the controller measures, when u arrives
         self.loop = loop
         # the measurement stage (fosc_mj.sim.sensing.SensingStage): sensors, then the state estimator
@@ -266,7 +268,7 @@ class Simulation:
         if wanted is False or (wanted is None and not native.enabled()):
             return None
         blockers = []
-        if self.loop is not None or self.plant_forces is not None:
+        if self.loop is not None or (self.plant_forces is not None and self._native_force is None):
             blockers.append("loop effects and plant forces run in Python")
         kind = native.variant(self.controller)
         if kind is None:
@@ -340,6 +342,9 @@ class Simulation:
         ctx.t_out, ctx.x_out = native.pointer(result.t_s), native.pointer(result.x)
         ctx.ucmd_out, ctx.u_out = native.pointer(result.u_command_v), native.pointer(result.u_v)
         ctx.sig_out = native.pointer(result.signals)
+        if self._native_force is not None:
+            p = self.plant.params
+            native.configure_force(ctx, self._native_force, (p.disturbance_cart1_n, p.disturbance_cart2_n))
         if self.sensing is not None:
             native.configure_sensing(ctx, self.sensing)
             ctx.xest_out, ctx.ymeas_out = native.pointer(result.x_estimated), native.pointer(result.y_measured)

@@ -9,11 +9,23 @@ start or the end count as reached."""
 from __future__ import annotations
 
 import math
+from math import sin
 
 from fosc_mj.plant.effects.base import CartForce, Effect, Parameter, Params
 
 # well above the summed clock's rounding (1e-11 s after 1e4 s of 1 ms steps), well below a timestep
 ONSET_TOLERANCE_S = 1e-9
+
+
+# A formula (fosc_mj.sim.formula_c prints it into the compiled loop, operation for operation).
+def disturbance_force(t: float, amplitude: float, frequency: float, start: float, begin: float, end: float) -> float:
+    """The `disturbance` effect's force (N, toward +x) at time t: a step (frequency 0) or a sinusoid
+    from `start`, on while begin <= t < end (the start and end with the clock's tolerance)."""
+    return (
+        (amplitude * (sin(2.0 * 3.141592653589793 * frequency * (t - start)) if frequency > 0.0 else 1.0))
+        if (begin <= t and t < end)
+        else 0.0
+    )
 
 
 def force(p: Params) -> CartForce:
@@ -22,10 +34,10 @@ def force(p: Params) -> CartForce:
     begin = start - ONSET_TOLERANCE_S
 
     def disturbance(t: float, x) -> tuple[int, float]:
-        if not begin <= t < end:
-            return cart, 0.0
-        return cart, amp * (math.sin(2 * math.pi * f * (t - start)) if f > 0 else 1.0)
+        return cart, disturbance_force(t, amp, f, start, begin, end)
 
+    # what the compiled loop needs to apply the same force (disturbance_force's arguments)
+    disturbance.native = (cart, amp, f, start, begin, end)
     return disturbance
 
 

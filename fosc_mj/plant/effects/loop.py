@@ -68,4 +68,6 @@ class LoopEffects:
                 total[cart - 1] += value
             return total[0], total[1]
 
+        # the compiled loop applies one force whose arguments the effect declares (`native`)
+        force.native = parts[0].native if len(parts) == 1 and hasattr(parts[0], "native") else None
         return force
