@@ -11,6 +11,7 @@ from pathlib import Path
 import pytest
 
 from fosc_mj import cli
+from fosc_mj.cli import common
 from fosc_mj.errors import ConfigError
 from fosc_mj.sim.metrics import METRIC_KEYS
 from fosc_mj.study import compare, stress
@@ -113,14 +114,14 @@ def test_a_controller_registration_with_a_path_or_a_long_name_is_refused():
 
 
 def test_default_output_files_stay_inside_their_folder(work):
-    for value, folder in ((cli.AUTO, work / "runs"), ("elsewhere/", work / "elsewhere")):
-        path = Path(cli._output(value, "--metrics", "metrics", "paper_arc", (".json",)))
+    for value, folder in ((common.AUTO, work / "runs"), ("elsewhere/", work / "elsewhere")):
+        path = Path(common.output_path(value, "--metrics", "metrics", "paper_arc", (".json",)))
         assert path.name == "paper_arc.json" and path.resolve().parent == folder.resolve()
     for stem in ("../../escaped/pwn", "..", "a/b", ".hidden", ""):
         with pytest.raises(ConfigError, match="output file name .* is invalid"):
             default_file_name(stem, ".json")
     with pytest.raises(ConfigError, match="output file name"):
-        cli._output(cli.AUTO, "--metrics", "metrics", "../x", (".json",))
+        common.output_path(common.AUTO, "--metrics", "metrics", "../x", (".json",))
 
 
 @pytest.mark.parametrize(
@@ -327,10 +328,10 @@ def test_one_parser_reads_key_value_items_as_toml_literals_or_bare_words():
 def test_set_effect_and_axis_items_read_values_alike():
     scenario = apply_settings(SCENARIOS["paper"], ["arc.k1=2.5e1", "engine.integrator=rk4", "duration_s=1"])
     assert scenario.arc.k1 == 25.0 and scenario.engine.integrator == "rk4" and scenario.duration_s == 1
-    effects = cli._parse_effects(["motor_lag:time_constant_s=1e-2", "hard_stiction", "delay:periods=2,"])
+    effects = common.parse_effects(["motor_lag:time_constant_s=1e-2", "hard_stiction", "delay:periods=2,"])
     assert effects == {"motor_lag": {"time_constant_s": 0.01}, "hard_stiction": {}, "delay": {"periods": 2}}
     with pytest.raises(ConfigError, match=r"--effect 'motor_lag:oops' is invalid; allowed: NAME or NAME:key=value"):
-        cli._parse_effects(["motor_lag:oops"])
+        common.parse_effects(["motor_lag:oops"])
     with pytest.raises(ConfigError, match=r"--set 'nonsense' is invalid; allowed: section.key=value"):
         apply_settings(SCENARIOS["paper"], ["nonsense"])
     assert stress.parse_axis("motor_lag.time_constant_s=1e-3:0.01").low == 1e-3

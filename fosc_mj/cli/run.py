@@ -1,0 +1,153 @@
+"""`fosc-mj run`: one scenario, Yao's indices, and on request its metrics, recording and figure."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from fosc_mj import outputs
+from fosc_mj.cli.common import (
+    AUTO,
+    DEFAULT_URL,
+    EXIT_DIVERGED,
+    EXIT_OK,
+    FIGURE_SUFFIXES,
+    INTERRUPT_EXIT,
+    RECORDING_BYTES_PER_SAMPLE,
+    ProgressBar,
+    add_scenario_arguments,
+    chain_progress,
+    format_metrics,
+    output_path,
+    received_signal,
+    report_written,
+    scenario_from_args,
+)
+from fosc_mj.sim import metrics
+from fosc_mj.sim.simulation import ControllerFault
+from fosc_mj.study.controller_registry import CONTROLLERS
+
+
+def add_parser(sub: argparse._SubParsersAction, raw: type[argparse.HelpFormatter]) -> None:
+    run = sub.add_parser(
+        "run",
+        help="run one scenario and print Yao's indices",
+        description="Run one scenario (default: the paper's experiment) and print Yao's indices.",
+        epilog=(
+            "examples:\n  fosc-mj run\n  fosc-mj run --controller lqr --duration-s 10 --metrics out.json\n"
+            "  fosc-mj run sinusoid --set arc.k1=25 --save runs/arc.rrd --plot runs/arc.png\n"
+            "  fosc-mj run my_scenario.toml\n  fosc-mj run --from-recording runs/arc.rrd --metrics again.json"
+        ),
+        formatter_class=raw,
+    )
+    add_scenario_arguments(run)
+    run.add_argument(
+        "--controller", choices=tuple(CONTROLLERS), help="controller (default: the scenario's; `fosc-mj controllers`)"
+    )
+    run.add_argument(
+        "--metrics", nargs="?", const=AUTO, metavar="PATH.json", help="write the metrics JSON (default name: runs/…)"
+    )
+    run.add_argument("--json", action="store_true", help="print the metrics JSON instead of the summary")
+    run.add_argument(
+        "--save", nargs="?", const=AUTO, metavar="PATH.rrd", help="write a Rerun recording (default name: runs/…)"
+    )
+    run.add_argument(
+        "--plot", nargs="?", const=AUTO, metavar="PATH.png", help="draw Fig. 2, Fig. 3 and theta_hat (default: runs/…)"
+    )
+    run.add_argument(
+        "--from-recording", metavar="RUN.rrd", help="re-run the scenario and controller recorded in RUN.rrd"
+    )
+    live = run.add_argument_group("live viewing (streams in chunks of 0.1 s of simulated time)")
+    live.add_argument(
+        "--connect", nargs="?", const=DEFAULT_URL, metavar="URL", help=f"stream to a viewer ({DEFAULT_URL})"
+    )
+    live.add_argument(
+        "--serve-web",
+        action="store_true",
+        help="serve a web viewer (on 127.0.0.1 unless --bind); it keeps serving after the run: the address and "
+        "its PID are printed, stop it with `kill PID`",
+    )
+    live.add_argument("--bind", default="127.0.0.1", metavar="ADDR", help="address --serve-web binds to")
+    live.add_argument(
+        "--spawn", action="store_true", help="spawn a native Rerun viewer (rerun-sdk's, on 127.0.0.1:9876)"
+    )
+
+
+def execute(args: argparse.Namespace) -> int:
+    from fosc_mj.study.runner import run_scenario
+
+    if args.from_recording:
+        from fosc_mj.study.scenario import from_recorded
+        from fosc_mj.viz import readback
+
+        recording = readback.read(args.from_recording)
+        text = recording.properties.get("scenario:json")
+        if not isinstance(text, str):
+            recording.scenario_json()  # says, in one line, that the recording holds no scenario
+        scenario = from_recorded(text, args.from_recording)
+        if args.duration_s is not None:
+            scenario = scenario.replace(duration_s=args.duration_s)
+    else:
+        scenario = scenario_from_args(args)
+    if args.controller:
+        scenario = scenario.replace(controller=args.controller)
+    stem = f"{scenario.name}_{scenario.controller}"
+    args.metrics = output_path(args.metrics, "--metrics", "metrics", stem, (".json",))
+    args.save = output_path(args.save, "--save", "recording", stem, (".rrd",))
+    args.plot = output_path(args.plot, "--plot", "figure", stem, FIGURE_SUFFIXES)
+    if args.save:
+        samples = scenario.duration_s / scenario.control_period_s
+        outputs.require_space(
+            Path(args.save), samples * RECORDING_BYTES_PER_SAMPLE, flag="--save", what="the recording"
+        )
+    streams = []
+    try:
+        if args.connect or args.serve_web or args.spawn or args.save:
+            from fosc_mj.study.runner import lyapunov_rate
+            from fosc_mj.viz.live import FILE_CHUNK_S, LiveSink, LiveStream
+
+            lyapunov = lyapunov_rate(scenario, scenario.controller)
+            if args.save:  # written while the run goes: a long or interrupted run keeps what it computed
+                streams.append(LiveStream(LiveSink(save_path=args.save, chunk_s=FILE_CHUNK_S), lyapunov=lyapunov))
+            if args.connect or args.serve_web or args.spawn:  # started now: one that cannot start stops here
+                sink = LiveSink(connect_url=args.connect, serve_web=args.serve_web, spawn=args.spawn, bind=args.bind)
+                streams.append(LiveStream(sink, lyapunov=lyapunov))
+        bar = None if args.quiet or args.json else ProgressBar(scenario.controller, scenario.duration_s)
+        fault = None
+        try:
+            run = run_scenario(scenario, progress=chain_progress(*streams, bar))
+        except ControllerFault as exc:  # write what exists, then report the fault (exit 4)
+            fault, run = exc, exc.run
+        finally:
+            if bar is not None:
+                bar.close()
+    except BaseException:  # refused or stopped before a result exists: no half files, no idle viewers
+        for stream in streams:
+            stream.abandon()
+        raise
+    # The outputs are written whole: a signal now is acted on once they are (the exit code says it).
+    with outputs.signals_deferred(redeliver=False) as caught:
+        if streams:
+            from fosc_mj.study.runner import theta_reference
+
+            for stream in streams:
+                stream.finish(run.result, run.provenance(), theta_reference(scenario))
+        if args.metrics:
+            metrics.write_json(run.metrics, args.metrics)
+        if args.plot:
+            run.save_figure(args.plot)
+    if args.json:
+        print(json.dumps(metrics.jsonable(run.metrics), indent=2))
+    elif not args.quiet:
+        print(format_metrics(scenario.name, scenario.controller, run.metrics))
+        if run.result.stop_reason:
+            print(f"stopped: {run.result.stop_reason}")
+        report_written((("metrics", args.metrics), ("recording", args.save), ("figure", args.plot)))
+    if fault is not None:
+        raise fault
+    if caught:
+        received_signal[0] = caught[-1]
+    if run.result.interrupted or caught:
+        return INTERRUPT_EXIT.get(received_signal[0], 130)
+    return EXIT_DIVERGED if run.result.diverged else EXIT_OK
