@@ -27,7 +27,9 @@ TARGETS = {"e_rms_m": 0.25e-3, "e_final_max_m": 0.5e-3, "c_u": 0.5, "saturation_
 KAPPA = 0.2785  # the kappa of the kappa-tanh robust terms (scenario.tuned._tanh_robust)
 # the searched quantities: ARC gains, the robust terms' bounds h and small-signal gain, the
 # Kalman filter's acceleration noise
-SEARCHED = ("k1", "k2", "k3", "k4", "w3", "w4", "h2", "h3", "h4", "small_signal_gain", "accel_std")
+SEARCHED = ("k1", "k2", "k3", "k4", "w3", "w4", "h2", "h3", "h4", "small_signal_gain", "accel_std", "force_std")
+# `--robust`: the score also holds e_F with this Coulomb factor on both carts to twice the nominal e_F
+FRICTION_FACTOR = 1.5
 
 
 def point_of(scenario: Scenario) -> dict[str, float]:
@@ -44,6 +46,7 @@ def point_of(scenario: Scenario) -> dict[str, float]:
         "h4": a.h4,
         "small_signal_gain": KAPPA * a.h2**2 / a.eps2,
         "accel_std": scenario.sensing.kalman_accel_std_m_per_s2,
+        "force_std": scenario.sensing.kalman_force_std_n_per_sqrt_s,
     }
 
 
@@ -56,7 +59,9 @@ def scenario_at(base: Scenario, x: dict[str, float]) -> Scenario:
         eps3=KAPPA * x["h3"] ** 2 * x["w3"] / g,
         eps4=KAPPA * x["h4"] ** 2 * x["w4"] / g,
     )
-    sensing = dataclasses.replace(base.sensing, kalman_accel_std_m_per_s2=x["accel_std"])
+    sensing = dataclasses.replace(
+        base.sensing, kalman_accel_std_m_per_s2=x["accel_std"], kalman_force_std_n_per_sqrt_s=x["force_std"]
+    )
     return base.replace(arc=arc, sensing=sensing)
 
 
@@ -66,8 +71,9 @@ def plants(scenario: Scenario) -> dict[str, Scenario]:
     return {"soft": scenario.replace(effects=soft), "hard": scenario.replace(effects={**soft, "hard_stiction": {}})}
 
 
-def evaluate(scenario: Scenario, controller: str = "arc") -> tuple[float, dict[str, dict]]:
-    """(score, metrics per plant) of `controller` on `scenario` (module doc)."""
+def evaluate(scenario: Scenario, controller: str = "arc", *, robust: bool = False) -> tuple[float, dict[str, dict]]:
+    """(score, metrics per plant) of `controller` on `scenario` (module doc); `robust` adds, per
+    plant, e_F with FRICTION_FACTOR times the Coulomb friction over twice the nominal e_F."""
     from fosc_mj.study.runner import run_scenario
 
     ratios, out = [], {}
@@ -77,16 +83,30 @@ def evaluate(scenario: Scenario, controller: str = "arc") -> tuple[float, dict[s
         if m["diverged"]:
             return math.inf, out
         ratios += [m[k] / v for k, v in TARGETS.items()]
+        if robust:
+            factor = {"coulomb_cart1_n": FRICTION_FACTOR, "coulomb_cart2_n": FRICTION_FACTOR}
+            rough = run_scenario(s.replace(mismatch={**s.mismatch, **factor}), controller).metrics
+            out[f"{name} x{FRICTION_FACTOR:g} friction"] = rough
+            if rough["diverged"]:
+                return math.inf, out
+            ratios.append(rough["e_final_max_m"] / (2 * m["e_final_max_m"]))
     return max(ratios) + 0.1 * float(np.mean(ratios)), out
 
 
 def search(
-    base: Scenario, *, steps: int, seed: int, sigma: float = 0.3, patience: int = 6, duration_s: float = 10.0
+    base: Scenario,
+    *,
+    steps: int,
+    seed: int,
+    sigma: float = 0.3,
+    patience: int = 6,
+    duration_s: float = 10.0,
+    robust: bool = False,
 ) -> tuple[dict[str, float], float]:
     rng = np.random.default_rng(seed)
     short = base.replace(duration_s=duration_s)
     best = point_of(base)
-    best_score, _ = evaluate(scenario_at(short, best))
+    best_score, _ = evaluate(scenario_at(short, best), robust=robust)
     print(f"start: score {best_score:.3f}")
     stale = 0
     for step in range(steps):
@@ -98,7 +118,7 @@ def search(
             if pick:
                 candidate[key] = best[key] * math.exp(sigma * rng.standard_normal())
         try:
-            score, metrics = evaluate(scenario_at(short, candidate))
+            score, metrics = evaluate(scenario_at(short, candidate), robust=robust)
         except Exception as exc:  # a candidate outside a gain's allowed range: skip it
             print(f"step {step}: skipped ({exc})")
             continue
@@ -122,9 +142,18 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--steps", type=int, default=40)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--duration-s", type=float, default=10.0)
+    parser.add_argument("--robust", action="store_true", help="also hold e_F under 1.5x Coulomb friction to 2x")
+    parser.add_argument("--friction", choices=("sign", "disturbance"), default=None, help="the Kalman friction mode")
+    parser.add_argument("--force-std", type=float, default=None, help="start value of kalman_force_std_n_per_sqrt_s")
     args = parser.parse_args(argv)
-    best, _ = search(TESTBED, steps=args.steps, seed=args.seed, duration_s=args.duration_s)
-    score, metrics = evaluate(scenario_at(TESTBED, best))
+    base = TESTBED
+    if args.friction or args.force_std:
+        changes = {"kalman_friction": args.friction or base.sensing.kalman_friction}
+        if args.force_std:
+            changes["kalman_force_std_n_per_sqrt_s"] = args.force_std
+        base = base.replace(sensing=dataclasses.replace(base.sensing, **changes))
+    best, _ = search(base, steps=args.steps, seed=args.seed, duration_s=args.duration_s, robust=args.robust)
+    score, metrics = evaluate(scenario_at(base, best), robust=args.robust)
     print(f"full {TESTBED.duration_s:g} s: score {score:.3f}")
     for p, m in metrics.items():
         print(
@@ -132,7 +161,7 @@ def main(argv: list[str] | None = None) -> None:
             f"sat {100 * m['saturation_fraction']:.2f} %"
         )
     print("best point:", {k: float(f"{v:.6g}") for k, v in best.items()})
-    s = scenario_at(TESTBED, best)
+    s = scenario_at(base, best)
     print("arc:", {k: getattr(s.arc, k) for k in ("k1", "k2", "k3", "k4", "w3", "w4", "h2", "h3", "h4")})
     print("eps:", s.arc.eps2, s.arc.eps3, s.arc.eps4)
 
