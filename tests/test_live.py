@@ -204,3 +204,62 @@ def test_a_viewer_that_dies_mid_run_is_a_warning_and_the_other_outputs_are_writt
         line for line in err.splitlines() if line.startswith("fosc-mj: warning: the viewer at ")
     ] and err.strip(), err
     assert out.is_file()
+
+
+def test_a_web_viewer_stops_with_the_run_unless_asked_to_stay(capsys):
+    from fosc_mj.cli import run as run_command
+
+    class Stream:
+        def __init__(self):
+            self.sink = LiveSink(serve_web=True)
+            self.viewer_process = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"])
+
+    kept, stopped = Stream(), Stream()
+    try:
+        run_command._stop_web_viewer([stopped], keep=False, quiet=False)
+        assert stopped.viewer_process.poll() is not None
+        run_command._stop_web_viewer([kept], keep=True, quiet=False)
+        assert kept.viewer_process.poll() is None
+        assert f"stop it with `kill {kept.viewer_process.pid}`" in capsys.readouterr().out
+    finally:
+        for stream in (kept, stopped):
+            stream.viewer_process.kill()
+            stream.viewer_process.wait()
+
+
+@pytest.mark.parametrize(
+    ("flags", "warned"),
+    [
+        (dict(serve_web=True, bind="0.0.0.0", connect=None), "--bind 0.0.0.0 serves the viewer"),
+        (dict(serve_web=True, bind="127.0.0.1", connect=None), None),
+        (
+            dict(serve_web=False, bind="127.0.0.1", connect="rerun+http://10.1.2.3:9876/proxy"),
+            "streams the run to 10.1.2.3",
+        ),
+        (dict(serve_web=False, bind="127.0.0.1", connect="rerun+http://localhost:9876/proxy"), None),
+        (dict(serve_web=False, bind="127.0.0.1", connect="rerun+http://[::1]:9876/proxy"), None),
+    ],
+)
+def test_listeners_and_streams_beyond_loopback_get_a_one_line_warning(flags, warned):
+    import argparse
+    import warnings
+
+    from fosc_mj.cli import run as run_command
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        run_command._warn_beyond_loopback(argparse.Namespace(**flags))
+    messages = [str(w.message) for w in caught]
+    assert messages == ([] if warned is None else [m for m in messages if warned in m]) and len(messages) == (
+        warned is not None
+    )
+
+
+def test_keep_viewer_needs_serve_web():
+    from tests.support import fosc
+
+    result = fosc("run", "--duration-s", "0.1", "--keep-viewer")
+    assert result.returncode == 2
+    assert (
+        result.stderr.strip() == "fosc-mj: error: --keep-viewer without --serve-web; allowed: --serve-web --keep-viewer"
+    )

@@ -3,8 +3,11 @@
 from __future__ import annotations
 
 import argparse
+import ipaddress
 import json
+import warnings
 from pathlib import Path
+from urllib.parse import urlparse
 
 from fosc_mj import outputs
 from fosc_mj.cli.common import (
@@ -24,6 +27,7 @@ from fosc_mj.cli.common import (
     report_written,
     scenario_from_args,
 )
+from fosc_mj.errors import ConfigError
 from fosc_mj.sim import metrics
 from fosc_mj.sim.simulation import ControllerFault
 from fosc_mj.study.controller_registry import CONTROLLERS
@@ -65,10 +69,18 @@ def add_parser(sub: argparse._SubParsersAction, raw: type[argparse.HelpFormatter
     live.add_argument(
         "--serve-web",
         action="store_true",
-        help="serve a web viewer (on 127.0.0.1 unless --bind); it keeps serving after the run: the address and "
-        "its PID are printed, stop it with `kill PID`",
+        help="serve a web viewer (on 127.0.0.1 unless --bind) while the run goes; it stops with the run "
+        "unless --keep-viewer",
     )
-    live.add_argument("--bind", default="127.0.0.1", metavar="ADDR", help="address --serve-web binds to")
+    live.add_argument(
+        "--keep-viewer",
+        action="store_true",
+        help="keep the --serve-web viewer serving after the run: its address and PID are printed, stop it with "
+        "`kill PID`",
+    )
+    live.add_argument(
+        "--bind", default="127.0.0.1", metavar="ADDR", help="address --serve-web binds to (the viewer has no login)"
+    )
     live.add_argument(
         "--spawn", action="store_true", help="spawn a native Rerun viewer (rerun-sdk's, on 127.0.0.1:9876)"
     )
@@ -101,6 +113,9 @@ def execute(args: argparse.Namespace) -> int:
         outputs.require_space(
             Path(args.save), samples * RECORDING_BYTES_PER_SAMPLE, flag="--save", what="the recording"
         )
+    if args.keep_viewer and not args.serve_web:
+        raise ConfigError("--keep-viewer without --serve-web; allowed: --serve-web --keep-viewer")
+    _warn_beyond_loopback(args)
     streams = []
     try:
         if args.connect or args.serve_web or args.spawn or args.save:
@@ -133,6 +148,7 @@ def execute(args: argparse.Namespace) -> int:
 
             for stream in streams:
                 stream.finish(run.result, run.provenance(), theta_reference(scenario))
+            _stop_web_viewer(streams, keep=args.keep_viewer, quiet=args.quiet or args.json)
         if args.metrics:
             metrics.write_json(run.metrics, args.metrics)
         if args.plot:
@@ -151,3 +167,41 @@ def execute(args: argparse.Namespace) -> int:
     if run.result.interrupted or caught:
         return INTERRUPT_EXIT.get(received_signal[0], 130)
     return EXIT_DIVERGED if run.result.diverged else EXIT_OK
+
+
+def _warn_beyond_loopback(args: argparse.Namespace) -> None:
+    """One line where a viewer is reachable from, or the run streams to, another machine."""
+    if args.serve_web and not is_loopback(args.bind):
+        warnings.warn(
+            f"--bind {args.bind} serves the viewer, without authentication, to every host that reaches this machine",
+            stacklevel=2,
+        )
+    if args.connect:
+        host = urlparse(args.connect).hostname or ""
+        if not is_loopback(host):
+            warnings.warn(f"--connect streams the run to {host or args.connect}, another machine", stacklevel=2)
+
+
+def is_loopback(host: str) -> bool:
+    """True for localhost and the loopback addresses (127.0.0.0/8, ::1)."""
+    if host.strip("[]") == "localhost":
+        return True
+    try:
+        return ipaddress.ip_address(host.strip("[]")).is_loopback
+    except ValueError:
+        return False
+
+
+def _stop_web_viewer(streams: list, *, keep: bool, quiet: bool) -> None:
+    """The --serve-web viewer ends with the run unless it was asked to stay (its PID was printed)."""
+    from fosc_mj.viz.live import stop
+
+    for stream in streams:
+        process = getattr(stream, "viewer_process", None)
+        if process is None or not stream.sink.serve_web:
+            continue
+        if keep:
+            if not quiet:
+                print(f"the web viewer keeps serving (PID {process.pid}): stop it with `kill {process.pid}`")
+        else:
+            stop(process)
