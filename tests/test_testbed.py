@@ -61,3 +61,12 @@ def test_the_search_scores_the_preset_below_one_and_reads_back_its_gains():
     assert back.arc.eps3 == pytest.approx(TESTBED.arc.eps3, rel=1e-12)
     score, _ = evaluate(TESTBED.replace(duration_s=10.0))  # the search's duration
     assert score < 1.0
+
+
+def test_the_sensing_table_round_trips_through_the_scenario_document():
+    import tomllib
+
+    from fosc_mj.study.scenario import from_dict, to_dict, to_toml
+
+    assert from_dict(to_dict(TESTBED)) == TESTBED
+    assert from_dict(tomllib.loads(to_toml(TESTBED))).sensing == TESTBED.sensing
