@@ -47,3 +47,63 @@ def test_the_scipy_peer_is_the_same_closed_loop_to_its_accuracy():
     assert np.max(np.abs(peer.x[:, 0] - ours.x[:, 0])) < 2e-4  # both follow the 40 mm moves
     rms = [float(np.sqrt(np.mean(e**2))) for e in (peer.tracking_error_m, ours.tracking_error_m)]
     assert 0.5 < rms[0] / rms[1] < 2.0
+
+
+def test_the_recording_writer_sends_what_rerun_sdks_own_builders_give():
+    """The writer builds its arrow columns itself (one copy, no per-row partitions) for the speed the
+    bench measures; every column, index and descriptor must equal what rerun-sdk's builders give."""
+    import numpy as np
+    import rerun as rr
+
+    from fosc_mj.study.runner import lyapunov_rate, run_scenario
+    from fosc_mj.study.scenario import Scenario
+    from fosc_mj.viz import recording
+
+    scenario = Scenario().replace(duration_s=0.5)
+    result = run_scenario(scenario).result
+    sent = []
+
+    class Capture:
+        def log(self, *args, **kwargs):
+            pass
+
+        def send_columns(self, entity, *, indexes, columns):
+            sent.append(
+                (
+                    entity,
+                    [i.as_arrow_array() for i in indexes],
+                    [(c.component_descriptor(), c.as_arrow_array()) for c in columns],
+                )
+            )
+
+    recording.send_rows(Capture(), result, 100, 400, lyapunov=lyapunov_rate(scenario, "arc"), geometry={}, first=False)
+    rows = slice(100, 400)
+    times = rr.TimeColumn(recording.TIMELINE, duration=result.t_s[rows]).as_arrow_array()
+    by_entity = {entity: (index, columns) for entity, index, columns in sent}
+    for s in recording.series(result, lyapunov_rate(scenario, "arc")):
+        index, columns = by_entity.pop(s.entity)
+        assert index[0].equals(times)
+        (want,) = rr.Scalars.columns(scalars=np.column_stack(s.columns(result, rows)))
+        assert columns[0][0] == want.component_descriptor()
+        assert columns[0][1].equals(want.as_arrow_array()) and columns[0][1].type == want.as_arrow_array().type
+    stride = 20  # 50 Hz at 1 kHz
+    scene = slice(100, 400, stride)
+    t, n = result.t_s[scene], len(result.t_s[scene])
+    p1 = np.column_stack([result.x[scene, 0], np.zeros(n), np.full(n, 0.03)])
+    p2 = np.column_stack([0.2 + result.x[scene, 2], np.zeros(n), np.full(n, 0.03)])
+    strips = np.stack([p1 + [0.04, 0, 0], p2 - [0.05, 0, 0]], axis=1)
+    want = {
+        "/world/cart1": rr.Transform3D.columns(translation=p1),
+        "/world/cart2": rr.Transform3D.columns(translation=p2),
+        "/world/spring": rr.LineStrips3D.columns(strips=strips, colors=np.tile([51, 179, 77], (n, 1))).partition(
+            [1] * n
+        ),
+    }
+    assert sorted(by_entity) == sorted(want)
+    scene_times = rr.TimeColumn(recording.TIMELINE, duration=t).as_arrow_array()
+    for entity, columns in want.items():
+        index, got = by_entity[entity]
+        assert index[0].equals(scene_times)
+        assert [d for d, _ in got] == [c.component_descriptor() for c in columns]
+        for (_, array), column in zip(got, columns, strict=True):
+            assert array.type == column.as_arrow_array().type and array.equals(column.as_arrow_array())

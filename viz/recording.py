@@ -10,10 +10,11 @@ A whole-run file is written under a temporary name in its folder and moved into 
 from __future__ import annotations
 
 import json
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 
 import numpy as np
+import pyarrow as pa
 import rerun as rr
 
 from fosc_mj import outputs
@@ -23,6 +24,9 @@ from .blueprint import blueprint
 
 TIMELINE = "sim_time"
 SCENE_RATE_HZ = 50.0  # the 3D scene is sampled at <= 60 Hz: a student sees the motion, the file stays small
+# a whole-run file is sent in chunks of at most this many rows: rerun-sdk's encoder costs grow faster
+# than the rows beyond about 10^5 rows per chunk, and the chunks are encoded while the next is built
+CHUNK_ROWS = 20_000
 
 # entity -> (signal names, colours); units are in the names shown in the legend
 SERIES = {
@@ -56,7 +60,7 @@ def write(
         rec.save(tmp, default_blueprint=blueprint(result.signal_names))
         try:
             send_static(rec, geometry or {})
-            send_rows(rec, result, 0, result.samples, lyapunov=lyapunov, geometry=geometry or {}, first=True)
+            send_all(rec, result, lyapunov=lyapunov, geometry=geometry or {})
             send_final(rec, result, properties, theta_reference)
         finally:
             rec.flush()
@@ -102,6 +106,13 @@ def send_rows(
     _send_scene(rec, result, start, end, geometry, prefix)
 
 
+def send_all(rec: rr.RecordingStream, result: SimulationResult, *, lyapunov, geometry, prefix: str = "") -> None:
+    """Send every sample of `result`, legends included, in chunks of at most CHUNK_ROWS rows."""
+    for start in range(0, result.samples, CHUNK_ROWS):
+        end = min(start + CHUNK_ROWS, result.samples)
+        send_rows(rec, result, start, end, lyapunov=lyapunov, geometry=geometry, first=start == 0, prefix=prefix)
+
+
 def send_final(rec, result: SimulationResult, properties, theta_reference, prefix: str = "") -> None:
     """What is known only at the end: provenance with the metrics, the flat reference lines."""
     _send_properties(rec, properties, prefix)
@@ -111,7 +122,15 @@ def send_final(rec, result: SimulationResult, properties, theta_reference, prefi
         ends = np.array([result.t_s[0], result.t_s[-1]])
         for key, values in (theta_reference or {}).items():
             flat = np.tile(np.asarray(values, float), (ends.size, 1))
-            _columns(rec, f"{prefix}/adaptation/{key}", ends, flat, [f"{label} {key}" for label in labels], first=True)
+            columns = [flat[:, j] for j in range(flat.shape[1])]
+            _columns(
+                rec,
+                f"{prefix}/adaptation/{key}",
+                _Times(ends),
+                columns,
+                [f"{label} {key}" for label in labels],
+                first=True,
+            )
 
 
 def _send_properties(rec: rr.RecordingStream, properties: Mapping[str, Mapping[str, object]], prefix: str = "") -> None:
@@ -138,59 +157,169 @@ def _property_value(value: object) -> object:
     return json.dumps(value, default=str)
 
 
-def _columns(rec, entity: str, t: np.ndarray, values: np.ndarray, names, colors=None, *, first: bool) -> None:
-    if first:  # legends are static: logged once, never per chunk
-        rec.log(entity, rr.SeriesLines(names=list(names), colors=colors), static=True)
-    rec.send_columns(entity, indexes=[rr.TimeColumn(TIMELINE, duration=t)], columns=rr.Scalars.columns(scalars=values))
+class Series:
+    """One time-series entity: its legend (`names`, `colors`) and how its columns come from the
+    run's buffers (`columns(result, rows)`: a sequence of (n,) arrays, one per legend entry).
+
+    `series(result, lyapunov)` lists the entities a run has; an entity added there is written by
+    both writers (whole file and streamed) with one `send_columns` per chunk."""
+
+    __slots__ = ("entity", "names", "colors", "columns")
+
+    def __init__(self, entity: str, names, colors, columns: Callable[[SimulationResult, slice], Sequence[np.ndarray]]):
+        self.entity, self.names, self.colors, self.columns = entity, tuple(names), colors, columns
 
 
-def _send_series(rec, result: SimulationResult, rows: slice, lyapunov, first: bool, prefix: str) -> None:
-    t, x, ref = result.t_s[rows], result.x[rows], result.ref[rows]
-    blocks = {
-        "/tracking/position": np.column_stack([ref[:, 0], x[:, 0], x[:, 2]]),
-        "/tracking/error": (x[:, 0] - ref[:, 0])[:, None],
-        "/states/velocity": x[:, [1, 3]],
-        "/reference/derivatives": ref[:, 1:],
-        "/control/voltage": np.column_stack([result.u_v[rows], result.u_command_v[rows]]),
-    }
-    for entity, values in blocks.items():
+def series(result: SimulationResult, lyapunov: tuple[float, float] | None) -> list[Series]:
+    """Every time-series entity of `result`'s recording, in the order they are written."""
+
+    def fixed(entity: str, columns) -> Series:
         names, colors = SERIES[entity]
-        _columns(rec, prefix + entity, t, values, names, colors, first=first)
+        return Series(entity, names, colors, columns)
+
+    out = [
+        fixed("/tracking/position", lambda r, s: (r.ref[s, 0], r.x[s, 0], r.x[s, 2])),
+        fixed("/tracking/error", lambda r, s: (r.x[s, 0] - r.ref[s, 0],)),
+        fixed("/states/velocity", lambda r, s: (r.x[s, 1], r.x[s, 3])),
+        fixed("/reference/derivatives", lambda r, s: tuple(r.ref[s, j] for j in range(1, 5))),
+        fixed("/control/voltage", lambda r, s: (r.u_v[s], r.u_command_v[s])),
+    ]
     names = result.signal_names
 
-    def sig(name: str) -> np.ndarray:
-        return result.signal(name)[rows]
+    def signals(*wanted: str):
+        index = [names.index(n) for n in wanted]
+        return lambda r, s: tuple(r.signals[s, j] for j in index)
 
     z = [n for n in ("z1", "z2", "z3", "z4") if n in names]
     if z:
         units = {"z1": "m", "z2": "m/s", "z3": "m", "z4": "m/s"}
-        cols = np.column_stack([sig(n) for n in z])
-        _columns(rec, prefix + "/backstepping/z", t, cols, [f"{n} [{units[n]}]" for n in z], first=first)
+        out.append(Series("/backstepping/z", [f"{n} [{units[n]}]" for n in z], None, signals(*z)))
     if "alpha2" in names:
-        cols = np.column_stack([sig("alpha2"), x[:, 2], sig("alpha3"), x[:, 3]])
-        labels = ["alpha2 [m]", "x3 = y2 [m]", "alpha3 [m/s]", "x4 [m/s]"]
-        _columns(rec, prefix + "/backstepping/virtual_controls", t, cols, labels, first=first)
+        a2, a3 = names.index("alpha2"), names.index("alpha3")
+        out.append(
+            Series(
+                "/backstepping/virtual_controls",
+                ["alpha2 [m]", "x3 = y2 [m]", "alpha3 [m/s]", "x4 [m/s]"],
+                None,
+                lambda r, s: (r.signals[s, a2], r.x[s, 2], r.signals[s, a3], r.x[s, 3]),
+            )
+        )
     if "ua" in names:
-        cols = np.column_stack([sig("ua"), sig("us")])
-        _columns(
-            rec, prefix + "/control/parts", t, cols, ["ua (model compensation) [V]", "us (robust) [V]"], first=first
+        out.append(
+            Series("/control/parts", ["ua (model compensation) [V]", "us (robust) [V]"], None, signals("ua", "us"))
         )
     theta_cols = [n for n in names if n.startswith("theta_hat_")]
     if theta_cols:
         labels = [n.removeprefix("theta_hat_") for n in theta_cols]
-        _columns(
-            rec, prefix + "/adaptation/theta_hat", t, np.column_stack([sig(n) for n in theta_cols]), labels, first=first
-        )
+        out.append(Series("/adaptation/theta_hat", labels, None, signals(*theta_cols)))
     if "V4" in names:
-        cols = [sig("V4")]
-        labels = ["V4"]
+        v4 = names.index("V4")
         if lyapunov is not None and result.samples:
             lam, eps_v = lyapunov
-            v0, t0 = result.signal("V4")[0], result.t_s[0]
-            tt = t - t0
-            cols.append(np.exp(-lam * tt) * v0 + eps_v / lam * (1 - np.exp(-lam * tt)))
-            labels.append("Theorem 1 bound")
-        _columns(rec, prefix + "/lyapunov/V4", t, np.column_stack(cols), labels, first=first)
+            v0, t0 = result.signals[0, v4], result.t_s[0]
+
+            def bound(r, s):
+                tt = r.t_s[s] - t0
+                return r.signals[s, v4], np.exp(-lam * tt) * v0 + eps_v / lam * (1 - np.exp(-lam * tt))
+
+            out.append(Series("/lyapunov/V4", ["V4", "Theorem 1 bound"], None, bound))
+        else:
+            out.append(Series("/lyapunov/V4", ["V4"], None, lambda r, s: (r.signals[s, v4],)))
+    return out
+
+
+class _Arrow:
+    """An arrow array as rerun-sdk's `ComponentBatchLike` (what `ComponentColumn` partitions)."""
+
+    __slots__ = ("array",)
+
+    def __init__(self, array: pa.Array):
+        self.array = array
+
+    def as_arrow_array(self) -> pa.Array:
+        return self.array
+
+
+class _Times:
+    """`rr.TimeColumn(TIMELINE, duration=t)` (the same nanoseconds), converted once per chunk and
+    shared by every entity of the chunk."""
+
+    __slots__ = ("array", "rows")
+
+    def __init__(self, t_s: np.ndarray):
+        self.rows = t_s.size
+        ns = (t_s * 1e9).astype("timedelta64[ns]").view(np.int64)  # rr.TimeColumn's conversion
+        self.array = _arrow(ns, pa.duration("ns"))
+
+    def timeline_name(self) -> str:
+        return TIMELINE
+
+    def as_arrow_array(self) -> pa.Array:
+        return self.array
+
+
+def _owned(shape: tuple[int, ...], dtype) -> tuple[pa.Buffer, np.ndarray]:
+    """A buffer that arrow allocated and a writable numpy view of it. Rerun's writer thread frees
+    such a buffer without Python; a numpy-backed one makes it wait for the GIL, once per buffer."""
+    dtype = np.dtype(dtype)
+    buffer = pa.allocate_buffer(int(np.prod(shape)) * dtype.itemsize)
+    return buffer, np.frombuffer(buffer, dtype=dtype).reshape(shape)
+
+
+def _arrow(values: np.ndarray, type: pa.DataType) -> pa.Array:
+    """`values` (any shape) flattened into an arrow-owned primitive array of `type`."""
+    buffer, view = _owned(values.shape, values.dtype)
+    view[...] = values
+    return pa.Array.from_buffers(type, values.size, [None, buffer])
+
+
+_OFFSETS: dict[tuple[int, int], pa.Array] = {}
+
+
+def _offsets(rows: int, width: int) -> pa.Array:
+    """int32 offsets of `rows` lists of `width` items each (the chunks of a run share a few sizes)."""
+    key = (rows, width)
+    found = _OFFSETS.get(key)
+    if found is None:
+        if len(_OFFSETS) > 64:
+            _OFFSETS.clear()
+        found = _OFFSETS[key] = _arrow(np.arange(0, rows * width + 1, width, dtype=np.int32), pa.int32())
+    return found
+
+
+def _scalars(columns: Sequence[np.ndarray], rows: int) -> rr.ComponentColumn:
+    """What `rr.Scalars.columns(scalars=np.column_stack(columns))` gives, built with one copy of
+    each value (into an arrow-owned buffer) and without the SDK's per-row partition sums."""
+    width = len(columns)
+    buffer, block = _owned((rows, width), np.float64)
+    for j, column in enumerate(columns):
+        block[:, j] = column
+    flat = pa.Array.from_buffers(pa.float64(), rows * width, [None, buffer])
+    return rr.ComponentColumn(rr.Scalars.descriptor_scalars(), _Arrow(flat), offsets=_offsets(rows, width))
+
+
+def _columns(rec, entity: str, times: _Times, columns: Sequence[np.ndarray], names, colors=None, *, first: bool):
+    if first:  # legends are static: logged once, never per chunk
+        rec.log(entity, rr.SeriesLines(names=list(names), colors=colors), static=True)
+    rec.send_columns(entity, indexes=[times], columns=[_scalars(columns, times.rows)])
+
+
+def _send_series(rec, result: SimulationResult, rows: slice, lyapunov, first: bool, prefix: str) -> None:
+    times = _Times(result.t_s[rows])  # converted once, shared by every entity
+    for s in series(result, lyapunov):
+        _columns(rec, prefix + s.entity, times, s.columns(result, rows), s.names, s.colors, first=first)
+
+
+_SPRING_RGBA = 0x33B34DFF  # (51, 179, 77), opaque: the packing of rerun's Color component
+
+
+def _points(positions: np.ndarray) -> pa.Array:
+    """(m, 3) float64 positions as rerun's 3D vectors (float32 triples, rounded as the SDK does)."""
+    return pa.FixedSizeListArray.from_arrays(_arrow(positions.astype(np.float32), pa.float32()), type=_VEC3)
+
+
+_VEC3 = pa.list_(pa.field("item", pa.float32(), nullable=False), 3)
+_STRIP = pa.list_(pa.field("item", _VEC3, nullable=False))
 
 
 def _send_scene(
@@ -203,17 +332,25 @@ def _send_scene(
     n = t.size
     if n == 0:
         return
-    y1, y2 = result.x[rows, 0], result.x[rows, 2]
-    p1 = np.column_stack([geometry.get("cart1_x_m", 0.0) + y1, np.zeros(n), np.full(n, 0.03)])
-    p2 = np.column_stack([geometry.get("cart2_x_m", 0.2) + y2, np.zeros(n), np.full(n, 0.03)])
-    index = [rr.TimeColumn(TIMELINE, duration=t)]
-    rec.send_columns(f"{prefix}/world/cart1", indexes=index, columns=rr.Transform3D.columns(translation=p1))
-    rec.send_columns(f"{prefix}/world/cart2", indexes=index, columns=rr.Transform3D.columns(translation=p2))
+    p1 = np.empty((n, 3))
+    p1[:, 0], p1[:, 1], p1[:, 2] = geometry.get("cart1_x_m", 0.0) + result.x[rows, 0], 0.0, 0.03
+    p2 = np.empty((n, 3))
+    p2[:, 0], p2[:, 1], p2[:, 2] = geometry.get("cart2_x_m", 0.2) + result.x[rows, 2], 0.0, 0.03
+    index = [_Times(t)]
+    unit = _offsets(n, 1)  # one instance per row
+    for entity, p in ((f"{prefix}/world/cart1", p1), (f"{prefix}/world/cart2", p2)):
+        translation = rr.ComponentColumn(rr.Transform3D.descriptor_translation(), _Arrow(_points(p)), offsets=unit)
+        rec.send_columns(entity, indexes=index, columns=[translation])
     strips = np.stack([p1 + [0.04, 0, 0], p2 - [0.05, 0, 0]], axis=1)  # (n, 2, 3): one strip per row
+    strip_array = pa.ListArray.from_arrays(_offsets(n, 2), _points(strips.reshape(-1, 3)), type=_STRIP)
+    colors = _arrow(np.full(n, _SPRING_RGBA, dtype=np.uint32), pa.uint32())
     rec.send_columns(
         f"{prefix}/world/spring",
         indexes=index,
-        columns=rr.LineStrips3D.columns(strips=strips, colors=np.tile([51, 179, 77], (n, 1))).partition([1] * n),
+        columns=[
+            rr.ComponentColumn(rr.LineStrips3D.descriptor_strips(), _Arrow(strip_array), offsets=unit),
+            rr.ComponentColumn(rr.LineStrips3D.descriptor_colors(), _Arrow(colors), offsets=unit),
+        ],
     )
 
 
@@ -233,10 +370,9 @@ def write_many(
             for name, (result, properties, lyapunov, theta_reference) in runs.items():
                 prefix = f"/{name}"
                 send_static(rec, {}, prefix)
-                send_rows(rec, result, 0, result.samples, lyapunov=lyapunov, geometry={}, first=True, prefix=prefix)
+                send_all(rec, result, lyapunov=lyapunov, geometry={}, prefix=prefix)
                 send_final(rec, result, properties, theta_reference, prefix)
         finally:
             rec.flush()
             rec.disconnect()
     return path
-
