@@ -30,6 +30,8 @@ def test_bench_smoke_produces_every_figure(tmp_path):
     )
     for key in keys:
         assert figures[key] > 0, key
+    extra = figures["recording_extra_over_floor"]  # the short and the long run, both recorded paths
+    assert len(extra) == 2 and all(set(v) == {"streamed_save", "write_at_end"} for v in extra.values())
 
 
 def test_the_scipy_peer_is_the_same_closed_loop_to_its_accuracy():

@@ -26,6 +26,9 @@ from fosc_mj.study.controller_registry import build_controller
 from fosc_mj.study.runner import run_scenario
 from fosc_mj.study.scenario import Scenario
 
+LONG_RUN_S = 600.0  # the long recording measured beside the 20 s one
+LONG_REPEATS = 3  # rounds of the long run (each: unrecorded, written at the end, streamed, floor)
+
 
 def _median_time(fn, repeats: int) -> float:
     times = []
@@ -36,27 +39,29 @@ def _median_time(fn, repeats: int) -> float:
     return statistics.median(times)
 
 
-def measure(duration_s: float, repeats: int) -> dict[str, float]:
+def measure(duration_s: float, repeats: int, long_s: float, long_repeats: int) -> dict[str, object]:
     scenario = Scenario().replace(duration_s=duration_s)
     workdir = Path(tempfile.mkdtemp(prefix="fosc-mj-bench-"))
     rrd = workdir / "bench.rrd"
     baseline = run_scenario(scenario)  # warm-up: kernel and native caches; the run the floors write
     baseline.save_recording(rrd)  # and rerun's first use
-    unrecorded = _median_time(lambda: run_scenario(scenario), repeats)
-    recorded = _median_time(lambda: run_scenario(scenario).save_recording(rrd), repeats)
-    size = rrd.stat().st_size
-
-    def streamed():  # what `fosc-mj run --save` does: write in chunks while the run goes
-        from fosc_mj.study.runner import lyapunov_rate, theta_reference
-        from fosc_mj.viz.live import FILE_CHUNK_S, LiveSink, LiveStream
-
-        stream = LiveStream(LiveSink(save_path=str(rrd), chunk_s=FILE_CHUNK_S), lyapunov=lyapunov_rate(scenario, "arc"))
-        run = run_scenario(scenario, progress=stream)
-        stream.finish(run.result, run.provenance(), theta_reference(scenario))
-
-    streamed_s = _median_time(streamed, repeats)
+    costs = {
+        length: recording_costs(length, n, workdir) for length, n in ((duration_s, repeats), (long_s, long_repeats))
+    }
+    short = costs[duration_s]
+    unrecorded, recorded, streamed_s = short["unrecorded_s"], short["write_at_end_s"], short["streamed_save_s"]
+    size = short["recording_size_bytes"]
     python_unrecorded, python_recorded = _python_path_recording(scenario, rrd, repeats)
     floor_buffers_s, floor_blueprint_s = _rerun_floors(baseline.result, workdir, repeats)
+    extra_over_floor = {}
+    for length, c in costs.items():
+        extra_over_floor[f"{length:g}s"] = {
+            "streamed_save": (c["streamed_save_s"] - c["unrecorded_s"]) / c["floor_s"],
+            "write_at_end": (c["write_at_end_s"] - c["unrecorded_s"]) / c["floor_s"],
+        }
+    long = costs[long_s]
+    # the short run's floor scaled to the long run's rows (the SDK's cost is linear in rows at this chunk size)
+    scaled_floor_s = short["floor_s"] * long_s / duration_s
 
     # the loop itself (Simulation.run: callback, controller, buffers) against a bare mj_step of the
     # same compiled model, with the motor driven so that the carts slide as in the closed loop
@@ -100,6 +105,12 @@ def measure(duration_s: float, repeats: int) -> dict[str, float]:
     return {
         "duration_s": duration_s,
         "repeats": repeats,
+        "recording_extra_over_floor": extra_over_floor,
+        "recording_costs": {f"{length:g}s": c for length, c in costs.items()},
+        "long_run_extra_over_scaled_short_floor": {
+            "streamed_save": (long["streamed_save_s"] - long["unrecorded_s"]) / scaled_floor_s,
+            "write_at_end": (long["write_at_end_s"] - long["unrecorded_s"]) / scaled_floor_s,
+        },
         "closed_loop_over_bare_step": loops[True] / bare_s,
         "python_loop_over_bare_step": loops[False] / bare_s,
         "encoder_kalman_over_exact_sensing": sensing_cost,
@@ -152,6 +163,67 @@ def _sensing_cost(duration_s: float, repeats: int) -> float:
     return statistics.median(times[False]) / statistics.median(times[True])
 
 
+def recording_costs(duration_s: float, repeats: int, workdir: Path) -> dict[str, float]:
+    """Side by side, in rounds (one of each per round, so that a load change hits all four): the
+    unrecorded run, the run written at the end (`save_recording`), the run streamed to a file while
+    it goes (`fosc-mj run --save`) and the floor: rerun-sdk's most direct writer for the same rows.
+    Medians over `repeats` rounds, seconds; `extra_over_floor` = (recorded - unrecorded) / floor."""
+    from fosc_mj.study.runner import lyapunov_rate, theta_reference
+    from fosc_mj.viz.live import FILE_CHUNK_S, LiveSink, LiveStream
+
+    scenario = Scenario().replace(duration_s=duration_s)
+    rrd = workdir / f"costs_{duration_s:g}.rrd"
+    lyapunov = lyapunov_rate(scenario, "arc")
+    result = run_scenario(scenario).result
+
+    def streamed():
+        stream = LiveStream(LiveSink(save_path=str(rrd), chunk_s=FILE_CHUNK_S), lyapunov=lyapunov)
+        run = run_scenario(scenario, progress=stream)
+        stream.finish(run.result, run.provenance(), theta_reference(scenario))
+
+    kinds = {
+        "unrecorded_s": lambda: run_scenario(scenario),
+        "write_at_end_s": lambda: run_scenario(scenario).save_recording(rrd),
+        "streamed_save_s": streamed,
+        "floor_s": lambda: _raw_buffers(result, workdir / "floor.rrd"),
+    }
+    times: dict[str, list[float]] = {kind: [] for kind in kinds}
+    sizes = []
+    for _ in range(repeats):
+        for kind, fn in kinds.items():
+            rrd.unlink(missing_ok=True)  # every kind writes a new file (no old one to delete in its time)
+            (workdir / "floor.rrd").unlink(missing_ok=True)
+            times[kind].append(_median_time(fn, 1))
+            if kind == "streamed_save_s":
+                sizes.append(rrd.stat().st_size)
+    out = {kind: statistics.median(values) for kind, values in times.items()}
+    out["recording_size_bytes"] = sizes[-1]
+    out["floor_one_chunk_s"] = _median_time(lambda: _raw_buffers(result, workdir / "floor.rrd", chunk_rows=None), 1)
+    return out
+
+
+def _raw_buffers(result, path: Path, chunk_rows: int | None = -1) -> None:
+    """The run's raw buffers (all 26 columns) as one entity through rerun-sdk's most direct writer,
+    `ChunkStore.write_rrd` (no stream, no blueprint, no scene, no properties), in chunks of the
+    recording writer's size (`chunk_rows=None`: one chunk, whatever the length)."""
+    import rerun as rr
+    from rerun.chunk import Chunk, ChunkStore
+
+    from fosc_mj.viz.recording import CHUNK_ROWS
+
+    step = CHUNK_ROWS if chunk_rows == -1 else (chunk_rows or max(1, result.samples))
+    buffers = np.column_stack([result.ref, result.x, result.u_v, result.u_command_v, result.signals])
+    chunks = [
+        Chunk.from_columns(
+            "/buffers",
+            indexes=[rr.TimeColumn("sim_time", duration=result.t_s[i : i + step])],
+            columns=rr.Scalars.columns(scalars=buffers[i : i + step]),
+        )
+        for i in range(0, result.samples, step)
+    ]
+    ChunkStore.from_chunks(chunks).write_rrd(path, application_id="fosc_mj", recording_id="f")
+
+
 def _python_path_recording(scenario: Scenario, rrd: Path, repeats: int) -> tuple[float, float]:
     """Unrecorded and recorded run (seconds) on the Python reference loop (FOSC_MJ_NATIVE=0): the
     loop the 10 % recording budget was first set against."""
@@ -202,14 +274,22 @@ def _cold_run(workdir: Path, duration_s: float, *extra: str) -> None:
     subprocess.run(cmd, check=True, capture_output=True, env=os.environ | {"RERUN_ANALYTICS": "0"})
 
 
+def _flat(figures: dict, prefix: str = ""):
+    for key, value in figures.items():
+        if isinstance(value, dict):
+            yield from _flat(value, f"{prefix}{key}.")
+        else:
+            yield f"{prefix}{key}", value
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m fosc_mj.study.bench", description=__doc__.splitlines()[0])
     parser.add_argument("--smoke", action="store_true", help="tiny sizes, to check the script runs")
     parser.add_argument("--json", metavar="PATH", default="runs/bench.json", help="where to write the figures")
     args = parser.parse_args(argv)
-    figures = measure(0.2, 1) if args.smoke else measure(20.0, 5)
+    figures = measure(0.2, 1, 0.4, 1) if args.smoke else measure(20.0, 5, LONG_RUN_S, LONG_REPEATS)
     width = max(map(len, figures))
-    for key, value in figures.items():
+    for key, value in _flat(figures):
         print(f"{key:{width}s} {value:.4g}" if isinstance(value, float) else f"{key:{width}s} {value}")
     path = Path(args.json)
     path.parent.mkdir(parents=True, exist_ok=True)
