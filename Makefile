@@ -7,7 +7,7 @@ STAMP := $(VENV)/.installed
 # uv installs exactly the versions and hashes of uv.lock; it lives in its own small environment
 UV_HOME := .uv
 UV := $(UV_HOME)/bin/uv
-SYNC := UV_PROJECT_ENVIRONMENT=$(VENV) UV_PYTHON_DOWNLOADS=never $(UV) sync --frozen --python $(PYTHON)
+SYNC := UV_PROJECT_ENVIRONMENT=$(VENV) UV_PYTHON_DOWNLOADS=never $(UV) sync --locked --python $(PYTHON)
 
 .PHONY: install demo test lint bench clean docs lock
 

@@ -20,11 +20,14 @@ memory file holding them, never re-opened by name after the check.
 
 from __future__ import annotations
 
+import atexit
 import contextlib
 import ctypes
+import fcntl
 import functools
 import hashlib
 import os
+import shutil
 import stat
 import tempfile
 import warnings
@@ -65,7 +68,9 @@ def folder_problem(path: Path) -> str | None:
 
 @functools.cache
 def _private_fallback() -> Path:
-    return Path(tempfile.mkdtemp(prefix="fosc-mj-cache-"))  # mkdtemp creates it 0700
+    folder = Path(tempfile.mkdtemp(prefix="fosc-mj-cache-"))  # mkdtemp creates it 0700
+    atexit.register(shutil.rmtree, folder, True)  # this process's alone: nothing outlives it
+    return folder
 
 
 def directory() -> Path:
@@ -155,8 +160,13 @@ def load_library(payload: bytes, name: str) -> ctypes.CDLL:
     The descriptor stays open for the life of the process: the dynamic loader knows a library by
     its path, and a closed descriptor's number (hence its /proc path) would be reused by the next
     library, which the loader would then take for the one already loaded."""
-    fd = os.memfd_create(name, getattr(os, "MFD_CLOEXEC", 0))
-    os.write(fd, payload)
+    fd = os.memfd_create(name, getattr(os, "MFD_CLOEXEC", 0) | getattr(os, "MFD_ALLOW_SEALING", 0))
+    view = memoryview(payload)
+    while view:
+        view = view[os.write(fd, view) :]
+    seals = sum(getattr(fcntl, s, 0) for s in ("F_SEAL_WRITE", "F_SEAL_SHRINK", "F_SEAL_GROW", "F_SEAL_SEAL"))
+    if seals and hasattr(fcntl, "F_ADD_SEALS"):  # nothing can change the bytes once they are checked
+        fcntl.fcntl(fd, fcntl.F_ADD_SEALS, seals)
     try:
         return ctypes.CDLL(f"/proc/self/fd/{fd}")
     except OSError:

@@ -57,8 +57,10 @@ def resolve(value: str | os.PathLike, *, flag: str, label: str, default_name: st
         raise ConfigError(f"cannot write {label} {text!r}: it is {kind}, not a file; {allowed}")
     if not folder and path.suffix.lower() not in suffixes:
         raise ConfigError(f"{flag} {text!r} does not end in {' or '.join(suffixes)}; {allowed}")
-    if len(path.name.encode()) > NAME_MAX:
-        raise ConfigError(f"cannot write {label} {text!r}: the name is longer than {NAME_MAX} bytes; {allowed}")
+    # the file is first written under a hidden temporary name beside it (`temporary`), which is longer
+    longest = NAME_MAX - len(_temporary_name_overhead(path))
+    if len(path.name.encode()) > longest:
+        raise ConfigError(f"cannot write {label} {text!r}: the name is longer than {longest} bytes; {allowed}")
     _require_folder(path.parent, f"cannot write {label} {text!r}", allowed)
     return path
 
@@ -123,6 +125,11 @@ def umask() -> int:
     mask = os.umask(0o022)
     os.umask(mask)
     return mask
+
+
+def _temporary_name_overhead(path: Path) -> bytes:
+    """What `temporary` adds to a file name: a leading dot, 8 random characters, dots and ".tmp"."""
+    return b"." + b"." + b"x" * 8 + b".tmp"
 
 
 def temporary(path: Path) -> Path:

@@ -2,8 +2,8 @@
   Floating oscillator of Liu, Garimella & Yao (eqs. 1-3): two carts on a slide rail joined by a spring.
   Cart 1 is the free mass m1 (output y1); cart 2 is the forced mass m2, driven by the DC motor.
 
-  The numbers here are the defaults of fosc_mj.params.PlantParams; tests/test_model.py proves the two
-  agree, and fosc_mj.model.load() rewrites every one of them from PlantParams through mujoco.MjSpec.
+  The numbers here are the defaults of fosc_mj.plant.params.PlantParams; tests/test_model.py proves the two
+  agree, and fosc_mj.plant.model.load() rewrites every one of them from PlantParams through mujoco.MjSpec.
   Units: SI (kg, m, s, N, V).
 -->
 <mujoco model="floating_oscillator">

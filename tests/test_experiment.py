@@ -1,4 +1,4 @@
-"""The paper's experiment in the engine: the ARC issue's targets, on soft and hard stiction."""
+"""The paper's experiment in the engine: the ARC's precision targets, on soft and hard stiction."""
 
 from __future__ import annotations
 

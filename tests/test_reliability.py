@@ -291,7 +291,9 @@ OUTPUT_CASES = [
     (["run", "--save", "blocker/deep/r.rrd"], 2, "cannot write recording", []),
     (["run", "--plot", "/proc/fosc.png"], 2, "cannot write figure '/proc/fosc.png'", []),
     (["run", "--save", ""], 2, "--save '' is not a path", []),
-    (["run", "--metrics", LONG_NAME], 2, "the name is longer than 255 bytes", []),
+    (["run", "--metrics", LONG_NAME], 2, "the name is longer than 241 bytes", []),
+    # short enough for the folder, too long once the hidden temporary name adds its 14 bytes
+    (["run", "--metrics", "a" * 245 + ".json"], 2, "the name is longer than 241 bytes", []),
     (["run", "--metrics", "existing/", "--plot", "existing/"], 0, "existing/paper_arc.png",
      ["existing/paper_arc.json", "existing/paper_arc.png"]),
     (["run", "--set", "duration_s=1e300"], 2, "buffers take", []),

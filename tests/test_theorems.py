@@ -63,7 +63,7 @@ def test_theorem1_v4_stays_under_its_bound_with_rigorous_robust_terms():
 
     Rigorous robust terms (h from Omega_theta and delta_i) make the gains grow like 1/eps^5 through
     the three steps; with eps_i = 0.1 the loop needs a 0.2 ms control period (at 0.5 ms it diverges,
-    README "Theorem checks"). Delta-tilde: a time-varying force of 0.05 N on each cart.
+    docs/theorems.md). Delta-tilde: a time-varying force of 0.05 N on each cart.
     """
     m1, m2 = 1.039, 2.0911
     disturbance = 0.05

@@ -57,7 +57,7 @@ def write(
     path = Path(path)
     with outputs.atomic(path, label="recording") as tmp:
         rec = rr.RecordingStream("fosc_mj", recording_id=recording_id, send_properties=True)
-        rec.save(tmp, default_blueprint=blueprint(result.signal_names))
+        rec.save(tmp, default_blueprint=blueprint(result.signal_names, sensing=result.x_estimated is not None))
         try:
             send_static(rec, geometry or {})
             send_all(rec, result, lyapunov=lyapunov, geometry=geometry or {})
@@ -170,6 +170,48 @@ class Series:
         self.entity, self.names, self.colors, self.columns = entity, tuple(names), colors, columns
 
 
+def sensing_series(result: SimulationResult) -> list[Series]:
+    """The measured, estimated and true states side by side; errors in millimetres (a count is
+    22.75 um: on axes in metres it reads as 0)."""
+    out = []
+    if result.y_measured is not None:
+        out.append(
+            Series(
+                "/sensing/position_error",
+                [
+                    "y1 measured - true [mm]",
+                    "y1 estimated - true [mm]",
+                    "y2 measured - true [mm]",
+                    "y2 estimated - true [mm]",
+                ],
+                None,
+                lambda r, s: (
+                    1e3 * (r.y_measured[s, 0] - r.x[s, 0]),
+                    1e3 * (r.x_estimated[s, 0] - r.x[s, 0]),
+                    1e3 * (r.y_measured[s, 1] - r.x[s, 2]),
+                    1e3 * (r.x_estimated[s, 2] - r.x[s, 2]),
+                ),
+            )
+        )
+    out.append(
+        Series(
+            "/sensing/velocity",
+            ["y1' true [m/s]", "y1' estimated [m/s]", "y2' true [m/s]", "y2' estimated [m/s]"],
+            None,
+            lambda r, s: (r.x[s, 1], r.x_estimated[s, 1], r.x[s, 3], r.x_estimated[s, 3]),
+        )
+    )
+    out.append(
+        Series(
+            "/sensing/velocity_error",
+            ["y1' estimated - true [mm/s]", "y2' estimated - true [mm/s]"],
+            None,
+            lambda r, s: (1e3 * (r.x_estimated[s, 1] - r.x[s, 1]), 1e3 * (r.x_estimated[s, 3] - r.x[s, 3])),
+        )
+    )
+    return out
+
+
 def series(result: SimulationResult, lyapunov: tuple[float, float] | None) -> list[Series]:
     """Every time-series entity of `result`'s recording, in the order they are written."""
 
@@ -208,6 +250,8 @@ def series(result: SimulationResult, lyapunov: tuple[float, float] | None) -> li
         out.append(
             Series("/control/parts", ["ua (model compensation) [V]", "us (robust) [V]"], None, signals("ua", "us"))
         )
+    if result.x_estimated is not None:  # a measurement stage stood before the controller
+        out += sensing_series(result)
     theta_cols = [n for n in names if n.startswith("theta_hat_")]
     if theta_cols:
         labels = [n.removeprefix("theta_hat_") for n in theta_cols]

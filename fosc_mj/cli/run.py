@@ -146,9 +146,11 @@ def execute(args: argparse.Namespace) -> int:
         if streams:
             from fosc_mj.study.runner import theta_reference
 
-            for stream in streams:
-                stream.finish(run.result, run.provenance(), theta_reference(scenario))
-            _stop_web_viewer(streams, keep=args.keep_viewer, quiet=args.quiet or args.json)
+            try:
+                for stream in streams:
+                    stream.finish(run.result, run.provenance(), theta_reference(scenario))
+            finally:  # a failed write must not leave a viewer serving that nobody asked to keep
+                _stop_web_viewer(streams, keep=args.keep_viewer, quiet=args.quiet or args.json)
         if args.metrics:
             metrics.write_json(run.metrics, args.metrics)
         if args.plot:

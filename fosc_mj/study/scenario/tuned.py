@@ -1,4 +1,4 @@
-"""Tuned gains and bounds the presets use (README "Tuning", "Wie-Bernstein")."""
+"""Tuned gains and bounds the presets use (docs/tuning.md, docs/results.md "Wie-Bernstein")."""
 
 from __future__ import annotations
 
@@ -24,8 +24,8 @@ def _tanh_robust(h2: float, h3: float, h4: float, small_signal_gain: float, w3: 
     )
 
 
-# The project's ARC (README "Departures from the paper"): weighted V4, bounded tanh robust terms,
-# desired compensation. Tuned on the engine plant, soft and hard stiction alike (README "Tuning").
+# The project's ARC (docs/controllers.md, departures from the paper): weighted V4, bounded tanh robust terms,
+# desired compensation. Tuned on the engine plant, soft and hard stiction alike (docs/tuning.md).
 PROJECT_ARC = ArcGains(
     k1=35.0,
     k2=40.0,
@@ -49,7 +49,7 @@ PAPER_ARC = ArcGains(
 # Wie & Bernstein's benchmark (the paper's reference [1]) on the same MJCF: m1 = m2 = k = 1, a bare
 # force actuator (a1 = 1 N/V, no back-EMF), |u| <= 1, no friction nor damping; a unit impulse on the
 # free mass at t = 0 (y1'(0) = 1 m/s); settle within 0.1 m in about 15 s, for k in [0.5, 2] while the
-# controllers assume k = 1. Gains chosen by a small grid over the three k (README "Wie-Bernstein").
+# controllers assume k = 1. Gains chosen by a small grid over the three k (docs/results.md).
 WIE_BERNSTEIN_PLANT = PlantParams(
     mass_cart1_kg=1.0,
     mass_cart2_kg=1.0,
