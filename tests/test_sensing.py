@@ -228,3 +228,27 @@ def test_the_compiled_loop_runs_every_sensor_and_estimator_bit_for_bit_like_pyth
     assert np.abs(compiled.x_estimated - compiled.x).max() > 0
     if kwargs.get("noise_std_m_cart1"):
         assert len(np.unique(np.round(np.diff(compiled.y_measured[:, 0]) / RES, 6))) > 10  # noise, not counts
+
+
+def test_the_recording_carries_measured_estimated_and_true_states(tmp_path):
+    from fosc_mj.study.runner import run_scenario
+    from fosc_mj.study.scenario import SCENARIOS
+    from fosc_mj.viz import readback
+
+    run = run_scenario(SCENARIOS["testbed"].replace(duration_s=1.5))
+    path = run.save_recording(tmp_path / "testbed.rrd")
+    entities = ["/sensing/position_error", "/sensing/velocity", "/sensing/velocity_error"]
+    back = readback.read(path, entities)
+    r = run.result
+    t, err = back.series["/sensing/position_error"]
+    assert err.shape == (r.samples, 4) and np.allclose(t, r.t_s, rtol=0, atol=1e-9)  # time kept in ns
+    np.testing.assert_allclose(err[:, 0], 1e3 * (r.y_measured[:, 0] - r.x[:, 0]), rtol=0, atol=1e-12)
+    np.testing.assert_allclose(err[:, 3], 1e3 * (r.x_estimated[:, 2] - r.x[:, 2]), rtol=0, atol=1e-12)
+    assert np.abs(err[:, 0]).max() <= 0.5 * RES * 1e3 * (1 + 1e-9)  # within half a count, in mm
+    _, v = back.series["/sensing/velocity"]
+    np.testing.assert_array_equal(v[:, 0], r.x[:, 1])
+    np.testing.assert_array_equal(v[:, 1], r.x_estimated[:, 1])
+    _, ve = back.series["/sensing/velocity_error"]
+    np.testing.assert_allclose(ve[:, 1], 1e3 * (r.x_estimated[:, 3] - r.x[:, 3]), rtol=0, atol=1e-12)
+    exact = run_scenario(SCENARIOS["paper"].replace(duration_s=0.2)).save_recording(tmp_path / "paper.rrd")
+    assert not any(e.startswith("/sensing") for e in readback.read(exact).series)
