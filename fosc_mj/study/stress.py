@@ -370,8 +370,8 @@ def _ray_map(jobs: list[tuple], address: str | None, workers: int):
             raise ConfigError(f"cannot join the Ray cluster at {address or 'local'}: {first}; nothing ran") from None
         if started:
             stack.callback(ray.shutdown)
-            if local:
-                _require_loopback(ray)
+        if local:  # a cluster this process had already joined is held to the same rule
+            _require_loopback(ray)
         remote = ray.remote(num_cpus=1)(_one)
         refs = [remote.remote(job) for job in jobs]
         for ref in refs:
