@@ -124,7 +124,7 @@ class LiveStream:
 
     def _open(self, result: SimulationResult) -> rr.RecordingStream:
         rec = rr.RecordingStream("fosc_mj", send_properties=True)
-        bp = blueprint(result.signal_names)
+        bp = blueprint(result.signal_names, sensing=result.x_estimated is not None)
         if self.sink.save_path:
             self._tmp = outputs.temporary(Path(self.sink.save_path))
             rec.save(self._tmp, default_blueprint=bp)
