@@ -133,3 +133,15 @@ def test_a_library_swapped_after_its_build_is_never_loaded(tmp_path, fresh_cache
     fresh_caches.setattr(cache, "store", store_then_swap)
     _run_arc()
     assert not marker.exists()
+
+
+def test_a_verified_library_that_cannot_load_is_rebuilt(tmp_path, fresh_caches):
+    """A cached entry whose digest holds but whose bytes are no library for this machine (another
+    architecture, a foreign format) is rebuilt, and the run still gets the compiled loop."""
+    folder = tmp_path / "cache"
+    fresh_caches.setenv("FOSC_MJ_CACHE", str(folder))
+    _, library = _names()
+    not_loadable = b"\x7fELF" + bytes(60) + b"another machine's code"
+    cache.store(library, not_loadable)
+    _run_arc()
+    assert cache.fetch(library) not in (None, not_loadable)  # healed on disk
