@@ -263,3 +263,17 @@ def test_keep_viewer_needs_serve_web():
     assert (
         result.stderr.strip() == "fosc-mj: error: --keep-viewer without --serve-web; allowed: --serve-web --keep-viewer"
     )
+
+
+def test_a_web_viewer_never_streams_into_a_port_someone_else_holds():
+    from fosc_mj.errors import ConfigError
+
+    grpc_port, web_port = free_port(), free_port()
+    squatter = socket.socket()
+    squatter.bind(("127.0.0.1", grpc_port))
+    squatter.listen()
+    try:
+        with pytest.raises(ConfigError, match=f"something already listens on 127.0.0.1:{grpc_port}"):
+            LiveStream(LiveSink(serve_web=True, grpc_port=grpc_port, web_port=web_port))
+    finally:
+        squatter.close()

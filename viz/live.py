@@ -225,19 +225,26 @@ def _start(
 ) -> subprocess.Popen:
     """Start `cmd` in its own session (it may outlive this run), wait until it listens on `port`,
     then `survive_s` more (a native viewer listens before it opens its window, which may fail)."""
+    if _listening(_host(bind), port):  # someone else's server would take the stream: never send it there
+        raise ConfigError(f"{what} cannot start: something already listens on {bind}:{port}; allowed: {allowed}")
     log = tempfile.TemporaryFile()
     process = subprocess.Popen(
         cmd, stdout=subprocess.DEVNULL, stderr=log, start_new_session=True, env=dict(os.environ, RERUN_ANALYTICS="0")
     )
-    deadline = time.monotonic() + START_TIMEOUT_S
-    while process.poll() is None and not _listening(_host(bind), port):
-        if time.monotonic() > deadline:
-            stop(process)
-            break
-        time.sleep(0.05)
-    settled = time.monotonic() + survive_s
-    while process.poll() is None and time.monotonic() < settled:
-        time.sleep(0.05)
+    try:
+        deadline = time.monotonic() + START_TIMEOUT_S
+        while process.poll() is None and not _listening(_host(bind), port):
+            if time.monotonic() > deadline:
+                stop(process)
+                break
+            time.sleep(0.05)
+        settled = time.monotonic() + survive_s
+        while process.poll() is None and time.monotonic() < settled:
+            time.sleep(0.05)
+    except BaseException:  # interrupted while it starts: it must not outlive the run
+        stop(process)
+        log.close()
+        raise
     if process.poll() is not None:
         log.seek(0)
         said = [line for line in log.read().decode(errors="replace").splitlines() if line.strip()]
@@ -259,8 +266,8 @@ def _start_web_viewer(sink: LiveSink) -> subprocess.Popen:
     host = _host(sink.bind)
     url = f"rerun+http://{host}:{sink.grpc_port}/proxy"
     print(
-        f"web viewer: http://{host}:{sink.web_port}/?url={url} (PID {process.pid}; it keeps serving after the run: "
-        f"stop it with `kill {process.pid}`)",
+        f"web viewer: http://{host}:{sink.web_port}/?url={url} (PID {process.pid}; "
+        f"it stops with the run unless --keep-viewer, or stop it with `kill {process.pid}`)",
         file=sys.stderr,
     )
     return process

@@ -1,8 +1,8 @@
 """Write a run's buffers into a self-describing Rerun recording (.rrd): signals, 3D scene,
 blueprint and provenance. Reads the simulation buffers only; never steers a simulation.
 
-Every time series goes out through `send_columns` (one call per entity for the whole run), so
-recording costs a fraction of a millisecond per second of simulated time; see README "Recording".
+Every time series goes out through `send_columns` (one call per entity per chunk of CHUNK_ROWS rows), so
+recording costs a fraction of a millisecond per second of simulated time; see docs/recording.md.
 A whole-run file is written under a temporary name in its folder and moved into place at the end
 (fosc_mj.outputs.atomic): a reader never sees half of one.
 """
