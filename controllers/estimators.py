@@ -20,8 +20,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.linalg
-import scipy.signal
 
 from .formulas import backward_difference, kalman_correct, kalman_row, lowpass4, sign_friction
 
@@ -32,6 +30,7 @@ STATES = 6  # the Kalman filter's state, padded with zeros where friction is a s
 
 def butterworth(order: int, cutoff_hz: float, period_s: float) -> tuple[tuple[float, ...], tuple[float, ...]]:
     """(b, a) of the digital Butterworth low-pass (a[0] = 1); order 0: the identity (b = a = (1,))."""
+    import scipy.signal  # imported here: scipy costs a run ~1 s to import, and exact sensing needs none of it
     if order == 0:
         return (1.0,), (1.0,)
     b, a = scipy.signal.butter(order, cutoff_hz, btype="low", fs=1.0 / period_s)
@@ -117,6 +116,7 @@ class NominalModel:
 
 def discretise(a: np.ndarray, b: np.ndarray, period_s: float) -> tuple[np.ndarray, np.ndarray]:
     """Zero-order-hold (Ad, Bd) of x' = a x + b u over `period_s` (one matrix exponential)."""
+    import scipy.linalg  # imported here: scipy costs a run ~1 s to import, and exact sensing needs none of it
     n, m = a.shape[0], b.shape[1]
     block = np.zeros((n + m, n + m))
     block[:n, :n], block[:n, n:] = a, b
@@ -127,6 +127,7 @@ def discretise(a: np.ndarray, b: np.ndarray, period_s: float) -> tuple[np.ndarra
 def steady_state_gain(a: np.ndarray, c: np.ndarray, q: np.ndarray, r: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(L, P): the steady-state Kalman (measurement-update) gain and the prior covariance P that
     solves P = A P A' - A P C' (C P C' + R)^-1 C P A' + Q (scipy.linalg.solve_discrete_are)."""
+    import scipy.linalg  # imported here: scipy costs a run ~1 s to import, and exact sensing needs none of it
     p = scipy.linalg.solve_discrete_are(a.T, c.T, q, r)
     s = c @ p @ c.T + r
     gain = np.linalg.solve(s.T, (p @ c.T).T).T
