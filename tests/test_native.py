@@ -219,8 +219,9 @@ def test_an_unwritable_cache_still_gets_a_native_loop(monkeypatch, tmp_path):
         native.build.cache_clear()
 
 
-def test_a_warm_run_never_imports_sympy():
-    """sympy only derives and prints kernels; with the caches warm it costs a cold run 0.2 s for nothing."""
+def test_a_warm_run_never_imports_sympy_nor_scipy_signal():
+    """sympy only derives and prints kernels, scipy.signal only designs sensing filters; with the
+    caches warm and exact sensing either would cost a cold run time for nothing (scipy.signal ~3 s)."""
     import subprocess
     import sys
 
@@ -231,12 +232,13 @@ def test_a_warm_run_never_imports_sympy():
         "from fosc_mj.study.runner import run_scenario\n"
         "from fosc_mj.study.scenario import SCENARIOS\n"
         "run = run_scenario(SCENARIOS['paper'].replace(duration_s=0.05))\n"
-        "print(run.result.extras['controller_path'], 'sympy' in sys.modules)\n"
+        "print(run.result.extras['controller_path'], 'sympy' in sys.modules, 'scipy.signal' in sys.modules)\n"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
-    path, imported = out.stdout.split()
-    assert imported == "False", f"a warm {path} run imported sympy"
+    path, sympy_imported, signal_imported = out.stdout.split()
+    assert sympy_imported == "False", f"a warm {path} run imported sympy"
+    assert signal_imported == "False", f"a warm {path} run imported scipy.signal"
 
 
 def test_the_kernel_fingerprint_follows_the_sympy_version(monkeypatch):
