@@ -304,6 +304,15 @@ def _local_ray_environment() -> dict[str, str | None]:
     return {_LOOPBACK_ENV: "0", "RAY_AUTH_MODE": "token", "RAY_AUTH_TOKEN": _TOKEN[0], "RAY_AUTH_TOKEN_PATH": None}
 
 
+def _set_environment(values: dict[str, str | None]) -> None:
+    """Set each variable to its value; None removes it."""
+    for key, value in values.items():
+        if value is None:
+            os.environ.pop(key, None)
+        else:
+            os.environ[key] = value
+
+
 @contextlib.contextmanager
 def _local_ray():
     """The environment a local cluster starts in (see above), put back as it was afterwards."""
@@ -311,21 +320,13 @@ def _local_ray():
     saved = {k: os.environ.get(k) for k in wanted}
     constants = sys.modules.get("ray._private.ray_constants")  # read at import: set it if Ray is loaded
     saved_flag = getattr(constants, "ENABLE_RAY_CLUSTER", None)
-    for key, value in wanted.items():
-        if value is None:
-            os.environ.pop(key, None)
-        else:
-            os.environ[key] = value
+    _set_environment(wanted)
     if constants is not None:
         constants.ENABLE_RAY_CLUSTER = False
     try:
         yield
     finally:
-        for key, value in saved.items():
-            if value is None:
-                os.environ.pop(key, None)
-            else:
-                os.environ[key] = value
+        _set_environment(saved)
         if constants is not None:
             constants.ENABLE_RAY_CLUSTER = saved_flag
 
