@@ -67,3 +67,33 @@ def test_unwritable_metrics_path_is_a_one_line_error(tmp_path):
     blocker.write_text("x")
     with pytest.raises(ConfigError, match="cannot write metrics"):
         metrics.write_json({}, blocker / "m.json")
+
+
+def _outcome(command, window_s=100.0, diverged=False) -> str:
+    r = synthetic(e=[0.0] * len(command), u=np.clip(command, -6.0, 6.0), u_command=command)
+    r.diverged = diverged
+    return metrics.outcome(r, window_s)
+
+
+def test_outcome_names_a_bang_bang_final_window_a_limit_cycle():
+    bang = [7.0, 7.0, -7.0, -7.0, 7.0, 7.0]  # all saturated, reversing twice
+    assert _outcome(bang) == "limit_cycle"
+    # saturated but on one side only: pinned, not cycling (that is tracking badly, not a cycle)
+    assert _outcome([7.0] * 6) == "tracking"
+    # reversing but saturated in only half the window: not more than half, so tracking
+    assert _outcome([7.0, 1.0, -7.0, 1.0, 7.0, 1.0]) == "tracking"
+    # one reversal is a single swing, not a cycle
+    assert _outcome([7.0, 7.0, 7.0, -7.0, -7.0, -7.0]) == "tracking"
+
+
+def test_outcome_reads_the_final_window_only():
+    early_cycle = [7.0, -7.0, 7.0, -7.0, 0.0, 0.0, 0.0, 0.0]  # period 0.5 s: the last 2 s are calm
+    assert _outcome(early_cycle, window_s=2.0) == "tracking"
+    assert _outcome(early_cycle[::-1], window_s=2.0) == "limit_cycle"
+
+
+def test_outcome_diverged_wins_and_is_in_the_metrics():
+    assert _outcome([0.0, 0.0], diverged=True) == "diverged"
+    r = synthetic(e=[0.0, 1.0], u=[6.0, -6.0], u_command=[9.0, -9.0])
+    m = metrics.compute(r, final_window_s=10.0)
+    assert m["outcome"] in metrics.OUTCOMES and list(m) == list(metrics.METRIC_KEYS)

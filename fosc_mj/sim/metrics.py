@@ -6,6 +6,10 @@ variation c_u = L2[delta u] / L2[u] with delta u(j) = u(j) - u(j-1) (`c_u`). u i
 (saturated) voltage; `saturation_fraction` is the share of samples where the command exceeded it.
 `v_est_rms_cart1_m_per_s`, `v_est_rms_cart2_m_per_s`: L2 of the velocity the controller received
 minus the engine's (the state estimator's error; 0 with exact sensing).
+`outcome` names how the run ended, computed from it by `outcome` below: `diverged` (the run stopped
+on its divergence check), `limit_cycle` (in the final window more than half of the samples are
+saturated and the saturated command changes sign at least `LIMIT_CYCLE_MIN_REVERSALS` times: the
+control bangs between the limits), otherwise `tracking`.
 """
 
 from __future__ import annotations
@@ -32,6 +36,7 @@ METRIC_KEYS = (
     "v_est_rms_cart2_m_per_s",
     "theta_hat_in_bounds",
     "diverged",
+    "outcome",
     "steps",
     "sim_time_s",
     "wall_time_s",
@@ -64,6 +69,26 @@ def theta_hat_in_bounds(result: SimulationResult, lower, upper) -> bool:
         return True
     theta = result.signals[:, cols]
     return bool(np.all(theta >= np.asarray(lower)) and np.all(theta <= np.asarray(upper)))
+
+
+OUTCOMES = ("tracking", "limit_cycle", "diverged")
+LIMIT_CYCLE_MIN_REVERSALS = 2  # a bang-bang cycle reverses at least twice (there and back)
+
+
+def outcome(result: SimulationResult, window_s: float) -> str:
+    """`diverged`, `limit_cycle` or `tracking` (the rule in the module doc), over the samples with
+    t > t_end - window_s (the whole run when it is shorter)."""
+    if result.diverged:
+        return "diverged"
+    if not result.samples:
+        return "tracking"
+    final = result.t_s > result.t_s[-1] - window_s
+    command = result.u_command_v[final]
+    saturated = command[np.abs(command) > result.voltage_limit_v]
+    reversals = int(np.count_nonzero(np.diff(np.sign(saturated))))
+    if 2 * saturated.size > command.size and reversals >= LIMIT_CYCLE_MIN_REVERSALS:
+        return "limit_cycle"
+    return "tracking"
 
 
 def velocity_error_rms(result: SimulationResult, cart: int) -> float:
@@ -108,6 +133,7 @@ def compute(
         "v_est_rms_cart2_m_per_s": velocity_error_rms(result, 2),
         "theta_hat_in_bounds": in_bounds,
         "diverged": bool(result.diverged),
+        "outcome": outcome(result, final_window_s),
         "steps": int(result.steps),
         "sim_time_s": sim_time,
         "wall_time_s": float(result.wall_time_s),

@@ -67,7 +67,7 @@ def markdown(runs: dict[str, Run], *, color: bool = False) -> str:
     spec_s = first.scenario.settling_spec_s if first is not None and first.scenario.settling_spec_s > 0 else None
     window = table[0]["e_final_window_s"] if table else 0.0
     best = {key: min(r[key] for r in table) for key, *_ in COLUMNS if key in RANKED}
-    titles = ["controller"] + [t.replace("e_F", f"e_F({window:g} s)") for _, t, _, _ in COLUMNS]
+    titles = ["controller"] + [t.replace("e_F", f"e_F({window:g} s)") for _, t, _, _ in COLUMNS] + ["outcome"]
     settling = spec_s is not None and all("settling_time_s" in r for r in table)
     if settling:
         titles += ["settle s", f"<= {spec_s:g} s"]
@@ -79,6 +79,7 @@ def markdown(runs: dict[str, Run], *, color: bool = False) -> str:
             if color and key in best and r[key] == best[key]:
                 text = f"\033[1;32m{text}\033[0m"
             cells.append(text)
+        cells.append(r["outcome"])
         if settling:
             ts = r["settling_time_s"]
             cells += ["never" if ts != ts else f"{ts:.2f}", "yes" if meets_spec(r, spec_s) else "no"]

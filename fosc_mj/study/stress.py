@@ -43,7 +43,7 @@ from fosc_mj.errors import ConfigError, FoscError, unknown_name
 from fosc_mj.plant.effects import EFFECTS
 from fosc_mj.plant.model import INTEGRATORS, EngineOptions
 from fosc_mj.plant.params import PlantParams
-from fosc_mj.sim.metrics import METRIC_KEYS
+from fosc_mj.sim.metrics import METRIC_KEYS, OUTCOMES
 from fosc_mj.study.assignments import parse_assignment
 from fosc_mj.study.scenario import Scenario
 
@@ -61,6 +61,8 @@ BACKENDS = ("process", "ray")
 TABLE_FORMATS = ("csv", "parquet")
 BOOL_METRICS = ("theta_hat_in_bounds", "diverged")
 INT_METRICS = ("steps",)
+TEXT_METRICS = ("outcome",)  # one of OUTCOMES
+FAILED_METRICS = {"diverged": True, "outcome": "diverged"}  # a run that raised: counted as the worst
 
 # Bounds on what a command line or a resumed table may ask for, checked before any run:
 MAX_RUNS = 100_000  # points x controllers: a day of 1 s runs on a 1-core machine... times a cluster
@@ -185,8 +187,8 @@ def scenario_at(base: Scenario, point: dict) -> Scenario:
 @dataclass(frozen=True)
 class Row:
     """One run of a sweep, typed: what ran (`run`, the index of its point; `controller`; `point`,
-    axis label -> value) and what came out (`metrics`, METRIC_KEYS -> value, only `diverged` for
-    a run that raised; `error`, what broke, "" for a run that finished). `write_table` turns rows
+    axis label -> value) and what came out (`metrics`, METRIC_KEYS -> value, only `diverged` and
+    `outcome` for a run that raised; `error`, what broke, "" for a run that finished). `write_table` turns rows
     into the table's text; `row[column]` reads one column's value."""
 
     run: int
@@ -236,9 +238,9 @@ def _one(job: tuple) -> Row:
         metrics = {k: run.metrics[k] for k in METRIC_KEYS if k in run.metrics}
         return Row(index, controller, dict(point), "", metrics)
     except FoscError as exc:
-        return Row(index, controller, dict(point), str(exc), {"diverged": True})
+        return Row(index, controller, dict(point), str(exc), dict(FAILED_METRICS))
     except Exception as exc:  # a sweep records what broke and goes on
-        return Row(index, controller, dict(point), f"{type(exc).__name__}: {exc}", {"diverged": True})
+        return Row(index, controller, dict(point), f"{type(exc).__name__}: {exc}", dict(FAILED_METRICS))
 
 
 def sweep(
@@ -588,12 +590,19 @@ def _row_of(record: dict, number: int, path: Path, points: list[dict], controlle
                 if text not in ("True", "False"):
                     raise ValueError(text)
                 metrics[key] = text == "True"
+            elif key in TEXT_METRICS:
+                if text not in OUTCOMES:
+                    raise ValueError(text)
+                metrics[key] = text
             elif key in INT_METRICS:
                 metrics[key] = int(text)
             else:
                 metrics[key] = float(text)
         except ValueError:
-            kind = "True or False" if key in BOOL_METRICS else "a number"
+            if key in BOOL_METRICS:
+                kind = "True or False"
+            else:
+                kind = f"one of {', '.join(OUTCOMES)}" if key in TEXT_METRICS else "a number"
             raise ConfigError(f"--resume: {where}: {key} = {text[:40]!r} is invalid; allowed: {kind}") from None
     return Row(run, controller, dict(points[run]), record["error"], metrics)
 
