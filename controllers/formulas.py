@@ -57,29 +57,43 @@ def flat_feedforward(
     return xd1, xd2, xd3, xd4, u_ff
 
 
+def integral_step(
+    integral: float, rate: float, u_rate: float, u: float, period_s: float, limit_v: float, anti_windup: int
+) -> float:
+    """One period of a linear law's integrator, integral_dot = rate, by forward Euler. Conditional
+    integration (anti_windup = 1): the step is skipped while the unsaturated command u lies beyond
+    +-limit_v and the integral term would push it further out (u_rate, its rate of change in V/s,
+    has u's sign); anti_windup = 0: the plain integrator."""
+    winding = (u > limit_v and u_rate > 0.0) or (u < -limit_v and u_rate < 0.0)
+    return integral if anti_windup != 0 and winding else integral + period_s * rate
+
+
 def pid_sample(
     m1: float, m2: float, k: float, a1: float, a2: float, b1: float, b2: float,
-    kp: float, ki: float, kd: float, integral: float, period_s: float,
+    kp: float, ki: float, kd: float, integral: float, period_s: float, limit_v: float, anti_windup: int,
     r0: float, r1: float, r2: float, r3: float, r4: float, x1: float, x2: float,
 ) -> tuple[float, float, float, float, float]:  # fmt: skip
     """PID on y1 plus the flatness feed-forward: u = u_ff + kp e + ki int(e) + kd de/dt, e = y_d - y1.
-    Returns u, the integral one period on, then the signals (e, e_integral, u_ff) at this sample."""
+    Returns u, the integral one period on, then the signals (e, e_integral, u_ff) at this sample.
+    anti_windup = 1: conditional integration (`integral_step`) against the limit limit_v (V)."""
     xd1, xd2, xd3, xd4, u_ff = flat_feedforward(m1, m2, k, a1, a2, b1, b2, r0, r1, r2, r3, r4)
     e = r0 - x1
     e_dot = r1 - x2
     u = u_ff + kp * e + ki * integral + kd * e_dot
     e_integral = integral
-    integral_next = integral + period_s * e
+    integral_next = integral_step(integral, e, ki * e, u, period_s, limit_v, anti_windup)
     return u, integral_next, e, e_integral, u_ff
 
 
 def lqr_sample(
     m1: float, m2: float, k: float, a1: float, a2: float, b1: float, b2: float,
     K1: float, K2: float, K3: float, K4: float, K5: float, integral: float, period_s: float,
+    limit_v: float, anti_windup: int,
     r0: float, r1: float, r2: float, r3: float, r4: float, x1: float, x2: float, x3: float, x4: float,
 ) -> tuple[float, float, float, float, float]:  # fmt: skip
     """LQR with integral action about the flat desired state: u = u_ff - K (x - x_d, int(y1 - y_d)).
-    Returns u, the integral one period on, then the signals (z1, e_integral, u_ff) at this sample."""
+    Returns u, the integral one period on, then the signals (z1, e_integral, u_ff) at this sample.
+    anti_windup = 1: conditional integration (`integral_step`) against the limit limit_v (V)."""
     xd1, xd2, xd3, xd4, u_ff = flat_feedforward(m1, m2, k, a1, a2, b1, b2, r0, r1, r2, r3, r4)
     z1 = x1 - xd1
     e2 = x2 - xd2
@@ -87,7 +101,7 @@ def lqr_sample(
     e4 = x4 - xd4
     u = u_ff - (K1 * z1 + K2 * e2 + K3 * e3 + K4 * e4 + K5 * integral)
     e_integral = integral
-    integral_next = integral + period_s * z1
+    integral_next = integral_step(integral, z1, -K5 * z1, u, period_s, limit_v, anti_windup)
     return u, integral_next, z1, e_integral, u_ff
 
 
@@ -207,6 +221,7 @@ FORMULAS = (
     proj_component,
     projected_component,
     flat_feedforward,
+    integral_step,
     pid_sample,
     lqr_sample,
     arc_kernel_x4,

@@ -3,6 +3,14 @@
 Both add the flatness feed-forward of the frictionless design model (`feedforward`) and know the
 nominal viscous damping; neither compensates friction. Gains are tuned as stated in the README.
 The laws themselves are `formulas.pid_sample` and `formulas.lqr_sample` (the compiled loop's too).
+
+Anti-windup is conditional integration (`formulas.integral_step`), on by default: while the
+command lies beyond the design model's voltage limit, the integrator does not move in the
+direction that pushes it further out. Conditional integration rather than back-calculation
+because it adds no time constant to tune (a comparison under an equal tuning budget keeps the
+same search space as without it) and reads the same for PID (integral term +ki int e) and LQR-I
+(-K5 int z1, K5 computed by the Riccati equation, of either sign). `anti_windup = false` gives
+the plain integrator, the law bit for bit as it was without the option.
 """
 
 from __future__ import annotations
@@ -20,16 +28,19 @@ from .formulas import lqr_sample, pid_sample
 
 @dataclass(frozen=True)
 class PidGains:
-    """u = u_ff + kp e + ki int(e) + kd de/dt with e = y_d - y1 (V/m, V/(m s), V s/m)."""
+    """u = u_ff + kp e + ki int(e) + kd de/dt with e = y_d - y1 (V/m, V/(m s), V s/m);
+    anti_windup: conditional integration against the design model's voltage limit."""
 
     kp_v_per_m: float = 100.0
     ki_v_per_m_s: float = 200.0
     kd_v_s_per_m: float = 20.0
+    anti_windup: bool = True
 
     def __post_init__(self) -> None:
         for name in ("kp_v_per_m", "ki_v_per_m_s", "kd_v_s_per_m"):
             value = getattr(self, name)
             require(np.isfinite(value) and value > 0, f"pid.{name}", value, "a finite number > 0")
+        require(isinstance(self.anti_windup, bool), "pid.anti_windup", self.anti_windup, "true or false")
 
 
 @dataclass
@@ -51,18 +62,21 @@ class PidController:
     def sample(self, t: float, x: State, ref: Reference, period_s: float) -> tuple[float, tuple[float, ...]]:
         g = self.gains
         gains = (g.kp_v_per_m, g.ki_v_per_m_s, g.kd_v_s_per_m)
-        out = pid_sample(*self._ff.constants, *gains, self.integral, period_s, *ref, x[0], x[1])
+        windup = (self.model.voltage_limit_v, int(g.anti_windup))
+        out = pid_sample(*self._ff.constants, *gains, self.integral, period_s, *windup, *ref, x[0], x[1])
         self.integral = out[1]
         return out[0], out[2:]  # u, then (e, e_integral, u_ff) as signal_names
 
 
 @dataclass(frozen=True)
 class LqrWeights:
-    """Discrete LQR on (x - x_d, int(y1 - y_d)): diagonal state weights (SI units^-2) and R (1/V^2)."""
+    """Discrete LQR on (x - x_d, int(y1 - y_d)): diagonal state weights (SI units^-2) and R (1/V^2);
+    anti_windup: conditional integration against the design model's voltage limit."""
 
     q_state: tuple[float, float, float, float] = (1e6, 1e3, 1e5, 1e2)
     q_integral: float = 1e11
     r: float = 1.0
+    anti_windup: bool = True
 
     def __post_init__(self) -> None:
         require(
@@ -73,6 +87,7 @@ class LqrWeights:
         )
         require(np.isfinite(self.q_integral) and self.q_integral > 0, "lqr.q_integral", self.q_integral, "> 0")
         require(np.isfinite(self.r) and self.r > 0, "lqr.r", self.r, "a finite number > 0")
+        require(isinstance(self.anti_windup, bool), "lqr.anti_windup", self.anti_windup, "true or false")
 
 
 def lqr_gain(model: DesignModel, b1: float, b2: float, weights: LqrWeights, period_s: float) -> np.ndarray:
@@ -118,6 +133,7 @@ class LqrController:
         self.integral = 0.0
 
     def sample(self, t: float, x: State, ref: Reference, period_s: float) -> tuple[float, tuple[float, ...]]:
-        out = lqr_sample(*self._ff.constants, *self.gain, self.integral, period_s, *ref, *x)
+        windup = (self.model.voltage_limit_v, int(self.weights.anti_windup))
+        out = lqr_sample(*self._ff.constants, *self.gain, self.integral, period_s, *windup, *ref, *x)
         self.integral = out[1]
         return out[0], out[2:]  # u, then (z1, e_integral, u_ff) as signal_names

@@ -71,6 +71,8 @@ CONTROLLERS = {
     "arc_rigorous": lambda s: ArcController(gains=ArcGains(robust="rigorous")),
     "pid": lambda s: build_controller(s, "pid"),
     "lqr": lambda s: build_controller(s, "lqr"),
+    "pid_no_anti_windup": lambda s: build_controller(apply_settings(s, ["pid.anti_windup=false"]), "pid"),
+    "lqr_no_anti_windup": lambda s: build_controller(apply_settings(s, ["lqr.anti_windup=false"]), "lqr"),
 }
 
 
@@ -126,8 +128,17 @@ def test_engine_variants_sample_once_per_period_on_both_paths(settings, monkeypa
         assert np.max(np.abs(compiled.u_v)) == 4.0
 
 
+@pytest.mark.parametrize("anti_windup", ["true", "false"])
+def test_a_saturating_lqr_run_is_the_same_on_both_paths_with_and_without_anti_windup(anti_windup, monkeypatch):
+    scenario = apply_settings(SCENARIOS["sinusoid"], [f"lqr.anti_windup={anti_windup}", "duration_s=8.0"])
+    python, compiled = both_paths(scenario, "lqr", monkeypatch)
+    assert np.mean(np.abs(compiled.u_command_v) > 6.0) > 0.2  # the integrator's branch is exercised
+    assert_same_run(python, compiled)
+
+
 def test_a_diverging_run_stops_at_the_same_sample_with_the_same_reason(monkeypatch):
-    python, compiled = both_paths(SCENARIOS["sinusoid"], "lqr", monkeypatch)  # LQR-I limit-cycles out
+    scenario = apply_settings(SCENARIOS["sinusoid"], ["lqr.anti_windup=false"])  # the plain integrator
+    python, compiled = both_paths(scenario, "lqr", monkeypatch)  # LQR-I limit-cycles out
     assert compiled.diverged and "state left its sane range" in compiled.stop_reason
     assert_same_run(python, compiled)
 

@@ -75,6 +75,8 @@ _LINEAR_CONTEXT = {
     **{f"K{i + 1}": ("gain", i) for i in range(5)},
     "integral": ("integral", None),
     "period_s": ("period_s", None),
+    "limit_v": ("design_limit_v", None),
+    "anti_windup": ("anti_windup", None),
 }
 _ARC_RESULTS = {"xi_next": ("xi", None), **{f"th_next{i + 1}": ("theta", i) for i in range(6)}}
 _LINEAR_RESULTS = {"integral_next": ("integral", None)}
@@ -459,11 +461,13 @@ def configure(ctx: Context, controller: object, period_s: float) -> None:
         if isinstance(controller, PidController):
             ctx.kind = int(Kind.PID)
             g = controller.gains
-            values.update(kp=g.kp_v_per_m, ki=g.ki_v_per_m_s, kd=g.kd_v_s_per_m)
+            values.update(kp=g.kp_v_per_m, ki=g.ki_v_per_m_s, kd=g.kd_v_s_per_m, anti_windup=int(g.anti_windup))
         else:
             ctx.kind = int(Kind.LQR)
             values.update((f"K{i + 1}", v) for i, v in enumerate(controller.gain))
-        values.update(integral=controller.integral, period_s=period_s)
+            values.update(anti_windup=int(controller.weights.anti_windup))
+        limit = controller.model.voltage_limit_v
+        values.update(integral=controller.integral, period_s=period_s, limit_v=limit)
         table = _LINEAR_CONTEXT
     for name, value in values.items():
         _set(ctx, table[name], value)

@@ -93,8 +93,9 @@ FIELDS = (
     Field("upper", "double", 6),
     Field("xi", "double", doc="ARC: the anti-windup state (m/s)"),
     Field("integral", "double", doc="PID / LQR: the integrator"),
+    Field("anti_windup", "int64_t", doc="PID / LQR: 1 for conditional integration"),
     Field("aw_rate_per_s", "double"),
-    Field("design_limit_v", "double", doc="ARC: the voltage limit the design assumes"),
+    Field("design_limit_v", "double", doc="the voltage limit the design assumes (ARC; PID / LQR anti-windup)"),
     Field("ff", "double", 7, "m1, m2, k, a1, a2, b1, b2 of the flatness feed-forward"),
     Field("gain", "double", 5, "PID: kp, ki, kd; LQR: K"),
     # the measurement stage (fosc_mj.sim.sensing.SensingStage)
