@@ -3,6 +3,8 @@
 The design model (4) is made exact in the engine: MuJoCo's frictionloss is off and the plant's
 Coulomb friction is Ff S_f(v), applied as a joint force at every integrator stage; only the
 parameters (b, Ff, Delta_n) are unknown. Theorem 1 adds a bounded time-varying Delta-tilde.
+
+`python -m tests.test_theorems` prints the numbers docs/theorems.md quotes.
 """
 
 from __future__ import annotations
@@ -99,3 +101,63 @@ def test_theorem1_v4_stays_under_its_bound_with_rigorous_robust_terms():
     bound = np.exp(-lam * result.t_s) * v4[0] + eps_v / lam * (1 - np.exp(-lam * result.t_s))
     assert v4[0] > 0
     assert np.all(v4 <= bound), float(np.max(v4 - bound))
+
+
+# Theorem 1 where it bites: Omega_theta shrunk to +-1e-3 (SI units) around the truth, theta_hat(0) =
+# theta, so the rigorous h_i are little more than the disturbance bounds delta_i, and the
+# disturbance uses all of its bound. A disturbance of 0.5 N on each cart, eps2 tight: V4 comes within a factor 3 of
+# the bound; twice the assumed delta breaks Assumption 1 and V4 leaves the bound, without diverging.
+BITES_DELTA_N = 0.5  # N, the bound delta_i m_i the controller is told
+BITES_TRANSIENT_S = 0.5  # s: from here on exp(-lambda t) V4(0) < 5e-5 of V4(0) (lambda = 20 /s)
+
+
+def theorem1_ratio(disturbance_n: float, duration_s: float = 1.5) -> tuple[float, bool]:
+    """max over t >= BITES_TRANSIENT_S of V4 / bound on the tight configuration, with a time-varying
+    force of amplitude `disturbance_n` on each cart, and whether the run diverged."""
+    m1, m2, width, period = 1.039, 2.0911, 0.05, 2e-4
+    gains = ArcGains(
+        k1=10, k2=10, k3=10, k4=10, w3=125.0, w4=1.25, gamma=(0.1,) * 6, friction_sign_width_m_per_s=width,
+        robust="rigorous", eps2=0.02, eps3=0.1, eps4=0.1, delta1=BITES_DELTA_N / m1, delta2=BITES_DELTA_N / m2,
+    )  # fmt: skip
+    truth = (2.0, FF, 0.0, 3.0, FF, 0.0)
+    bounds = ThetaBounds(lower=tuple(v - 1e-3 for v in truth), upper=tuple(v + 1e-3 for v in truth), initial=truth)
+
+    def forces(t, x):
+        return (
+            -FF * math.tanh(x[1] / width) - disturbance_n * math.sin(7 * t),
+            -FF * math.tanh(x[3] / width) - disturbance_n * math.cos(5 * t),
+        )
+
+    plant = Plant(
+        engine=EngineOptions(timestep_s=period), coulomb_cart1_n=0.0, coulomb_cart2_n=0.0, voltage_limit_v=1e6
+    )
+    result = Simulation(
+        plant, ArcController(gains=gains, bounds=bounds), PointToPoint(), duration_s=duration_s,
+        control_period_s=period, plant_forces=forces, initial_state=(0.0005, 0.0, 0.0, 0.0),
+    ).run()  # fmt: skip
+    v4, t = result.signal("V4"), result.t_s
+    lam, eps_v = gains.lambda_v, gains.epsilon_v
+    bound = np.exp(-lam * t) * v4[0] + eps_v / lam * (1 - np.exp(-lam * t))
+    late = t >= BITES_TRANSIENT_S
+    assert late.sum() > 1000  # the window holds the run after its transient
+    return float(np.max(v4[late] / bound[late])), result.diverged
+
+
+def test_theorem1_bound_is_nearly_reached_when_the_disturbance_uses_its_bound():
+    ratio, diverged = theorem1_ratio(BITES_DELTA_N)
+    assert not diverged
+    assert 1 / 3 < ratio <= 1.0, ratio  # within a factor 3 of the bound, and under it
+
+
+def test_theorem1_bound_fails_when_the_disturbance_exceeds_the_assumed_delta():
+    """The negative control: the same loop with a disturbance of twice delta (Assumption 1 broken)."""
+    ratio, diverged = theorem1_ratio(2 * BITES_DELTA_N)
+    assert not diverged  # a bounded run: the bound is violated, the loop is not lost
+    assert ratio > 1.2, ratio
+
+
+if __name__ == "__main__":
+    for scale in (1.0, 2.0):
+        ratio, diverged = theorem1_ratio(scale * BITES_DELTA_N)
+        after = f"after {BITES_TRANSIENT_S} s"
+        print(f"disturbance {scale:g} x delta: max V4/bound {after} = {ratio:.3f}, diverged {diverged}")
