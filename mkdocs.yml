@@ -41,6 +41,7 @@ nav:
   - The model:
       - Plant: plant.md
       - Controllers: controllers.md
+      - What the estimates mean: estimates.md
       - Tuning: tuning.md
   - Results:
       - Results: results.md
