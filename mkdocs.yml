@@ -37,6 +37,7 @@ nav:
   - Commands and scenarios: usage.md
   - Tutorial:
       - From install to your first recording: getting-started.md
+      - The teaching demos and what they show: demos.md
       - The demos from Python (notebook): tutorial.ipynb
   - The model:
       - Plant: plant.md

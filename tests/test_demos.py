@@ -1,4 +1,5 @@
-"""Every teaching demo runs headless, writes a recording that verifies (with its notes) and a figure."""
+"""Every teaching demo runs headless, writes a recording that verifies (with its notes), a figure and
+its note as Markdown; each demo's claims are asserted in tests/test_demo_NAME.py."""
 
 from __future__ import annotations
 
@@ -27,6 +28,7 @@ def test_every_demo_runs_headless_and_leaves_a_recording_and_a_figure(name, tmp_
     series = readback.read(output.recording, [f"/{labels[0]}/tracking/error"]).series
     assert series[f"/{labels[0]}/tracking/error"][1].shape == (1000, 1)
     assert matplotlib.image.imread(output.figure).shape[1] == 900
+    assert output.note_file.read_text() == output.note  # its note, as Markdown beside the figure
 
 
 def test_demo_list_and_unknown_demo():
