@@ -67,5 +67,11 @@ def test_with_the_kalman_filter_arc_tracks_within_ten_percent_of_exact_sensing(d
     assert f"within {100 * abs(ratio - 1):.0f} % of exact sensing's" in demo.note
 
 
+def test_the_kalman_filters_voltage_chatters_more_than_with_exact_sensing(demo):
+    step = {n: rms(np.diff(r.result.u_v)) for n, r in demo.runs.items()}
+    assert step["encoder_kalman"] > 2 * step["exact"] and step["encoder_difference"] > 5 * step["encoder_kalman"]
+    assert f"RMS of {step['encoder_kalman']:.3f} V against {step['exact']:.3f} V" in demo.note
+
+
 def test_the_docs_page_quotes_this_note(demo):
     assert_docs_quote(demo, "sensing")

@@ -493,6 +493,7 @@ def _sensing(duration_s, progress) -> Built:
                 "outcome": r.metrics["outcome"],
                 "v1_mm_s": MM * r.metrics["v_est_rms_cart1_m_per_s"],
                 "v2_mm_s": MM * r.metrics["v_est_rms_cart2_m_per_s"],
+                "u_step_rms_v": rms(np.diff(r.result.u_v)),  # sample-to-sample change: chatter
             }
             for label, r in runs.items()
         },
@@ -532,6 +533,9 @@ def _sensing_note(f: dict) -> str:
         f"- With the Kalman filter ARC's RMS z1 is within {f['kalman_rms_pct']:.0f} % of exact sensing's "
         f"({ka['e_rms_mm']:.4f} against {ex['e_rms_mm']:.4f} mm); its e_F is {ka['e_final_mm']:.4f} against "
         f"{ex['e_final_mm']:.4f} mm, its RMS voltage {ka['u_rms_v']:.2f} V; outcome '{ka['outcome']}'.\n"
+        f"- The Kalman filter's voltage chatters more: its sample-to-sample change has an RMS of "
+        f"{ka['u_step_rms_v']:.3f} V against {ex['u_step_rms_v']:.3f} V with exact sensing "
+        f"({di['u_step_rms_v']:.2f} V on the difference).\n"
     )
 
 
