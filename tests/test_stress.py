@@ -6,6 +6,7 @@ from __future__ import annotations
 import contextlib
 import csv
 import dataclasses
+import re
 import subprocess
 import sys
 import time
@@ -14,6 +15,7 @@ import pytest
 
 from fosc_mj.errors import ConfigError
 from fosc_mj.study import stress
+from fosc_mj.study.runner import run_scenario
 from fosc_mj.study.scenario import SCENARIOS
 
 BASE = SCENARIOS["paper"].replace(duration_s=0.5)
@@ -269,3 +271,66 @@ def test_engine_and_control_period_axes_reach_the_scenario():
 def test_bad_engine_axes_are_one_line_errors(text, message):
     with pytest.raises(ConfigError, match=message.replace("[", r"\[")):
         stress.parse_axis(text)
+
+
+def test_a_sensing_axis_sweep_gives_the_single_runs_of_the_same_settings():
+    testbed = SCENARIOS["testbed"].replace(duration_s=2.0)
+    axis = stress.parse_axis("sensing.resolution_m=11e-6,91e-6")
+    rows = stress.sweep(testbed, [axis], ("arc",), samples=1, seed=0, workers=1)
+    assert [r.point["sensing.resolution_m"] for r in rows] == [11e-6, 91e-6] and not any(r.error for r in rows)
+    for row in rows:
+        res = row.point["sensing.resolution_m"]
+        sensing = dataclasses.replace(testbed.sensing, counts_per_m_cart1=1 / res, counts_per_m_cart2=1 / res)
+        single = run_scenario(testbed.replace(sensing=sensing), "arc").metrics
+        assert {k: v for k, v in row.metrics.items() if k != "wall_time_s"} == {
+            k: single[k] for k in row.metrics if k != "wall_time_s"
+        }
+    # a coarser count reaches the estimate: its velocity error grows, and so does the tracking error
+    coarse, fine = rows[1].metrics, rows[0].metrics
+    assert coarse["v_est_rms_cart1_m_per_s"] > fine["v_est_rms_cart1_m_per_s"]
+    assert coarse["e_rms_m"] != fine["e_rms_m"]
+
+
+def test_sensing_axes_set_both_carts_round_integers_and_take_names():
+    testbed = SCENARIOS["testbed"]
+    s = stress.scenario_at(testbed, {"sensing.counts_per_m": 2e4, "sensing.delay_periods_cart2": 1.6})
+    assert (s.sensing.counts_per_m_cart1, s.sensing.counts_per_m_cart2) == (2e4, 2e4)
+    assert (s.sensing.delay_periods_cart1, s.sensing.delay_periods_cart2) == (0, 2)
+    names = stress.parse_axis("sensing.estimator=difference,kalman")
+    assert names.values == ("difference", "kalman")
+    assert stress.scenario_at(testbed, {"sensing.estimator": "difference"}).sensing.estimator == "difference"
+    assert testbed.sensing.estimator == "kalman"  # the base scenario is left as it was
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        ("sensing.resolution=1e-5:2e-5", "unknown sensing setting 'resolution' (did you mean 'resolution_m'?)"),
+        ("sensing.resolution_m=1e-5:1", "1 is outside the allowed [1e-09, 0.01]"),
+        ("sensing.noise_std_m_cart1=-1e-6,1e-6", "-1e-06 is outside the allowed [0, 0.001]"),
+        ("sensing.estimator=kalmn", "unknown sensing.estimator 'kalmn' (did you mean 'kalman'?)"),
+    ],
+)
+def test_bad_sensing_axes_are_one_line_errors(text, message):
+    with pytest.raises(ConfigError, match=re.escape(message)):
+        stress.parse_axis(text)
+
+
+@pytest.mark.parametrize(
+    ("scenario", "text", "message"),
+    [
+        ("paper", "sensing.resolution_m=1e-5,2e-5", "changes nothing on scenario paper (its sensing.sensor_cart1"),
+        ("testbed", "sensing.cutoff_hz=10,20", "changes nothing on scenario testbed (its sensing.estimator"),
+    ],
+)
+def test_a_sensing_axis_that_changes_nothing_is_refused_before_any_run(tmp_path, scenario, text, message):
+    result = fosc("stress", scenario, "--effect", text, "--controllers", "arc", cwd=tmp_path)
+    assert result.returncode == 2 and message in result.stderr, result.stderr
+    assert len(result.stderr.strip().splitlines()) == 1 and not (tmp_path / "stress_results.csv").exists()
+
+
+def test_a_sensing_value_the_scenario_refuses_is_one_line_before_any_run(tmp_path):
+    args = ("stress", "testbed", "--set", "sensing.estimator=difference", "--controllers", "arc")
+    result = fosc(*args, "--effect", "sensing.cutoff_hz=50,600", cwd=tmp_path)
+    assert result.returncode == 2 and "sensing.cutoff_hz = 600.0 is invalid" in result.stderr, result.stderr
+    assert len(result.stderr.strip().splitlines()) == 1 and not (tmp_path / "stress_results.csv").exists()

@@ -40,6 +40,12 @@ def test_arc_meets_every_target_on_both_plants(metrics, plant):
 
 
 @pytest.mark.parametrize("plant", ["soft", "hard"])
+def test_arc_tracks_on_both_plants_without_a_limit_cycle(metrics, plant):
+    # the outcome rule (fosc_mj.sim.metrics) on the final window: neither diverged nor banging between the limits
+    assert metrics[plant]["arc"]["outcome"] == "tracking"
+
+
+@pytest.mark.parametrize("plant", ["soft", "hard"])
 @pytest.mark.parametrize("other", ["drc", "pid", "lqr"])
 def test_arc_leads_the_other_controllers_with_the_same_sensing(metrics, plant, other):
     arc, m = metrics[plant]["arc"], metrics[plant][other]

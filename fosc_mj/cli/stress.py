@@ -22,7 +22,8 @@ def add_parser(sub: argparse._SubParsersAction, raw: type[argparse.HelpFormatter
         "stress",
         help="sweep effect magnitudes and parameter perturbations for several controllers",
         description=(
-            "Grids (A,B,C) or Monte-Carlo draws (LOW:HIGH) over effect parameters and plant mismatch; a results "
+            "Grids (A,B,C) or Monte-Carlo draws (LOW:HIGH) over effect parameters, plant mismatch, engine settings "
+            "and the [sensing] table (encoder resolution, noise, delay, estimator); a results "
             "table, a figure per axis and the worst run's recording per controller. Without a scenario or an "
             "axis: the paper's experiment over +-20 %% masses, spring and friction."
         ),
@@ -30,6 +31,7 @@ def add_parser(sub: argparse._SubParsersAction, raw: type[argparse.HelpFormatter
             "examples:\n  fosc-mj stress --samples 20\n"
             "  fosc-mj stress paper --effect motor_lag.time_constant_s=0.001,0.01,0.03 --controllers arc,lqr\n"
             "  fosc-mj stress --effect mismatch.coulomb_cart1_n=1:3 --samples 12 --out runs/friction --resume\n"
+            "  fosc-mj stress testbed --effect sensing.resolution_m=11e-6,22.75e-6,45.5e-6,91e-6 --controllers arc\n"
             "  fosc-mj stress --samples 200 --backend ray --address 10.0.0.5:6379 --format parquet"
         ),
         formatter_class=raw,

@@ -4,7 +4,8 @@ for several controllers, in parallel over the machine's cores.
 An axis is `SECTION.KEY=RANGE`: SECTION is an effect name (`motor_lag.time_constant_s=0.001:0.05`),
 `mismatch` (`mismatch.spring_stiffness_n_per_m=0.5:2`, a factor on the engine's plant), `engine`
 (`engine.timestep_s`, `engine.noslip_iterations`, `engine.integrator=euler,implicitfast,rk4`) or
-`scenario.control_period_s` (the ZOH period; the timestep is made to divide it). RANGE is
+`scenario.control_period_s` (the ZOH period; the timestep is made to divide it) or `sensing`
+(`sensing.resolution_m=11e-6:91e-6`, `sensing.estimator=difference,kalman`: `stress_sensing`). RANGE is
 `LOW:HIGH` (uniform draws, `--samples` of them) or `A,B,C` (a grid). Draws come from `--seed` in
 the parent process, so a sweep's table is the same whatever the worker count or backend. A run
 that diverges or raises is a row saying so; it never stops the sweep.
@@ -44,6 +45,7 @@ from fosc_mj.plant.effects import EFFECTS
 from fosc_mj.plant.model import INTEGRATORS, EngineOptions
 from fosc_mj.plant.params import PlantParams
 from fosc_mj.sim.metrics import METRIC_KEYS, OUTCOMES
+from fosc_mj.study import stress_sensing
 from fosc_mj.study.assignments import parse_assignment
 from fosc_mj.study.scenario import Scenario
 
@@ -99,18 +101,19 @@ def parse_axis(text: str) -> Axis:
     spec = assignment.text
     if not dot or not spec:
         raise ConfigError(invalid)
-    if section in ("engine", "scenario"):
+    if section == "sensing":
+        allowed = stress_sensing.allowed(key)
+        if isinstance(allowed[0], str):
+            return Axis(section, key, _names(spec, f"sensing.{key}", allowed))
+        low_allowed, high_allowed = allowed
+    elif section in ("engine", "scenario"):
         label = f"{section}.{key}"
         if label not in SETTINGS:
             known = [k.split(".", 1)[1] for k in SETTINGS if k.startswith(section)]
             raise unknown_name(f"{section} setting", key, known)
         allowed = SETTINGS[label]
         if isinstance(allowed[0], str):
-            names = tuple(v.strip() for v in spec.split(","))
-            for name in names:
-                if name not in allowed:
-                    raise unknown_name(label.replace("engine.", ""), name, allowed)
-            return Axis(section, key, names)
+            return Axis(section, key, _names(spec, label.replace("engine.", ""), allowed))
         low_allowed, high_allowed = allowed
     elif section == "mismatch":
         if key not in PlantParams.field_names():
@@ -122,7 +125,7 @@ def parse_axis(text: str) -> Axis:
             raise unknown_name(f"parameter of effect {section}", key, params)
         low_allowed, high_allowed = params[key].low, params[key].high
     else:
-        raise unknown_name("effect", section, [*EFFECTS, "mismatch", "engine", "scenario"])
+        raise unknown_name("effect", section, [*EFFECTS, "mismatch", "engine", "scenario", "sensing"])
     try:
         if ":" in spec:
             low, high = (float(v) for v in spec.split(":", 1))
@@ -136,6 +139,14 @@ def parse_axis(text: str) -> Axis:
         if not (math.isfinite(v) and low_allowed <= v <= high_allowed):
             raise ConfigError(f"--effect {text!r}: {v:g} is outside the allowed [{low_allowed:g}, {high_allowed:g}]")
     return axis
+
+
+def _names(spec: str, kind: str, allowed: tuple[str, ...]) -> tuple[str, ...]:
+    names = tuple(v.strip() for v in spec.split(","))
+    for name in names:
+        if name not in allowed:
+            raise unknown_name(kind, name, allowed)
+    return names
 
 
 def plan(axes: list[Axis], samples: int, seed: int, *, controllers: int = 1) -> list[dict[str, float]]:
@@ -169,10 +180,12 @@ def plan(axes: list[Axis], samples: int, seed: int, *, controllers: int = 1) -> 
 def scenario_at(base: Scenario, point: dict) -> Scenario:
     effects = {k: dict(v) for k, v in base.effects.items()}
     mismatch = dict(base.mismatch)
-    engine, changes = dataclasses.asdict(base.engine), {}
+    engine, changes, sensing = dataclasses.asdict(base.engine), {}, {}
     for label, value in point.items():
         section, key = label.split(".", 1)
-        if section == "mismatch":
+        if section == "sensing":
+            sensing[key] = value
+        elif section == "mismatch":
             mismatch[key] = value
         elif section == "engine":
             engine[key] = int(value) if key == "noslip_iterations" else value
@@ -181,7 +194,18 @@ def scenario_at(base: Scenario, point: dict) -> Scenario:
             changes["control_period_s"], engine["timestep_s"] = value, value / steps
         else:
             effects.setdefault(section, {})[key] = value
+    if sensing:
+        changes["sensing"] = stress_sensing.apply(base.sensing, sensing)
     return base.replace(effects=effects, mismatch=mismatch, engine=EngineOptions(**engine), **changes)
+
+
+def check_points(base: Scenario, points: list[dict]) -> None:
+    """Build every point's scenario before any run: a value the scenario refuses (a cutoff above the
+    loop's Nyquist frequency) or a sensing axis that changes nothing is one line, and nothing runs."""
+    for point in points:
+        scenario = scenario_at(base, point)
+        sensing = {label.split(".", 1)[1]: v for label, v in point.items() if label.startswith("sensing.")}
+        stress_sensing.check_effective(scenario.sensing, sensing, base.name)
 
 
 @dataclass(frozen=True)
@@ -258,6 +282,7 @@ def sweep(
 ) -> list[Row]:
     """Run every (point, controller) not in `done`; rows in a fixed order whatever `workers` is."""
     points = plan(axes, samples, seed, controllers=len(controllers))
+    check_points(base, points)
     jobs = [(i, base, p, c) for i, p in enumerate(points) for c in controllers if (i, c) not in done]
     return run_jobs(jobs, workers=workers, on_row=on_row, backend=backend, address=address)
 
