@@ -1,0 +1,120 @@
+"""Run what the requested tables need, once each, and render them; find and refresh the docs' blocks."""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable, Iterable
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+from fosc_mj import outputs
+from fosc_mj.errors import ConfigError, FoscError, unknown_name
+from fosc_mj.study.report.blocks import find_blocks, replace_blocks
+from fosc_mj.study.report.tables import FIGURES, TABLES, Job
+from fosc_mj.study.scenario import to_dict
+from fosc_mj.study.stress import MAX_WORKERS
+
+# metrics that differ from run to run of the same settings: never in a table
+UNSTABLE = ("wall_time_s",)
+
+
+def _key(job: Job) -> str:
+    scenario, controller = job
+    return json.dumps({"controller": controller, "scenario": to_dict(scenario)}, sort_keys=True)
+
+
+def _metrics(job: Job) -> dict:
+    """The run's metrics (no wall time); a run that raised is `{"error": ...}` with outcome diverged."""
+    from fosc_mj.study.runner import run_scenario
+
+    scenario, controller = job
+    try:
+        metrics = run_scenario(scenario, controller).metrics
+    except FoscError as exc:
+        return {"error": str(exc), "diverged": True, "outcome": "diverged"}
+    return {k: v for k, v in metrics.items() if k not in UNSTABLE}
+
+
+def check_names(names: Iterable[str]) -> list[str]:
+    names = list(names)
+    for name in names:
+        if name not in TABLES:
+            raise unknown_name("report table", name, TABLES)
+    return names
+
+
+def generate(
+    names: Iterable[str],
+    *,
+    workers: int = 1,
+    on_run: Callable[[int, int], None] | None = None,
+    figures: str | Path | None = None,
+) -> dict:
+    """name -> the table's Markdown, for every name; each distinct run once, on `workers` processes.
+    With `figures` (a folder), a table that draws a figure (`FIGURES`) writes FOLDER/NAME.png."""
+    names = check_names(names)
+    if isinstance(workers, bool) or not isinstance(workers, int) or not 1 <= workers <= MAX_WORKERS:
+        raise ConfigError(f"--workers {workers!r} is invalid; allowed: an integer in [1, {MAX_WORKERS}]")
+    wanted = {name: TABLES[name].runs() for name in names}
+    jobs: dict[str, Job] = {}
+    for runs in wanted.values():
+        for job in runs.values():
+            jobs.setdefault(_key(job), job)
+    keys = list(jobs)
+    results: dict[str, dict] = {}
+    if workers == 1 or len(keys) < 2:
+        mapped = map(_metrics, jobs.values())
+    else:
+        pool = ProcessPoolExecutor(max_workers=workers)
+        mapped = pool.map(_metrics, jobs.values(), chunksize=1)
+    try:
+        for i, (key, metrics) in enumerate(zip(keys, mapped, strict=True), start=1):
+            results[key] = metrics
+            if on_run:
+                on_run(i, len(keys))
+    finally:
+        if workers > 1 and len(keys) >= 2:
+            pool.shutdown(cancel_futures=True)
+    out = {}
+    for name, runs in wanted.items():
+        metrics = {k: results[_key(j)] for k, j in runs.items()}
+        out[name] = TABLES[name].render(metrics)
+        if figures is not None and name in FIGURES:
+            FIGURES[name](metrics, outputs.folder(figures, flag="--figures") / f"{name}.png")
+    return out
+
+
+def documents(root: str | Path) -> list[Path]:
+    """README.md and docs/*.md under `root`, the pages that hold report blocks."""
+    root = Path(root)
+    pages = [root / "README.md", *sorted((root / "docs").glob("*.md"))]
+    return [p for p in pages if p.is_file()]
+
+
+def refresh(
+    root: str | Path,
+    *,
+    write: bool,
+    names: Iterable[str] | None = None,
+    workers: int = 1,
+    on_run: Callable[[int, int], None] | None = None,
+    figures: str | Path | None = None,
+) -> list[str]:
+    """Regenerate every block of the pages under `root` (only those of `names`, if given) and
+    return `PAGE: NAME` for each block whose text differs; with `write`, rewrite those pages."""
+    pages = {path: path.read_text(encoding="utf-8") for path in documents(root)}
+    found = {path: find_blocks(text, str(path)) for path, text in pages.items()}
+    for path, blocks in found.items():
+        for block in blocks:
+            if block.name not in TABLES:
+                raise ConfigError(f"{path}: report block {block.name!r} names no table; allowed: {', '.join(TABLES)}")
+    used = {b.name for blocks in found.values() for b in blocks}
+    selected = check_names(names) if names else sorted(used)
+    bodies = generate([n for n in selected if n in used], workers=workers, on_run=on_run, figures=figures)
+    stale = []
+    for path, text in pages.items():
+        changed = [b.name for b in found[path] if b.name in bodies and b.body != bodies[b.name]]
+        stale += [f"{path}: {name}" for name in changed]
+        if write and changed:
+            outputs.write_text(path, replace_blocks(text, bodies, str(path)), label="page")
+    return stale
