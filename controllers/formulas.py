@@ -214,6 +214,142 @@ def kalman_correct(p: float, l1: float, r1: float, l2: float, r2: float) -> floa
     return p + l1 * r1 + l2 * r2
 
 
+# DIARC (controllers/diarc.py): the indirect estimator of each cart (filtered regression, gated
+# recursive least squares with a covariance limit, rate-limited projection) and the ARC sample
+# with the fast dynamic compensation d_c in place of the gradient adaptation.
+
+
+def lowpass_stage(w: float, now: float, last: float, a: float, b: float) -> float:
+    """One sample of tau w' = -w + v by the trapezoidal rule: w_k = a w_{k-1} + b (v_k + v_{k-1}),
+    a = (2 tau - T) / (2 tau + T), b = T / (2 tau + T)."""
+    return a * w + b * (now + last)
+
+
+def limited_component(
+    theta_hat: float, step: float, period_s: float, rate_max: float, lower: float, upper: float
+) -> float:  # fmt: skip
+    """theta_hat one period on after an estimator's proposed step: its rate step / T held within
+    +-rate_max, then the discontinuous projection (5) through `projected_component`."""
+    rate = clamp(step / period_s, 0.0 - rate_max, rate_max)
+    return projected_component(theta_hat, rate, period_s, lower, upper)
+
+
+def diarc_known(k: float, a1: float, a2: float, u_held: float, x1: float, x3: float, x4: float) -> tuple[float, float]:
+    """The known forces (N) of each cart's dynamics (3) at one instant: k (y2 - y1) on cart 1, and
+    a1 u - k (y2 - y1) - a2 y2' on cart 2 (u: the voltage held over the period that ends there)."""
+    spring = k * (x3 - x1)
+    known1 = spring
+    known2 = a1 * u_held - spring - a2 * x4
+    return known1, known2
+
+
+def diarc_cart(
+    mass: float, known: float, known_last: float, v: float, v_last: float, width: float,
+    w1v: float, w2v: float, w1s: float, w2s: float, w1k: float, w2k: float,
+    fa: float, fb: float, tau: float, order: int, first: int,
+    p11: float, p12: float, p13: float, p22: float, p23: float, p33: float,
+    th1: float, th2: float, th3: float, lo1: float, lo2: float, lo3: float, hi1: float, hi2: float, hi3: float,
+    rmax1: float, rmax2: float, rmax3: float, forget: float, trace_max: float,
+    gate: float, hold_s: float, moving_s: float, period_s: float,
+) -> tuple[float, ...]:  # fmt: skip
+    """One sample of one cart's indirect estimator, theta_c = (b, Ff, Delta_n) of that cart.
+
+    Dynamics (3): mass v' = known - b v - Ff S_f(v) - Delta_n. Filtered by H = 1/(tau s + 1)^n
+    (n = order, 1 or 2; s H^n = (H^(n-1) - H^n) / tau, so no acceleration is needed), it is the
+    regression y = phi' theta_c with y = mass (H^(n-1) v - H^n v) / tau - H^n known and
+    phi = (-H^n v, -H^n S_f(v), -1). The filters start in the steady state of their first input.
+    RLS with forgetting factor `forget` and the covariance limit trace(P) <= trace_max (no
+    forgetting past it); it updates only after |v| > gate has held for hold_s, since S_f models
+    sliding friction only. The proposed step goes through `limited_component`. Returns the filter
+    states, P, theta_c one period on, the sliding time, y, phi_1, phi_2 and the prediction error."""
+    s = tanh(v / width)
+    s_last = tanh(v_last / width) if first == 0 else s
+    vl = v_last if first == 0 else v
+    kl = known_last if first == 0 else known
+    w1v0 = w1v if first == 0 else v
+    w2v0 = w2v if first == 0 else v
+    w1s0 = w1s if first == 0 else s
+    w2s0 = w2s if first == 0 else s
+    w1k0 = w1k if first == 0 else known
+    w2k0 = w2k if first == 0 else known
+    h1v = lowpass_stage(w1v0, v, vl, fa, fb)
+    h2v = lowpass_stage(w2v0, h1v, w1v0, fa, fb)
+    h1s = lowpass_stage(w1s0, s, s_last, fa, fb)
+    h2s = lowpass_stage(w2s0, h1s, w1s0, fa, fb)
+    h1k = lowpass_stage(w1k0, known, kl, fa, fb)
+    h2k = lowpass_stage(w2k0, h1k, w1k0, fa, fb)
+    hv = h2v if order == 2 else h1v
+    hv_before = h1v if order == 2 else v
+    hs = h2s if order == 2 else h1s
+    hk = h2k if order == 2 else h1k
+    y = mass * (hv_before - hv) / tau - hk
+    f1 = 0.0 - hv
+    f2 = 0.0 - hs
+    err = y - (f1 * th1 + f2 * th2 - th3)
+    sliding = v > gate or v < 0.0 - gate
+    moving_next = moving_s + period_s if sliding else 0.0
+    on = moving_next >= hold_s
+    g1 = p11 * f1 + p12 * f2 - p13
+    g2 = p12 * f1 + p22 * f2 - p23
+    g3 = p13 * f1 + p23 * f2 - p33
+    nu = forget + (f1 * g1 + f2 * g2 - g3)
+    q11 = p11 - g1 * g1 / nu
+    q12 = p12 - g1 * g2 / nu
+    q13 = p13 - g1 * g3 / nu
+    q22 = p22 - g2 * g2 / nu
+    q23 = p23 - g2 * g3 / nu
+    q33 = p33 - g3 * g3 / nu
+    lam = forget if (q11 + q22 + q33) / forget <= trace_max else 1.0
+    n11 = q11 / lam if on else p11
+    n12 = q12 / lam if on else p12
+    n13 = q13 / lam if on else p13
+    n22 = q22 / lam if on else p22
+    n23 = q23 / lam if on else p23
+    n33 = q33 / lam if on else p33
+    step1 = g1 / nu * err if on else 0.0
+    step2 = g2 / nu * err if on else 0.0
+    step3 = g3 / nu * err if on else 0.0
+    t1 = limited_component(th1, step1, period_s, rmax1, lo1, hi1)
+    t2 = limited_component(th2, step2, period_s, rmax2, lo2, hi2)
+    t3 = limited_component(th3, step3, period_s, rmax3, lo3, hi3)
+    return (
+        h1v, h2v, h1s, h2s, h1k, h2k, n11, n12, n13, n22, n23, n33, t1, t2, t3, moving_next, y, f1, f2, err
+    )  # fmt: skip
+
+
+def offset(value: float, extra: float) -> float:
+    """value + extra: theta_hat's Delta_n plus the dynamic compensation d_c, as the ARC kernel gets it."""
+    return value + extra
+
+
+def diarc_step(
+    u: float, z1: float, z2: float, z3: float, z4: float, da2_dx2: float, da3_dx2: float,
+    phi2_1: float, phi2_2: float, phi2_3: float, phi4_4: float, phi4_5: float, phi4_6: float,
+    xi: float, a1: float, a2: float, m2: float, w3: float, w4: float,
+    gdc1: float, gdc2: float, limit_v: float, aw_rate_per_s: float, full: int, period_s: float,
+    dc1: float, dc2: float, dcmax1: float, dcmax2: float, dcrate1: float, dcrate2: float,
+    moving1_s: float, moving2_s: float, hold_s: float,
+) -> tuple[float, float, float, float, float, float]:  # fmt: skip
+    """One DIARC sample after the kernel: u, xi one period on, V4, the dynamic compensation d_c of
+    each cart one period on, and the voltage the amplifier is taken to apply (sat(u) at the design
+    limit, which the estimator reads next sample). d_c adapts like the Delta_n components of
+    ARC's law (eq. 30), gains gdc, within |d_c| <= dcmax and |d_c'| <= dcrate, and only while
+    its cart slides (moving_s >= hold_s, the estimator's gate): a stuck cart's tracking error
+    would wind d_c up against a friction force that vanishes at break-away."""
+    u_out, xi_rate, r1, r2, rdc1, r4, r5, rdc2 = arc_rates(
+        u, z2, z3, z4, da2_dx2, da3_dx2, phi2_1, phi2_2, phi2_3, phi4_4, phi4_5, phi4_6,
+        xi, a1, a2, m2, w3, w4, 0.0, 0.0, gdc1, 0.0, 0.0, gdc2, limit_v, aw_rate_per_s, full,
+    )  # fmt: skip
+    xi_next = xi + period_s * xi_rate if aw_rate_per_s > 0.0 else xi
+    v4 = 0.5 * (z1 * z1 + z2 * z2 + w3 * z3 * z3 + w4 * z4 * z4)
+    step1 = period_s * rdc1 if moving1_s >= hold_s else 0.0
+    step2 = period_s * rdc2 if moving2_s >= hold_s else 0.0
+    dc_next1 = limited_component(dc1, step1, period_s, dcrate1, 0.0 - dcmax1, dcmax1)
+    dc_next2 = limited_component(dc2, step2, period_s, dcrate2, 0.0 - dcmax2, dcmax2)
+    u_held = saturate(u_out, limit_v)
+    return u_out, xi_next, v4, dc_next1, dc_next2, u_held
+
+
 # What the compiled loop is given, in an order where each formula comes after those it calls.
 FORMULAS = (
     saturate,
@@ -233,4 +369,10 @@ FORMULAS = (
     sign_friction,
     kalman_row,
     kalman_correct,
+    lowpass_stage,
+    limited_component,
+    diarc_known,
+    diarc_cart,
+    offset,
+    diarc_step,
 )

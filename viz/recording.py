@@ -136,7 +136,9 @@ def send_final(rec, result: SimulationResult, properties, theta_reference, prefi
 def _send_properties(rec: rr.RecordingStream, properties: Mapping[str, Mapping[str, object]], prefix: str = "") -> None:
     tag = prefix.strip("/").replace("/", "_")
     for group, values in properties.items():
-        flat = {k: _property_value(v) for k, v in values.items()}
+        # a value that does not exist (None: e.g. a PID's theta_hat_final) is left out: Rerun types
+        # each field by its first value, and the provenance document below still shows it as null
+        flat = {k: _property_value(v) for k, v in values.items() if v is not None}
         rec.send_property(f"{tag}_{group}" if tag else group, rr.AnyValues(**flat))
     text = "\n\n".join(
         f"## {group}\n\n```json\n{json.dumps(values, indent=2, default=str)}\n```"

@@ -10,6 +10,11 @@ minus the engine's (the state estimator's error; 0 with exact sensing).
 on its divergence check), `limit_cycle` (in the final window more than half of the samples are
 saturated and the saturated command changes sign at least `LIMIT_CYCLE_MIN_REVERSALS` times: the
 control bangs between the limits), otherwise `tracking`.
+`theta_hat_final`: the six estimates theta_hat = (b1, Ff1, Delta1n, b2, Ff2, Delta2n) at the last
+sample (N s/m, N, N per cart); `theta_at_bound_fraction`: per parameter, the share of the final
+window's samples where that estimate sits on a bound of Omega_theta (the projection clamps
+exactly, so "on" means equal). Both are None for a controller that records no theta_hat (PID,
+LQR-I); DRC records its held estimates, so it has both.
 """
 
 from __future__ import annotations
@@ -35,12 +40,17 @@ METRIC_KEYS = (
     "v_est_rms_cart1_m_per_s",
     "v_est_rms_cart2_m_per_s",
     "theta_hat_in_bounds",
+    "theta_hat_final",
+    "theta_at_bound_fraction",
     "diverged",
     "outcome",
     "steps",
     "sim_time_s",
     "wall_time_s",
 )
+
+VECTOR_METRIC_KEYS = ("theta_hat_final", "theta_at_bound_fraction")  # lists of six numbers, or None
+SCALAR_METRIC_KEYS = tuple(k for k in METRIC_KEYS if k not in VECTOR_METRIC_KEYS)  # a table's columns
 
 
 def l2(signal: np.ndarray) -> float:
@@ -69,6 +79,30 @@ def theta_hat_in_bounds(result: SimulationResult, lower, upper) -> bool:
         return True
     theta = result.signals[:, cols]
     return bool(np.all(theta >= np.asarray(lower)) and np.all(theta <= np.asarray(upper)))
+
+
+def _theta_columns(result: SimulationResult) -> list[int]:
+    return [i for i, n in enumerate(result.signal_names) if n.startswith("theta_hat_")]
+
+
+def theta_hat_final(result: SimulationResult) -> list[float] | None:
+    """theta_hat at the last sample, in theta's order; None without theta_hat signals or samples."""
+    cols = _theta_columns(result)
+    if not cols or not result.samples:
+        return None
+    return [float(v) for v in result.signals[-1, cols]]
+
+
+def theta_at_bound_fraction(result: SimulationResult, window_s: float, lower, upper) -> list[float] | None:
+    """Per parameter, the share of the samples with t > t_end - window_s where theta_hat equals a
+    bound; None without theta_hat signals, samples or bounds."""
+    cols = _theta_columns(result)
+    if not cols or not result.samples or lower is None:
+        return None
+    final = result.t_s > result.t_s[-1] - window_s
+    theta = result.signals[final][:, cols]
+    on = (theta <= np.asarray(lower, dtype=float)) | (theta >= np.asarray(upper, dtype=float))
+    return [float(v) for v in np.mean(on, axis=0)]
 
 
 OUTCOMES = ("tracking", "limit_cycle", "diverged")
@@ -132,6 +166,10 @@ def compute(
         "v_est_rms_cart1_m_per_s": velocity_error_rms(result, 1),
         "v_est_rms_cart2_m_per_s": velocity_error_rms(result, 2),
         "theta_hat_in_bounds": in_bounds,
+        "theta_hat_final": theta_hat_final(result),
+        "theta_at_bound_fraction": theta_at_bound_fraction(
+            result, final_window_s, *(theta_bounds if theta_bounds else (None, None))
+        ),
         "diverged": bool(result.diverged),
         "outcome": outcome(result, final_window_s),
         "steps": int(result.steps),

@@ -25,6 +25,7 @@ from typing import TYPE_CHECKING, Any
 
 from fosc_mj.controllers.arc import ArcController, ArcGains
 from fosc_mj.controllers.base import Controller
+from fosc_mj.controllers.diarc import DiarcController, DiarcGains
 from fosc_mj.controllers.linear import LqrController, LqrWeights, PidController, PidGains
 from fosc_mj.errors import ConfigError, require
 from fosc_mj.registry import Registry, is_identifier
@@ -165,6 +166,10 @@ def _arc_paper(scenario: Scenario) -> ArcController:
     return ArcController(scenario.design_model, scenario.arc_paper, scenario.theta_bounds)
 
 
+def _diarc(scenario: Scenario) -> DiarcController:
+    return DiarcController(scenario.design_model, scenario.arc, scenario.diarc, scenario.theta_bounds)
+
+
 def _pid(scenario: Scenario) -> PidController:
     p = scenario.plant
     return PidController(scenario.design_model, scenario.pid, p.damping_cart1_n_s_per_m, p.damping_cart2_n_s_per_m)
@@ -219,6 +224,13 @@ for _spec in (
         _arc_paper,
         lyapunov=_theorem_1,
         compiled="arc",
+    ),
+    ControllerSpec(
+        "diarc",
+        "integrated direct/indirect ARC: ARC's law, theta_hat from a filtered-regression RLS, bounded d_c",
+        "diarc",
+        DiarcGains,
+        _diarc,
     ),
 ):
     CONTROLLERS.register(_spec)

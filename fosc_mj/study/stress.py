@@ -43,7 +43,8 @@ from fosc_mj.errors import ConfigError, FoscError, unknown_name
 from fosc_mj.plant.effects import EFFECTS
 from fosc_mj.plant.model import INTEGRATORS, EngineOptions
 from fosc_mj.plant.params import PlantParams
-from fosc_mj.sim.metrics import METRIC_KEYS, OUTCOMES
+from fosc_mj.sim.metrics import OUTCOMES
+from fosc_mj.sim.metrics import SCALAR_METRIC_KEYS as METRIC_KEYS  # a table column holds one value
 from fosc_mj.study.assignments import parse_assignment
 from fosc_mj.study.scenario import Scenario
 

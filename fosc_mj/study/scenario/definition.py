@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 
 from fosc_mj.controllers.arc import ArcGains, ThetaBounds
 from fosc_mj.controllers.base import DesignModel
+from fosc_mj.controllers.diarc import DiarcGains
 from fosc_mj.controllers.linear import LqrWeights, PidGains
 from fosc_mj.controllers.reference import FilteredStep, MultiSine, PointToPoint, Setpoint, Sinusoid
 from fosc_mj.errors import is_finite_number, is_number, require, unknown_name
@@ -44,6 +45,8 @@ class Scenario:
     arc: ArcGains = PROJECT_ARC
     arc_paper: ArcGains = PAPER_ARC
     theta_bounds: ThetaBounds = EXPERIMENT_BOUNDS
+    # DIARC's estimator and dynamic compensation; its control law takes the [arc] gains
+    diarc: DiarcGains = field(default_factory=DiarcGains)
     pid: PidGains = field(default_factory=PidGains)
     lqr: LqrWeights = field(default_factory=LqrWeights)
     control_period_s: float = 1e-3
