@@ -16,6 +16,7 @@ from fosc_mj import cache
 from fosc_mj.controllers import arc_derivation, formulas
 from fosc_mj.controllers.arc import ArcController, ArcGains
 from fosc_mj.controllers.arc_generated import load_kernel
+from fosc_mj.controllers.diarc import DiarcController
 from fosc_mj.errors import ConfigError
 from fosc_mj.plant.engine import Plant
 from fosc_mj.sim import formula_c, native, native_layout
@@ -73,6 +74,7 @@ CONTROLLERS = {
     "lqr": lambda s: build_controller(s, "lqr"),
     "pid_no_anti_windup": lambda s: build_controller(apply_settings(s, ["pid.anti_windup=false"]), "pid"),
     "lqr_no_anti_windup": lambda s: build_controller(apply_settings(s, ["lqr.anti_windup=false"]), "lqr"),
+    "diarc": lambda s: build_controller(s, "diarc"),
 }
 
 
@@ -89,7 +91,12 @@ def test_each_native_sample_equals_the_python_sample_and_advances_the_state_alik
         u_c, sig_c = sampler.sample(x, ref)
         np.testing.assert_allclose(u_c, u_py, rtol=1e-12, atol=0.0)
         np.testing.assert_allclose(sig_c, sig_py, rtol=1e-12, atol=1e-300)
-    if isinstance(reference, ArcController):
+    if isinstance(reference, DiarcController):  # the estimator's whole state, and d_c
+        a, b = compiled.estimator, reference.estimator
+        assert (a.theta_hat, a.filters, a.covariance, a.moving_s) == (b.theta_hat, b.filters, b.covariance, b.moving_s)
+        assert (compiled.dc, compiled.xi, compiled.u_held) == (reference.dc, reference.xi, reference.u_held)
+        assert a.theta_hat != list(compiled.bounds.initial)  # the estimator ran: not vacuous
+    elif isinstance(reference, ArcController):
         np.testing.assert_allclose(compiled.theta_hat, reference.theta_hat, rtol=1e-12, atol=0.0)
         if name == "arc":
             assert compiled.theta_hat != list(compiled.bounds.initial)  # adaptation ran: not vacuous
@@ -97,7 +104,7 @@ def test_each_native_sample_equals_the_python_sample_and_advances_the_state_alik
         assert compiled.integral == pytest.approx(reference.integral, rel=1e-12)
 
 
-@pytest.mark.parametrize("controller", ["arc", "drc", "pid", "lqr", "arc_paper"])
+@pytest.mark.parametrize("controller", ["arc", "drc", "pid", "lqr", "arc_paper", "diarc"])
 def test_a_full_default_run_is_the_same_on_both_paths(controller, monkeypatch):
     python, compiled = both_paths(SCENARIOS["paper"], controller, monkeypatch)
     assert_same_run(python, compiled)
@@ -134,6 +141,16 @@ def test_a_saturating_lqr_run_is_the_same_on_both_paths_with_and_without_anti_wi
     python, compiled = both_paths(scenario, "lqr", monkeypatch)
     assert np.mean(np.abs(compiled.u_command_v) > 6.0) > 0.2  # the integrator's branch is exercised
     assert_same_run(python, compiled)
+
+
+@pytest.mark.parametrize("case", ["testbed", "hard-stiction"])
+def test_diarc_runs_bit_for_bit_alike_on_both_paths_with_sensing_and_stiction(case, monkeypatch):
+    """The estimator on the measurement stage's estimate (testbed: encoders, Kalman) and under hard
+    stiction: every buffer equal, bit for bit."""
+    base = SCENARIOS["testbed"] if case == "testbed" else SCENARIOS["paper"].replace(effects={"hard_stiction": {}})
+    python, compiled = both_paths(base.replace(duration_s=4.0), "diarc", monkeypatch)
+    for name in BUFFERS:
+        assert np.array_equal(getattr(python, name), getattr(compiled, name)), name
 
 
 def test_a_diverging_run_stops_at_the_same_sample_with_the_same_reason(monkeypatch):

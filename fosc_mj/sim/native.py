@@ -39,11 +39,21 @@ import numpy as np
 from fosc_mj import cache
 from fosc_mj.controllers import arc_derivation
 from fosc_mj.controllers.arc import ArcController, signal_sources
+from fosc_mj.controllers.diarc import KERNEL_SIGNALS as DIARC_KERNEL_SIGNALS
+from fosc_mj.controllers.diarc import DiarcController
 from fosc_mj.controllers.feedforward import CONSTANT_NAMES
 from fosc_mj.controllers.linear import LqrController, PidController
 from fosc_mj.errors import FoscError
 from fosc_mj.sim import formula_c, native_layout
-from fosc_mj.sim.native_layout import KALMAN_STATES, MAX_CONSTS, MAX_DELAY, Context, Estimator, Kind
+from fosc_mj.sim.native_layout import (
+    DIARC_CART_CONSTS,
+    KALMAN_STATES,
+    MAX_CONSTS,
+    MAX_DELAY,
+    Context,
+    Estimator,
+    Kind,
+)
 
 SOURCE = Path(__file__).with_name("native_loop.c")
 CFLAGS = ("-O2", "-std=c99", "-fPIC", "-shared", "-ffp-contract=off", "-fno-fast-math")
@@ -69,6 +79,25 @@ _ARC_CONTEXT = {
     **{f"lo{i + 1}": ("lower", i) for i in range(6)},
     **{f"hi{i + 1}": ("upper", i) for i in range(6)},
 }
+# DIARC: diarc_cart's constants per cart (IndirectEstimator.cart_arguments), in est_const's order
+DIARC_CART_CONSTANTS = (
+    "mass", "width", "fa", "fb", "tau", "forget", "trace_max", "gate", "hold_s",
+    "lo1", "lo2", "lo3", "hi1", "hi2", "hi3", "rmax1", "rmax2", "rmax3",
+)  # fmt: skip
+assert len(DIARC_CART_CONSTANTS) == DIARC_CART_CONSTS
+_DIARC_CONTEXT = {
+    "xi": ("xi", None),
+    "period_s": ("period_s", None),
+    "limit_v": ("design_limit_v", None),
+    "aw_rate_per_s": ("aw_rate_per_s", None),
+    "full": ("full_adaptation", None),
+    **{n: ("dc_const", i) for i, n in enumerate(("gdc1", "gdc2", "dcmax1", "dcmax2", "dcrate1", "dcrate2", "hold_s"))},
+    "dc1": ("dc", 0),
+    "dc2": ("dc", 1),
+    "moving1_s": ("est_moving", 0),
+    "moving2_s": ("est_moving", 1),
+}
+_DIARC_RESULTS = {"xi_next": ("xi", None), "dc_next1": ("dc", 0), "dc_next2": ("dc", 1), "u_held": ("u_held", None)}
 _LINEAR_CONTEXT = {
     **{name: ("ff", i) for i, name in enumerate(CONSTANT_NAMES)},
     **{name: ("gain", i) for i, name in enumerate(("kp", "ki", "kd"))},
@@ -148,6 +177,77 @@ def _arc_sample_c(robust: str, formulas: dict[str, formula_c.Formula]) -> str:
     lines += [f"  {_field(_ARC_RESULTS[n])} = s[arc_step__{n}];" for n in step.outputs if n in _ARC_RESULTS]
     lines += ["  return s[arc_step__u_out];", "}", ""]
     lines.append("void fosc_kernel(const double *a, double *o) { arc_kernel(a, o); }")
+    return "\n".join(lines) + "\n"
+
+
+def _diarc_sample_c(robust: str, formulas: dict[str, formula_c.Formula]) -> str:
+    """`diarc_sample`: the estimator (`diarc_known` now and at the last sample, `diarc_cart` per
+    cart, bound to the context by name), then the kernel at theta_hat with d_c added to Delta_n
+    (`offset`), then `formulas.diarc_step` bound like `arc_step`, the signals and the state updates;
+    the order of `DiarcController.sample`."""
+    names = arc_derivation.arguments(robust)
+    varying = arc_derivation.STATE + arc_derivation.THETA + arc_derivation.REFERENCE
+    known, cart, step = formulas["diarc_known"], formulas["diarc_cart"], formulas["diarc_step"]
+    lines = [
+        "static double diarc_sample(fosc_ctx *c, const double *x_in, const double *r, double *sig) {",
+        "  double a[A_COUNT], o[O_COUNT], s[diarc_step__COUNT];",
+        "  double kn[diarc_known__COUNT], kl[diarc_known__COUNT], e[2][diarc_cart__COUNT];",
+    ]
+    for out, x in (("kn", "x_in"), ("kl", "c->est_last_x")):
+        bind = {"k": "c->est_model[0]", "a1": "c->est_model[1]", "a2": "c->est_model[2]", "u_held": "c->u_held"}
+        bind.update(x1=f"{x}[0]", x3=f"{x}[2]", x4=f"{x}[3]")
+        lines.append(f"  {formula_c.call(known, bind.__getitem__, out)};")
+    states = ("w1v", "w2v", "w1s", "w2s", "w1k", "w2k")
+    covariance = ("p11", "p12", "p13", "p22", "p23", "p33")
+    for j in range(2):
+        bind = {n: f"c->est_const[{DIARC_CART_CONSTS * j + i}]" for i, n in enumerate(DIARC_CART_CONSTANTS)}
+        bind.update({n: f"c->est_filter[{6 * j + i}]" for i, n in enumerate(states)})
+        bind.update({n: f"c->est_p[{6 * j + i}]" for i, n in enumerate(covariance)})
+        bind.update({f"th{i + 1}": f"c->theta[{3 * j + i}]" for i in range(3)})
+        bind.update(known=f"kn[diarc_known__known{j + 1}]", known_last=f"kl[diarc_known__known{j + 1}]")
+        bind.update(v=f"x_in[{1 + 2 * j}]", v_last=f"c->est_last_x[{1 + 2 * j}]", order="c->est_order")
+        bind.update(first="c->est_first", moving_s=f"c->est_moving[{j}]", period_s="c->period_s")
+        lines.append(f"  {formula_c.call(cart, bind.__getitem__, f'e[{j}]')};")
+    for j in range(2):
+        outputs = cart.outputs
+        lines += [f"  c->est_filter[{6 * j + i}] = e[{j}][diarc_cart__{outputs[i]}];" for i in range(6)]
+        lines += [f"  c->est_p[{6 * j + i}] = e[{j}][diarc_cart__{outputs[6 + i]}];" for i in range(6)]
+        lines += [f"  c->theta[{3 * j + i}] = e[{j}][diarc_cart__{outputs[12 + i]}];" for i in range(3)]
+        lines.append(f"  c->est_moving[{j}] = e[{j}][diarc_cart__{outputs[15]}];")
+    lines += ["  for (int i = 0; i < 4; i++) c->est_last_x[i] = x_in[i];", "  c->est_first = 0;"]
+    x4, offset = formulas["arc_kernel_x4"], formulas["offset"]
+    for i, name in enumerate(names):
+        if name == "x4":
+            value = formula_c.call(x4, {"x4": "x_in[3]", "xi": "c->xi"}.__getitem__)
+        elif name in arc_derivation.STATE:
+            value = f"x_in[{arc_derivation.STATE.index(name)}]"
+        elif name in ("th3", "th6"):  # Delta_n plus d_c
+            j = 0 if name == "th3" else 1
+            bind = {"value": f"c->theta[{3 * j + 2}]", "extra": f"c->dc[{j}]"}
+            value = formula_c.call(offset, bind.__getitem__)
+        elif name in arc_derivation.THETA:
+            value = f"c->theta[{arc_derivation.THETA.index(name)}]"
+        elif name in arc_derivation.REFERENCE:
+            value = f"r[{arc_derivation.REFERENCE.index(name)}]"
+        else:
+            value = f"c->consts[{i - len(varying)}]"
+        lines.append(f"  a[A_{name}] = {value};")
+    lines.append("  arc_kernel(a, o);")
+
+    def bind(name: str) -> str:
+        if name in arc_derivation.OUTPUTS:
+            return f"o[O_{name}]"
+        if name in names:
+            return f"a[A_{name}]"
+        return _field(_DIARC_CONTEXT[name])
+
+    lines.append(f"  {formula_c.call(step, bind, 's')};")
+    signals = [f"o[O_{n}]" for n in DIARC_KERNEL_SIGNALS] + ["s[diarc_step__v4]"]
+    signals += [f"c->theta[{i}]" for i in range(6)] + ["c->dc[0]", "c->dc[1]"]  # d_c before its update
+    signals += [f"e[{j}][diarc_cart__err]" for j in range(2)]
+    lines += [f"  sig[{j}] = {v};" for j, v in enumerate(signals)]
+    lines += [f"  {_field(_DIARC_RESULTS[n])} = s[diarc_step__{n}];" for n in step.outputs if n in _DIARC_RESULTS]
+    lines += ["  return s[diarc_step__u_out];", "}"]
     return "\n".join(lines) + "\n"
 
 
@@ -333,6 +433,7 @@ def _generated(kind: tuple[str, ...], kernel: str) -> str:
             for p, names in (("A", arc_derivation.arguments(kind[1])), ("O", arc_derivation.OUTPUTS))
         )
         parts += ["#define FOSC_ARC 1\n", enums, kernel, _arc_sample_c(kind[1], formulas)]
+        parts.append(_diarc_sample_c(kind[1], formulas))
     parts.append(_linear_sample_c(formulas))
     return "\n".join(parts)
 
@@ -346,6 +447,8 @@ def variant(controller: object) -> tuple[str, ...] | None:
     """Which library serves `controller`: ("arc", robust, compensation), ("linear",), or None."""
     if type(controller) is ArcController:
         return ("arc", controller.gains.robust, controller.gains.compensation)
+    if type(controller) is DiarcController:  # the ARC library serves DIARC too (`diarc_sample`)
+        return ("arc", controller.arc.robust, controller.arc.compensation)
     if type(controller) in (PidController, LqrController):
         return ("linear",)
     return None
@@ -446,6 +549,9 @@ def configure(ctx: Context, controller: object, period_s: float) -> None:
     """Copy the controller's constants and state into the context (the C side starts from them),
     through the tables the generated C reads them by."""
     ctx.nsig = len(controller.signal_names)
+    if isinstance(controller, DiarcController):
+        _configure_diarc(ctx, controller, period_s)
+        return
     if isinstance(controller, ArcController):
         consts = controller._consts
         if len(consts) > MAX_CONSTS:
@@ -473,8 +579,40 @@ def configure(ctx: Context, controller: object, period_s: float) -> None:
         _set(ctx, table[name], value)
 
 
+def _configure_diarc(ctx: Context, controller: DiarcController, period_s: float) -> None:
+    law, est, m = controller.law, controller.estimator, controller.model
+    consts = law._consts
+    if len(consts) > MAX_CONSTS:
+        raise NativeUnavailable(f"{len(consts)} kernel constants, the native loop holds {MAX_CONSTS}")
+    ctx.kind, ctx.nconsts = int(Kind.DIARC), len(consts)
+    ctx.consts[: len(consts)] = consts
+    ctx.theta[:] = est.theta_hat
+    ctx.est_filter[:] = [v for cart in est.filters for v in cart]
+    ctx.est_p[:] = [v for cart in est.covariance for v in cart]
+    ctx.est_moving[:] = est.moving_s
+    ctx.est_last_x[:] = est.last_x
+    ctx.est_first, ctx.est_order = est.first, est.gains.filter_order
+    for j in range(2):
+        values = est.cart_arguments(j, period_s)
+        ctx.est_const[DIARC_CART_CONSTS * j : DIARC_CART_CONSTS * (j + 1)] = [values[n] for n in DIARC_CART_CONSTANTS]
+    ctx.est_model[:] = (m.k_n_per_m, m.a1_n_per_v, m.a2_n_s_per_m)
+    values = {**controller.step_constants, "xi": controller.xi, "period_s": period_s}
+    values.update(dc1=controller.dc[0], dc2=controller.dc[1], moving1_s=est.moving_s[0], moving2_s=est.moving_s[1])
+    for name, value in values.items():
+        _set(ctx, _DIARC_CONTEXT[name], value)
+    ctx.u_held = controller.u_held
+
+
 def write_back(ctx: Context, controller: object) -> None:
     """Leave the Python controller in the state the C side advanced it to."""
+    if isinstance(controller, DiarcController):
+        est = controller.estimator
+        est.theta_hat[:] = list(ctx.theta)
+        est.filters = [list(ctx.est_filter[6 * j : 6 * j + 6]) for j in range(2)]
+        est.covariance = [list(ctx.est_p[6 * j : 6 * j + 6]) for j in range(2)]
+        est.moving_s, est.last_x, est.first = list(ctx.est_moving), tuple(ctx.est_last_x), int(ctx.est_first)
+        controller.xi, controller.dc, controller.u_held = ctx.xi, list(ctx.dc), ctx.u_held
+        return
     if isinstance(controller, ArcController):
         controller.theta_hat = list(ctx.theta)
         controller.xi = ctx.xi

@@ -19,6 +19,7 @@ class Kind(enum.IntEnum):
     ARC = 0
     PID = 1
     LQR = 2
+    DIARC = 3
 
 
 class Estimator(enum.IntEnum):
@@ -41,6 +42,7 @@ class Stop(enum.IntEnum):
 MAX_CONSTS = 64  # kernel constants the context holds (the rigorous ARC kernel needs 37)
 MAX_DELAY = 50  # sensor delay in control periods (fosc_mj.plant.sensing.PARAMETERS)
 KALMAN_STATES = 6  # controllers.estimators.STATES
+DIARC_CART_CONSTS = 18  # the constants of formulas.diarc_cart per cart (native.DIARC_CART_CONSTANTS)
 
 _CTYPES = {
     "int64_t": ctypes.c_int64,
@@ -98,6 +100,18 @@ FIELDS = (
     Field("design_limit_v", "double", doc="the voltage limit the design assumes (ARC; PID / LQR anti-windup)"),
     Field("ff", "double", 7, "m1, m2, k, a1, a2, b1, b2 of the flatness feed-forward"),
     Field("gain", "double", 5, "PID: kp, ki, kd; LQR: K"),
+    # DIARC (controllers.diarc): the indirect estimator per cart, the dynamic compensation
+    Field("est_filter", "double", 12, "DIARC: per cart H, H^2 of v, S_f(v), the known force"),
+    Field("est_p", "double", 12, "DIARC: per cart P (p11 p12 p13 p22 p23 p33)"),
+    Field("est_moving", "double", 2, "DIARC: per cart, how long it has slid (s)"),
+    Field("est_last_x", "double", 4, "DIARC: the state at the previous sample"),
+    Field("est_first", "int64_t", doc="DIARC: 1 until the estimator has taken a sample"),
+    Field("est_order", "int64_t", doc="DIARC: the filter order n"),
+    Field("est_const", "double", 2 * DIARC_CART_CONSTS, "DIARC: diarc_cart's constants per cart"),
+    Field("est_model", "double", 3, "DIARC: k, a1, a2 of diarc_known"),
+    Field("dc", "double", 2, "DIARC: the dynamic compensation d_c per cart (N)"),
+    Field("u_held", "double", doc="DIARC: the voltage taken to act since the last sample"),
+    Field("dc_const", "double", 7, "DIARC: gdc1, gdc2, dcmax1, dcmax2, dcrate1, dcrate2, hold_s"),
     # the measurement stage (fosc_mj.sim.sensing.SensingStage)
     Field("sense", "int64_t", doc="1: sensors and an estimator stand before the controller"),
     Field("estimator", "int64_t", doc="an Estimator"),

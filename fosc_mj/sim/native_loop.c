@@ -24,6 +24,7 @@
 double fosc_sample(fosc_ctx *c, const double *x, const double *r, double *sig) {
 #ifdef FOSC_ARC
   if (c->kind == KIND_ARC) return arc_sample(c, x, r, sig);
+  if (c->kind == KIND_DIARC) return diarc_sample(c, x, r, sig);
 #endif
   return linear_sample(c, x, r, sig);
 }

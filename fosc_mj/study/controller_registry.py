@@ -231,6 +231,7 @@ for _spec in (
         "diarc",
         DiarcGains,
         _diarc,
+        compiled="arc",
     ),
 ):
     CONTROLLERS.register(_spec)
