@@ -43,6 +43,7 @@ nav:
       - Plant: plant.md
       - Controllers: controllers.md
       - What the estimates mean: estimates.md
+      - "DIARC: estimates that converge": diarc.md
       - Tuning: tuning.md
   - Results:
       - Results: results.md
