@@ -10,6 +10,7 @@ from fosc_mj.study.scenario.definition import Scenario
 from fosc_mj.study.scenario.tuned import (
     WIE_BERNSTEIN_ARC,
     WIE_BERNSTEIN_BOUNDS,
+    WIE_BERNSTEIN_DIARC,
     WIE_BERNSTEIN_LQR,
     WIE_BERNSTEIN_PID,
     WIE_BERNSTEIN_PLANT,
@@ -23,6 +24,7 @@ WIE_BERNSTEIN = Scenario(
     reference=Setpoint(),
     arc=WIE_BERNSTEIN_ARC,
     theta_bounds=WIE_BERNSTEIN_BOUNDS,
+    diarc=WIE_BERNSTEIN_DIARC,
     pid=WIE_BERNSTEIN_PID,
     lqr=WIE_BERNSTEIN_LQR,
     duration_s=30.0,

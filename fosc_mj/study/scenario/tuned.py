@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from fosc_mj.controllers.arc import ArcGains, ThetaBounds
+from fosc_mj.controllers.diarc import DiarcGains
 from fosc_mj.controllers.linear import LqrWeights, PidGains
 from fosc_mj.plant.params import PlantParams
 
@@ -76,6 +77,10 @@ WIE_BERNSTEIN_ARC = ArcGains(
     anti_windup_rate_per_s=1.0,
     **_tanh_robust(h2=0.3, h3=0.3, h4=0.3, small_signal_gain=1.0, w3=1.0, w4=1.0),
 )
+# DIARC on the benchmark: no d_c. With |u| <= 1 N a d_c of the default size (0.3 N) is a third of
+# the authority and, winding against the spring's swing, kept the run from settling (29.7 s, and a
+# limit cycle at k = 2); the estimator alone settles in 6.3, 9.2 and 6.5 s at k = 1, 0.5, 2.
+WIE_BERNSTEIN_DIARC = DiarcGains(dc_gain=(0.0, 0.0))
 WIE_BERNSTEIN_BOUNDS = ThetaBounds(lower=(0.0, 0.0, -0.2, 0.0, 0.0, -0.2), upper=(0.5, 0.2, 0.2, 0.5, 0.2, 0.2))
 WIE_BERNSTEIN_PID = PidGains(kp_v_per_m=0.1, ki_v_per_m_s=0.02, kd_v_s_per_m=0.5)
 WIE_BERNSTEIN_LQR = LqrWeights(q_state=(10.0, 1.0, 1.0, 1.0), q_integral=0.01, r=1.0)
