@@ -13,7 +13,7 @@ import pytest
 from fosc_mj import cli
 from fosc_mj.cli import common
 from fosc_mj.errors import ConfigError
-from fosc_mj.sim.metrics import METRIC_KEYS
+from fosc_mj.sim.metrics import SCALAR_METRIC_KEYS as METRIC_KEYS  # what a sweep table holds
 from fosc_mj.study import compare, stress
 from fosc_mj.study.assignments import parse_assignment
 from fosc_mj.study.controller_registry import ControllerSpec
@@ -225,10 +225,12 @@ def fake_rows(points, controllers=("arc",)):
     def metrics(i):
         values = {k: 1e-3 * (i + 1) for k in METRIC_KEYS}
         values.update(diverged=i == 1, theta_hat_in_bounds=True, steps=100 + i, c_u=math.nan)
+        values.update(outcome="diverged" if i == 1 else "tracking")
         return values
 
     rows = [stress.Row(i, c, dict(p), "", metrics(i)) for i, p in enumerate(points) for c in controllers]
-    return rows + [stress.Row(len(points) - 1, "lqr", dict(points[-1]), "RuntimeError: boom", {"diverged": True})]
+    failed = stress.Row(len(points) - 1, "lqr", dict(points[-1]), "RuntimeError: boom", dict(stress.FAILED_METRICS))
+    return [*rows, failed]
 
 
 @pytest.mark.parametrize("suffix", ["csv", "parquet"])
