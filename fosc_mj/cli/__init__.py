@@ -9,7 +9,7 @@ import signal
 import sys
 import warnings
 
-from fosc_mj.cli import compare, controllers, demo, effects, listing, plot, report, run, show, stress
+from fosc_mj.cli import compare, controllers, demo, effects, listing, plot, report, run, show, stress, tune
 from fosc_mj.cli.common import EXIT_BAD_INPUT, EXIT_OK, INTERRUPT_EXIT, received_signal, terminate
 from fosc_mj.errors import FoscError
 
@@ -18,6 +18,7 @@ COMMANDS = {
     "run": run,
     "compare": compare,
     "stress": stress,
+    "tune": tune,
     "controllers": controllers,
     "effects": effects,
     "list": listing,

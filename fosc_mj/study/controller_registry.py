@@ -30,6 +30,8 @@ from fosc_mj.controllers.linear import LqrController, LqrWeights, PidController,
 from fosc_mj.errors import ConfigError, require
 from fosc_mj.registry import Registry, is_identifier
 from fosc_mj.study.names import NAME_MAX_CHARS, is_safe_name
+from fosc_mj.study.tuning import space as tuning_space
+from fosc_mj.study.tuning.space import SearchSpace
 
 if TYPE_CHECKING:
     from fosc_mj.study.scenario import Scenario
@@ -49,6 +51,9 @@ class ControllerSpec:
     # (lambda_V, eps_V) of Theorem 1 from its gains, or None where the gains define none
     lyapunov: Callable[[Any], tuple[float, float] | None] | None = None
     compiled: str | None = None  # which compiled loop serves it ("arc", "linear"), or None: Python
+    # what `fosc-mj tune` searches: a function of the shipped gains giving a
+    # `fosc_mj.study.tuning.space.SearchSpace`, or None: the controller cannot be tuned
+    search_space: Callable[[Any], SearchSpace] | None = None
 
     def __post_init__(self) -> None:
         require(
@@ -81,6 +86,12 @@ class ControllerSpec:
             f"controller {self.name}: lyapunov",
             self.lyapunov,
             "a function of the gains, or None",
+        )
+        require(
+            self.search_space is None or callable(self.search_space),
+            f"controller {self.name}: search_space",
+            self.search_space,
+            "a function of the gains giving a SearchSpace, or None",
         )
         require(
             self.compiled is None or self.compiled in COMPILED_KINDS,
@@ -190,6 +201,7 @@ for _spec in (
         _arc,
         lyapunov=_theorem_1,
         compiled="arc",
+        search_space=tuning_space.arc_space,
     ),
     ControllerSpec(
         "drc",
@@ -199,6 +211,7 @@ for _spec in (
         _drc,
         lyapunov=_theorem_1,
         compiled="arc",
+        search_space=tuning_space.drc_space,
     ),
     ControllerSpec(
         "pid",
@@ -207,6 +220,7 @@ for _spec in (
         PidGains,
         _pid,
         compiled="linear",
+        search_space=tuning_space.pid_space,
     ),
     ControllerSpec(
         "lqr",
@@ -215,6 +229,7 @@ for _spec in (
         LqrWeights,
         _lqr,
         compiled="linear",
+        search_space=tuning_space.lqr_space,
     ),
     ControllerSpec(
         "arc_paper",
@@ -224,6 +239,7 @@ for _spec in (
         _arc_paper,
         lyapunov=_theorem_1,
         compiled="arc",
+        search_space=tuning_space.arc_paper_space,
     ),
     ControllerSpec(
         "diarc",

@@ -1,0 +1,258 @@
+"""`fosc-mj tune`: search a controller's gains with Optuna; write the best as a scenario fragment."""
+
+from __future__ import annotations
+
+import argparse
+import shlex
+import sys
+import time
+
+from fosc_mj.cli.common import AUTO, EXIT_OK, FIGURE_SUFFIXES, INTERRUPT_EXIT, output_path, received_signal
+from fosc_mj.errors import ConfigError
+
+
+def add_parser(sub: argparse._SubParsersAction, raw: type[argparse.HelpFormatter]) -> None:
+    from fosc_mj.study.tuning.objective import DEFAULT_MAX_C_U, DEFAULT_MAX_SATURATION, OBJECTIVES
+    from fosc_mj.study.tuning.study import DEFAULT_STORAGE, SAMPLERS
+
+    p = sub.add_parser(
+        "tune",
+        help="tune a controller's gains with Optuna (docs/tuning.md)",
+        description=(
+            "Search a controller's gains with Optuna on the given scenarios (default: paper), each under soft and "
+            "hard stiction. Trial 0 is the shipped gains. The study lives in --storage: Ctrl-C keeps it, --resume "
+            "continues it, optuna-dashboard shows it. The best gains are written as a scenario TOML fragment "
+            "(`fosc-mj run FILE.toml`) beside a figure of the optimisation history."
+        ),
+        epilog=(
+            "examples:\n  fosc-mj tune lqr --trials 300\n  fosc-mj tune arc paper sinusoid --workers 4\n"
+            "  fosc-mj tune pid --set plant.mass_cart1_kg=1.5 --sampler cmaes\n"
+            "  fosc-mj tune lqr --resume --trials 100\n  optuna-dashboard sqlite:///fosc-mj-tune.db"
+        ),
+        formatter_class=raw,
+    )
+    p.add_argument("controller", help="the controller to tune (`fosc-mj controllers`)")
+    p.add_argument("scenarios", nargs="*", metavar="SCENARIO", help="scenario names or .toml files (default: paper)")
+    p.add_argument("--trials", type=int, default=100, help="trials to run now (default: 100; trial 0 is the shipped)")
+    p.add_argument("--workers", type=int, default=1, help="processes running trials at once on the storage (default 1)")
+    p.add_argument("--seed", type=int, default=0, help="the sampler's seed (default 0; reproducible with --workers 1)")
+    p.add_argument("--sampler", default="tpe", help=f"{' or '.join(SAMPLERS)} (default: tpe)")
+    p.add_argument("--storage", default=DEFAULT_STORAGE, help=f"an RDB URL or journal:FILE (default {DEFAULT_STORAGE})")
+    p.add_argument("--study", help="the study's name (default: from the controller, scenarios and settings)")
+    p.add_argument("--resume", action="store_true", help="continue the stored study instead of starting one")
+    p.add_argument(
+        "--objective",
+        default="worst",
+        help="; ".join(f"{k}: {v[0]}" for k, v in OBJECTIVES.items()) + " (default: worst)",
+    )
+    p.add_argument(
+        "--max-saturation",
+        type=float,
+        default=DEFAULT_MAX_SATURATION,
+        help=f"feasible: saturated share of samples at most this in every case (default {DEFAULT_MAX_SATURATION:g})",
+    )
+    p.add_argument(
+        "--max-cu",
+        type=float,
+        default=DEFAULT_MAX_C_U,
+        help=f"feasible: c_u (the noise margin) at most this in every case (default {DEFAULT_MAX_C_U:g})",
+    )
+    p.add_argument("--stiction", default="soft,hard", help="the plants of every scenario: soft, hard or soft,hard")
+    p.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="SECTION.KEY=VALUE",
+        help="change every scenario, e.g. your plant: --set plant.mass_cart1_kg=1.5",
+    )
+    p.add_argument(
+        "--effect", action="append", default=[], metavar="NAME[:KEY=VALUE,...]", help="add an effect to every case"
+    )
+    p.add_argument("--duration-s", type=float, help="simulated seconds of every run (default: each scenario's)")
+    p.add_argument(
+        "--output",
+        nargs="?",
+        const=AUTO,
+        default=AUTO,
+        metavar="PATH.toml",
+        help="the best gains as a scenario fragment (default runs/<study>_best.toml)",
+    )
+    p.add_argument(
+        "--plot",
+        nargs="?",
+        const=AUTO,
+        default=AUTO,
+        metavar="PATH.png",
+        help="the optimisation history figure (default runs/<study>_history.png)",
+    )
+    p.add_argument("--quiet", action="store_true", help="print nothing but errors")
+
+
+def config_from_args(args: argparse.Namespace):
+    from fosc_mj.cli.common import parse_effects
+    from fosc_mj.errors import unknown_name
+    from fosc_mj.study.controller_registry import CONTROLLERS
+    from fosc_mj.study.scenario import apply_settings, resolve
+    from fosc_mj.study.tuning.objective import Objective
+    from fosc_mj.study.tuning.study import TuneConfig
+
+    if args.controller not in CONTROLLERS:
+        raise unknown_name("controller", args.controller, CONTROLLERS)
+    scenarios = []
+    for name in args.scenarios or ["paper"]:
+        scenario = apply_settings(resolve(name), args.set)
+        if args.effect:
+            scenario = scenario.replace(effects={**scenario.effects, **parse_effects(args.effect)})
+        if args.duration_s is not None:
+            scenario = scenario.replace(duration_s=args.duration_s)
+        scenarios.append(scenario.replace(controller=args.controller))
+    if len({s.name for s in scenarios}) != len(scenarios):
+        raise ConfigError("a scenario given twice is invalid; allowed: each scenario once")
+    settings = [*(f"--set {s}" for s in args.set), *(f"--effect {e}" for e in args.effect)]
+    if args.duration_s is not None:
+        settings.append(f"--duration-s {args.duration_s!r}")
+    return TuneConfig(
+        controller=args.controller,
+        scenarios=tuple(scenarios),
+        objective=Objective(args.objective, args.max_saturation, args.max_cu),
+        stiction=tuple(k.strip() for k in args.stiction.split(",") if k.strip()),
+        settings=tuple(settings),
+    )
+
+
+class TrialProgress:
+    """A one-line bar of the trials on stderr, for a terminal only."""
+
+    def __init__(self, total: int, study):
+        self.total, self.study, self.start = total, study, time.perf_counter()
+        self.enabled = sys.stderr.isatty()
+
+    def __call__(self, done: int) -> None:
+        if not self.enabled:
+            return
+        from fosc_mj.study.tuning.study import best_trial
+
+        best = best_trial(self.study)
+        shown = f"best {best.value * 1e3:.4g} mm (trial {best.number})" if best is not None else ""
+        elapsed = time.perf_counter() - self.start
+        eta = elapsed * (self.total - done) / max(done, 1)
+        bar = "#" * int(30 * done / self.total)
+        sys.stderr.write(f"\rtune [{bar:30s}] {done}/{self.total}  {shown}  eta {eta:5.0f} s ")
+        sys.stderr.flush()
+
+    def close(self) -> None:
+        if self.enabled:
+            sys.stderr.write("\r" + " " * 100 + "\r")
+
+
+def execute(args: argparse.Namespace) -> int:
+    from fosc_mj.study.tuning import study as tuning
+
+    config = config_from_args(args)
+    if not (isinstance(args.trials, int) and args.trials > 0):
+        raise ConfigError(f"--trials {args.trials!r} is invalid; allowed: an integer > 0")
+    if args.workers <= 0:
+        raise ConfigError(f"--workers {args.workers!r} is invalid; allowed: an integer > 0")
+    name = args.study or config.default_study_name()
+    output = output_path(args.output, "--output", "best gains", f"{name}_best", (".toml",))
+    figure = output_path(args.plot, "--plot", "figure", f"{name}_history", FIGURE_SUFFIXES)
+    study, seed = tuning.prepare(config, args.storage, name, resume=args.resume, sampler=args.sampler, seed=args.seed)
+    quiet = args.quiet
+    if not quiet:
+        print(
+            f"study {name!r} in {tuning.shown_storage(args.storage)}: {config.controller} on "
+            f"{', '.join(label for label, _ in config.cases())}; {args.trials} trials, sampler {args.sampler}, "
+            f"{args.workers} worker(s)"
+        )
+    bar = None if quiet else TrialProgress(args.trials, study)
+    try:
+        tuning.optimize(
+            study,
+            config,
+            args.trials,
+            storage_url=args.storage,
+            workers=args.workers,
+            sampler=args.sampler,
+            seed=seed,
+            progress=bar,
+        )
+    except KeyboardInterrupt:
+        if bar is not None:
+            bar.close()
+        kept = len(tuning.finished_trials(study))
+        print(
+            f"fosc-mj: interrupted; study {name!r} keeps its {kept} finished trials in "
+            f"{tuning.shown_storage(args.storage)}; continue it with: {resume_command(args, name)}",
+            file=sys.stderr,
+        )
+        return INTERRUPT_EXIT.get(received_signal[0], 130)
+    finally:
+        if bar is not None:
+            bar.close()
+    report(study, config, args, name, output, figure)
+    return EXIT_OK
+
+
+def resume_command(args: argparse.Namespace, name: str) -> str:
+    words = ["fosc-mj", "tune", args.controller, *args.scenarios, "--study", name, "--storage", args.storage]
+    words += [w for item in args.set for w in ("--set", item)] + [w for item in args.effect for w in ("--effect", item)]
+    if args.duration_s is not None:
+        words += ["--duration-s", repr(args.duration_s)]
+    for flag, value, default in (
+        ("--objective", args.objective, "worst"),
+        ("--stiction", args.stiction, "soft,hard"),
+        ("--sampler", args.sampler, "tpe"),
+    ):
+        if value != default:
+            words += [flag, value]
+    return shlex.join([*words, "--resume", "--trials", str(args.trials)])
+
+
+def report(study, config, args, name: str, output: str | None, figure: str | None) -> None:
+    import optuna
+
+    from fosc_mj import __version__, outputs
+    from fosc_mj.cli.common import report_written
+    from fosc_mj.study.tuning import fragment
+    from fosc_mj.study.tuning.figure import plot_history
+    from fosc_mj.study.tuning.study import best_gains, best_trial, finished_trials, shown_storage
+
+    best = best_trial(study)
+    trials = finished_trials(study)
+    if best is None:
+        raise ConfigError(f"study {name!r} has no finished trial; allowed: rerun with --resume")
+    gains = best_gains(config, best)
+    spec = config.spec
+    provenance = {
+        "study": name,
+        "storage": shown_storage(args.storage),
+        "controller": config.controller,
+        "cases": ", ".join(label for label, _ in config.cases()),
+        "settings": " ".join(config.settings) or "none",
+        "objective": config.objective.description,
+        "sampler": f"{args.sampler} (seed {args.seed})",
+        "trials": f"{len(trials)} finished",
+        "best trial": best.number,
+        "best value": f"{best.value!r} m" + ("" if best.user_attrs.get("feasible") else " (infeasible)"),
+        "versions": f"fosc-mj {__version__}, optuna {optuna.__version__}",
+    }
+    if output:
+        doc = fragment.document(config.scenarios[0], config.controller, spec.gains_field, gains)
+        outputs.write_text(output, fragment.render(doc, provenance), label="best gains")
+    if figure:
+        plot_history(figure, trials, title=f"{name}: {len(trials)} trials", objective=config.objective.name)
+    if args.quiet:
+        return
+    feasible = "feasible" if best.user_attrs.get("feasible") else "INFEASIBLE: no trial met the constraints"
+    value = f"{config.objective.name} = {best.value * 1e3:.4f} mm"
+    print(f"best: trial {best.number} of {len(trials)}, {value} ({feasible})")
+    for label, m in (best.user_attrs.get("cases") or {}).items():
+        if m is None:
+            print(f"  {label}: the controller could not run")
+            continue
+        print(
+            f"  {label}: RMS {m['e_rms_m'] * 1e3:.4f} mm, e_F {m['e_final_max_m'] * 1e3:.4f} mm, "
+            f"saturated {100 * m['saturation_fraction']:.1f} %, c_u {m['c_u']:.4f}, {m['outcome']}"
+        )
+    print("gains: " + fragment.set_arguments(spec.gains_field, gains, config.space.keys))
+    report_written((("best gains", output), ("figure", figure)))

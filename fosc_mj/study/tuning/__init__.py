@@ -1,0 +1,10 @@
+"""`fosc-mj tune`: gains searched with Optuna (docs/tuning.md).
+
+- `space`: the search spaces (one per controller, declared on its registration);
+- `objective`: what a trial scores and when it is infeasible, from the runs' metrics;
+- `study`: the Optuna study (storage, sampler, trial 0 = the shipped gains, worker processes);
+- `fragment`: the best gains as a scenario TOML fragment with its provenance;
+- `figure`: the optimisation history.
+
+Only `study` imports Optuna: the registry reads `space` without paying for it.
+"""

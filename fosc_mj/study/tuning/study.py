@@ -1,0 +1,368 @@
+"""The Optuna study behind `fosc-mj tune`: storage, sampler, trials, worker processes.
+
+Storage: an RDB URL (default `sqlite:///fosc-mj-tune.db` in the current folder) or
+`journal:PATH` (Optuna's JournalStorage on a file). Every finished trial is committed as it ends,
+so a study survives Ctrl-C and `--resume` continues it; optuna-dashboard reads either kind; a
+server database (postgresql://, mysql://) lets processes on several machines share one study.
+
+Workers are processes, not threads (a trial is CPU-bound Python and C under the GIL): each one
+loads the study from the storage and calls `Study.optimize` on it. SQLite serialises the writes
+with its file lock, which is enough here: a trial takes a fraction of a second to seconds and
+writes a few rows, and SQLAlchemy waits `SQLITE_TIMEOUT_S` for the lock. Optuna hands an enqueued
+trial to one worker only on a server database, not on SQLite (optuna#4002), so trial 0, the
+shipped gains, is run by the parent before any worker starts.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import math
+import multiprocessing
+import signal
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+from fosc_mj import __version__
+from fosc_mj.errors import ConfigError, FoscError, unknown_name
+from fosc_mj.study.controller_registry import CONTROLLERS
+from fosc_mj.study.names import NAME_MAX_CHARS, require_name
+from fosc_mj.study.scenario import Scenario
+from fosc_mj.study.tuning.objective import Objective
+from fosc_mj.study.tuning.space import SearchSpace
+
+DEFAULT_STORAGE = "sqlite:///fosc-mj-tune.db"
+SAMPLERS = ("tpe", "cmaes")
+STICTION = ("soft", "hard")  # MuJoCo's frictionloss; the hard_stiction effect (tests/golden.py does the same)
+SQLITE_TIMEOUT_S = 60.0
+IDENTITY_ATTR = "fosc_mj_tune"  # the study's user attribute that says what it tunes, checked on --resume
+CASE_KEYS = ("e_rms_m", "e_final_max_m", "saturation_fraction", "c_u", "outcome")
+
+
+@dataclass(frozen=True)
+class TuneConfig:
+    """What a study tunes: one controller on `scenarios` x `stiction`, scored by `objective`.
+    `settings` are the `--set`/`--effect`/`--duration-s` items already applied to the scenarios
+    (kept to tell one study from another)."""
+
+    controller: str
+    scenarios: tuple[Scenario, ...]
+    objective: Objective = dataclasses.field(default_factory=Objective)
+    stiction: tuple[str, ...] = STICTION
+    settings: tuple[str, ...] = ()
+
+    def __post_init__(self) -> None:
+        if self.controller not in CONTROLLERS:
+            raise unknown_name("controller", self.controller, CONTROLLERS)
+        if not self.scenarios:
+            raise ConfigError("no scenario is invalid; allowed: one or more scenario names or .toml files")
+        for kind in self.stiction:
+            if kind not in STICTION:
+                raise unknown_name("stiction", kind, STICTION)
+        if not self.stiction:
+            raise ConfigError("--stiction '' is invalid; allowed: soft, hard or soft,hard")
+        _ = self.space  # a controller without a search space is refused here, in one line
+
+    @property
+    def spec(self):
+        return CONTROLLERS[self.controller]
+
+    @property
+    def shipped(self) -> object:
+        """The gains the first scenario holds: the centre of the search and trial 0."""
+        return self.spec.gains(self.scenarios[0])
+
+    @property
+    def space(self) -> SearchSpace:
+        spec = self.spec
+        if spec.search_space is None:
+            tunable = ", ".join(name for name, s in CONTROLLERS.items() if s.search_space is not None)
+            raise ConfigError(f"controller {spec.name!r} declares no search space; allowed: {tunable}")
+        return spec.search_space(self.shipped)
+
+    def cases(self) -> list[tuple[str, Scenario]]:
+        """(label, scenario) for each scenario under each stiction, e.g. ("paper/hard", ...)."""
+        out = []
+        for scenario in self.scenarios:
+            for kind in self.stiction:
+                s = scenario if kind == "soft" else scenario.replace(effects={**scenario.effects, "hard_stiction": {}})
+                out.append((f"{scenario.name}/{kind}", s))
+        return out
+
+    def identity(self) -> dict:
+        """What a stored study must match to be resumed (JSON-able)."""
+        return {
+            "controller": self.controller,
+            "scenarios": [s.name for s in self.scenarios],
+            "stiction": list(self.stiction),
+            "settings": list(self.settings),
+            "objective": self.objective.description,
+        }
+
+    def default_study_name(self) -> str:
+        """`<controller>_<scenario>_...`, with a digest of the settings and objective where they
+        are not the defaults (so a retuned plant gets a study of its own)."""
+        names = [s.name for s in self.scenarios]
+        name = "_".join([self.controller, *names])
+        default = not self.settings and self.objective == Objective() and self.stiction == STICTION
+        digest = hashlib.sha256(json.dumps(self.identity(), sort_keys=True).encode()).hexdigest()[:8]
+        if not default:
+            name = f"{name}_{digest}"
+        if len(name) > NAME_MAX_CHARS:
+            name = f"{self.controller}_{names[0]}_and_{len(names) - 1}_more_{digest}"
+        return name
+
+
+def evaluate(config: TuneConfig, gains: object) -> dict[str, dict | None]:
+    """The metrics of every case run with `gains` (None for a case whose controller cannot run)."""
+    from fosc_mj.study.runner import run_scenario
+
+    out: dict[str, dict | None] = {}
+    for label, scenario in config.cases():
+        try:
+            run = run_scenario(scenario.replace(**{config.spec.gains_field: gains}), config.controller)
+            out[label] = run.metrics
+        except FoscError:  # bad gains (validation) or a controller fault: an infeasible case, not a crash
+            out[label] = None
+    return out
+
+
+def objective_function(config: TuneConfig) -> Callable:
+    """The Optuna objective: suggest the space's values, run every case, score them."""
+    space, shipped = config.space, config.shipped
+
+    def objective(trial) -> float:
+        values = {d.key: trial.suggest_float(d.key, d.low, d.high, log=True) for d in space.dimensions}
+        cases = evaluate(config, space.apply(shipped, values))
+        value, violation = config.objective.score(list(cases.values()))
+        trial.set_user_attr("violation", violation)
+        trial.set_user_attr("feasible", violation == 0)
+        trial.set_user_attr("cases", {label: _summary(m) for label, m in cases.items()})
+        return value
+
+    return objective
+
+
+def _summary(m: dict | None) -> dict | None:
+    if m is None:
+        return None
+    return {k: (m[k] if isinstance(m[k], str) or math.isfinite(m[k]) else None) for k in CASE_KEYS}
+
+
+# --- storage and sampler -----------------------------------------------------------------------------
+
+
+def open_storage(url: str):
+    """The Optuna storage `url` names; a one-line `ConfigError` for one it cannot open."""
+    import optuna
+
+    allowed = "allowed: an RDB URL (sqlite:///FILE.db, postgresql://..., mysql://...) or journal:FILE"
+    if not isinstance(url, str) or not url.strip():
+        raise ConfigError(f"--storage {url!r} is invalid; {allowed}")
+    try:
+        if url.startswith("journal:"):
+            from optuna.storages.journal import JournalFileBackend
+
+            path = url.removeprefix("journal:").removeprefix("//")
+            if not path:
+                raise ValueError("no file")
+            return optuna.storages.JournalStorage(JournalFileBackend(path))
+        if "://" not in url:
+            raise ValueError("not a URL")
+        engine = {"connect_args": {"timeout": SQLITE_TIMEOUT_S}} if url.startswith("sqlite") else {}
+        return optuna.storages.RDBStorage(url, engine_kwargs=engine)
+    except Exception as exc:  # SQLAlchemy's and Optuna's errors for a bad URL, a missing driver, a bad path
+        reason = str(exc).splitlines()[0][:160] if str(exc) else type(exc).__name__
+        raise ConfigError(f"--storage {url!r} is invalid ({reason}); {allowed}") from None
+
+
+def shown_storage(url: str) -> str:
+    """`url` without its password (it goes into files and messages)."""
+    if "://" not in url or url.startswith("journal:"):
+        return url
+    from sqlalchemy.engine import make_url
+
+    try:
+        return make_url(url).render_as_string(hide_password=True)
+    except Exception:
+        return url.split("://", 1)[0] + "://..."
+
+
+def make_sampler(name: str, seed: int, space: SearchSpace, shipped: object):
+    import optuna
+
+    if name == "tpe":
+        return optuna.samplers.TPESampler(seed=seed)
+    if name == "cmaes":  # started at the shipped gains; Optuna searches log-uniform dimensions in log space
+        return optuna.samplers.CmaEsSampler(seed=seed, x0=space.values_of(shipped))
+    raise unknown_name("sampler", str(name), SAMPLERS)
+
+
+def _quiet_optuna() -> None:
+    import optuna
+
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+
+
+def finished_trials(study) -> list:
+    import optuna
+
+    return study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.COMPLETE,))
+
+
+def prepare(config: TuneConfig, storage_url: str, study_name: str, *, resume: bool, sampler: str, seed: int):
+    """Create the study (trial 0: the shipped gains, enqueued), or load it for `resume` after
+    checking it tunes what `config` says. Returns (study, seed): the sampler's seed, `seed` moved on
+    by the trials a resumed study holds (the workers' samplers are seeded from it)."""
+    import optuna
+
+    _quiet_optuna()
+    require_name("study", study_name)
+    if sampler not in SAMPLERS:
+        raise unknown_name("sampler", str(sampler), SAMPLERS)
+    storage = open_storage(storage_url)
+    summaries = {s.study_name: s for s in optuna.get_all_study_summaries(storage, include_best_trial=False)}
+    exists = study_name in summaries
+    where = f"study {study_name!r} in {shown_storage(storage_url)}"
+    if resume and not exists:
+        raise ConfigError(f"--resume: {where} does not exist; allowed: a study this storage holds, or no --resume")
+    if exists and not resume:
+        raise ConfigError(f"{where} exists; allowed: --resume to continue it, or --study NAME for a new one")
+    space = config.space
+    if exists:  # a resumed sampler draws anew: its seed moves on by the trials already stored
+        seed += summaries[study_name].n_trials
+    sampler_obj = make_sampler(sampler, seed, space, config.shipped)
+    if exists:
+        study = optuna.load_study(study_name=study_name, storage=storage, sampler=sampler_obj)
+        stored = study.user_attrs.get(IDENTITY_ATTR)
+        wanted = config.identity()
+        if stored != wanted:
+            differ = sorted(k for k in wanted if not isinstance(stored, dict) or stored.get(k) != wanted[k])
+            raise ConfigError(
+                f"--resume: {where} tunes another setup (its {', '.join(differ)} differ); "
+                "allowed: the same controller, scenarios, settings and objective, or --study NAME for a new one"
+            )
+        return study, seed
+    study = optuna.create_study(study_name=study_name, storage=storage, sampler=sampler_obj, direction="minimize")
+    study.set_user_attr(IDENTITY_ATTR, config.identity())
+    study.set_user_attr("fosc_mj_version", __version__)
+    study.set_user_attr("search_space", {d.key: [d.low, d.high] for d in space.dimensions})
+    study.enqueue_trial(space.values_of(space.apply(config.shipped, {})), user_attrs={"shipped": True})
+    return study, seed
+
+
+# --- running trials -------------------------------------------------------------------------------------
+
+
+def _worker(config: TuneConfig, storage_url: str, study_name: str, sampler: str, seed: int, trials: int) -> None:
+    """One worker process: its own sampler (seeded apart), the shared study, `trials` trials."""
+    import optuna
+
+    signal.signal(signal.SIGTERM, _interrupt)  # a stopped worker fails its running trial cleanly
+    _quiet_optuna()
+    study = optuna.load_study(
+        study_name=study_name,
+        storage=open_storage(storage_url),
+        sampler=make_sampler(sampler, seed, config.space, config.shipped),
+    )
+    try:
+        study.optimize(objective_function(config), n_trials=trials)
+    except KeyboardInterrupt:
+        pass
+
+
+def _interrupt(signum, frame):
+    raise KeyboardInterrupt
+
+
+def optimize(
+    study,
+    config: TuneConfig,
+    trials: int,
+    *,
+    storage_url: str,
+    workers: int = 1,
+    sampler: str = "tpe",
+    seed: int = 0,
+    progress: Callable[[int], None] | None = None,
+) -> None:
+    """Run `trials` more trials of `study`, in this process (`workers` 1) or in `workers`
+    processes sharing its storage; `progress(done)` after each one. Ctrl-C stops the workers
+    (their running trials are marked failed) and is raised here: the finished trials stay stored."""
+    if not (isinstance(trials, int) and trials > 0):
+        raise ConfigError(f"--trials {trials!r} is invalid; allowed: an integer > 0")
+    if not (isinstance(workers, int) and workers > 0):
+        raise ConfigError(f"--workers {workers!r} is invalid; allowed: an integer > 0")
+    objective = objective_function(config)
+    done = [0]
+
+    def callback(study, trial) -> None:
+        done[0] += 1
+        if progress is not None:
+            progress(done[0])
+
+    pending = _waiting(study)
+    if workers == 1 or trials <= pending:
+        study.optimize(objective, n_trials=trials, callbacks=[callback])
+        return
+    if pending:  # the enqueued trial 0, here first (see the module doc)
+        study.optimize(objective, n_trials=pending, callbacks=[callback])
+    left = trials - pending
+    shares = [left // workers + (1 if i < left % workers else 0) for i in range(workers)]
+    start = len(finished_trials(study))
+    context = multiprocessing.get_context("spawn")  # a fresh interpreter: no forked MuJoCo or SQLite state
+    processes = [
+        context.Process(
+            target=_worker, args=(config, storage_url, study.study_name, sampler, seed + 1 + i, share), daemon=True
+        )
+        for i, share in enumerate(shares)
+        if share
+    ]
+    try:
+        for process in processes:
+            process.start()
+        while any(p.is_alive() for p in processes):
+            time.sleep(0.5)
+            now = pending + len(finished_trials(study)) - start
+            if progress is not None and now != done[0]:
+                done[0] = now
+                progress(now)
+    except KeyboardInterrupt:
+        _stop(processes)
+        raise
+    failed = [p.exitcode for p in processes if p.exitcode]
+    if failed:
+        raise ConfigError(
+            f"{len(failed)} tuning worker(s) stopped with exit codes {failed}; allowed: rerun with --resume"
+        )
+
+
+def _waiting(study) -> int:
+    import optuna
+
+    return len(study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.WAITING,)))
+
+
+def _stop(processes, timeout_s: float = 10.0) -> None:
+    for process in processes:
+        if process.is_alive():
+            process.terminate()  # SIGTERM: the worker's handler fails its running trial in the storage
+    deadline = time.monotonic() + timeout_s
+    for process in processes:
+        process.join(max(0.0, deadline - time.monotonic()))
+        if process.is_alive():
+            process.kill()
+            process.join()
+
+
+def best_trial(study):
+    """The finished trial with the smallest value (feasible before infeasible: see objective), or None."""
+    trials = finished_trials(study)
+    return min(trials, key=lambda t: (t.value, t.number)) if trials else None
+
+
+def best_gains(config: TuneConfig, trial) -> object:
+    space = config.space
+    return space.apply(config.shipped, {key: trial.params[key] for key in space.keys})

@@ -1,0 +1,210 @@
+"""`fosc-mj tune`: the objective and constraints against the runs, the TOML fragment, the Optuna
+storage (trial counts, resume, seeds) and one-line errors for bad input."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import tomllib
+
+import numpy as np
+import optuna
+import pytest
+
+from fosc_mj import cli
+from fosc_mj.controllers.linear import PidController, PidGains
+from fosc_mj.study.controller_registry import CONTROLLERS, ControllerSpec
+from fosc_mj.study.runner import run_scenario
+from fosc_mj.study.scenario import SCENARIOS, load_toml
+from fosc_mj.study.tuning.objective import PENALTY_M, Objective
+from fosc_mj.study.tuning.space import PAPER_STRUCTURE
+from fosc_mj.study.tuning.study import TuneConfig, best_gains, evaluate
+
+DURATION_S = 1.0  # short runs: each trial is two 1 s simulations
+
+
+def _paper(duration_s: float = DURATION_S):
+    return SCENARIOS["paper"].replace(duration_s=duration_s)
+
+
+def _independent_score(result, window_s: float) -> float:
+    """RMS z1 + e_F from the run's arrays, computed here rather than by fosc_mj.sim.metrics."""
+    e = result.x[:, 0] - result.ref[:, 0]
+    final = result.t_s > result.t_s[-1] - window_s
+    return float(np.sqrt(np.mean(e**2)) + np.max(np.abs(e[final])))
+
+
+def test_the_objective_is_the_worst_and_the_mean_over_cases_of_rms_plus_final_error():
+    gains = PidGains(kp_v_per_m=150.0, ki_v_per_m_s=150.0, kd_v_s_per_m=25.0)
+    config = TuneConfig("pid", (_paper(),))
+    cases = evaluate(config, gains)
+    assert list(cases) == ["paper/soft", "paper/hard"]
+    soft = run_scenario(_paper().replace(pid=gains), "pid")
+    hard = run_scenario(_paper().replace(pid=gains, effects={"hard_stiction": {}}), "pid")
+    scores = [_independent_score(r.result, _paper().final_window_s) for r in (soft, hard)]
+    assert scores[0] != scores[1]  # the two plants differ, so max and mean are distinct checks
+    value, violation = config.objective.score(list(cases.values()))
+    assert violation == 0
+    assert value == pytest.approx(max(scores), rel=1e-12)
+    mean, _ = Objective("mean").score(list(cases.values()))
+    assert mean == pytest.approx(sum(scores) / 2, rel=1e-12)
+
+
+FEASIBLE = {"e_rms_m": 1e-4, "e_final_max_m": 2e-4, "saturation_fraction": 0.01, "c_u": 0.05, "outcome": "tracking"}
+
+
+@pytest.mark.parametrize(
+    "change",
+    [
+        {"outcome": "limit_cycle"},
+        {"outcome": "diverged"},
+        {"saturation_fraction": 0.5},
+        {"c_u": 0.9},
+    ],
+)
+def test_a_limit_cycling_diverging_over_saturated_or_chattering_case_makes_the_trial_infeasible(change):
+    objective = Objective(max_saturation=0.1, max_c_u=0.3)
+    good, _ = objective.score([FEASIBLE, FEASIBLE])
+    value, violation = objective.score([FEASIBLE, {**FEASIBLE, **change}])
+    assert violation > 0 and value >= PENALTY_M > good
+    if "saturation_fraction" in change:  # graded: further over the limit is worse
+        assert objective.violation([{**FEASIBLE, "saturation_fraction": 0.9}]) > violation
+    failed, _ = objective.score([FEASIBLE, None])  # a case that could not run
+    assert failed >= PENALTY_M
+
+
+def test_the_papers_arc_limit_cycling_with_its_shipped_gains_is_infeasible():
+    config = TuneConfig("arc_paper", (SCENARIOS["paper"],))
+    cases = evaluate(config, config.space.apply(config.shipped, {}))
+    assert {m["outcome"] for m in cases.values()} == {"limit_cycle"}
+    value, violation = config.objective.score(list(cases.values()))
+    assert value >= PENALTY_M and violation >= 2
+
+
+def test_the_papers_arc_keeps_its_as_written_structure():
+    config = TuneConfig("arc_paper", (_paper(),))
+    gains = config.space.apply(config.shipped.__class__(w3=5.0, robust="tanh", anti_windup_rate_per_s=3.0), {"k1": 7.0})
+    assert {k: getattr(gains, k) for k in PAPER_STRUCTURE} == PAPER_STRUCTURE and gains.k1 == 7.0
+    assert not {"w3", "w4", "anti_windup_rate_per_s"} & set(config.space.keys)
+
+
+def _tune(tmp_path, *extra: str) -> int:
+    storage = f"sqlite:///{tmp_path / 't.db'}"
+    return cli.main(["tune", "lqr", "--duration-s", str(DURATION_S), "--storage", storage, "--quiet", *extra])
+
+
+def test_a_study_of_20_trials_is_stored_resumed_to_25_and_its_fragment_reproduces_the_best_trial(
+    tmp_path, monkeypatch, capsys
+):
+    monkeypatch.chdir(tmp_path)
+    out = tmp_path / "best.toml"
+    assert _tune(tmp_path, "--trials", "20", "--study", "s", "--output", str(out), "--plot", "h.png") == 0
+    storage = f"sqlite:///{tmp_path / 't.db'}"
+    study = optuna.load_study(study_name="s", storage=storage)
+    assert len(study.trials) == 20
+    assert study.trials[0].user_attrs["shipped"]  # trial 0: the shipped weights
+    assert study.trials[0].params["q_integral"] == SCENARIOS["paper"].lqr.q_integral
+    assert (tmp_path / "h.png").stat().st_size > 0
+
+    # the fragment: provenance as comments, loadable, the best trial's gains, and its runs repeat it
+    text = out.read_text()
+    assert "# study: s" in text and "# best value:" in text and "fosc-mj 0.1.0" in text
+    best = min((t for t in study.trials if t.value is not None), key=lambda t: t.value)
+    config = TuneConfig("lqr", (_paper(),))
+    scenario = load_toml(str(out))
+    assert scenario.controller == "lqr" and scenario.duration_s == DURATION_S
+    assert scenario.lqr == best_gains(config, best)
+    assert tomllib.loads(text)["base"] == "paper"
+    for plant, effect in (("soft", []), ("hard", ["--effect", "hard_stiction"])):
+        capsys.readouterr()
+        assert cli.main(["run", str(out), "--json", *effect]) == 0
+        metrics = json.loads(capsys.readouterr().out)
+        stored = best.user_attrs["cases"][f"paper/{plant}"]
+        assert metrics["e_rms_m"] == stored["e_rms_m"] and metrics["e_final_max_m"] == stored["e_final_max_m"]
+    worst = max(m["e_rms_m"] + m["e_final_max_m"] for m in best.user_attrs["cases"].values())
+    assert best.value == worst
+
+    assert _tune(tmp_path, "--trials", "5", "--study", "s", "--resume", "--output", str(out)) == 0
+    assert len(optuna.load_study(study_name="s", storage=storage).trials) == 25
+
+
+def test_the_same_seed_draws_the_same_trials_and_another_seed_others(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    storage = f"sqlite:///{tmp_path / 't.db'}"
+
+    def params(name: str, seed: str) -> list[dict]:
+        assert _tune(tmp_path, "--trials", "4", "--study", name, "--seed", seed) == 0
+        return [t.params for t in optuna.load_study(study_name=name, storage=storage).trials]
+
+    first, again, other = params("a", "3"), params("b", "3"), params("c", "4")
+    assert first == again
+    assert first[0] == other[0] and first[1:] != other[1:]  # trial 0 is the shipped gains in every study
+
+
+def test_workers_are_processes_that_share_the_study(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    assert _tune(tmp_path, "--trials", "5", "--study", "w", "--workers", "2") == 0
+    trials = optuna.load_study(study_name="w", storage=f"sqlite:///{tmp_path / 't.db'}").trials
+    assert len(trials) == 5 and all(t.state == optuna.trial.TrialState.COMPLETE for t in trials)
+
+
+NO_SPACE = ControllerSpec(
+    name="toy_untunable",
+    description="a PID without a search space (test)",
+    gains_field="pid",
+    gains_type=PidGains,
+    build=lambda scenario: PidController(scenario.design_model, scenario.pid),
+)
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["mpc"], "unknown controller 'mpc'"),
+        (["lqr", "--trials", "0"], "--trials 0 is invalid; allowed: an integer > 0"),
+        (["lqr", "--workers", "0"], "--workers 0 is invalid"),
+        (["lqr", "--storage", "nosuchdb://x"], "--storage 'nosuchdb://x' is invalid"),
+        (["lqr", "--storage", "t.db"], "--storage 't.db' is invalid"),
+        (["lqr", "--sampler", "grid"], "unknown sampler 'grid'"),
+        (["lqr", "--objective", "best"], "unknown objective 'best'"),
+        (["lqr", "--stiction", "icy"], "unknown stiction 'icy'"),
+        (["lqr", "--resume", "--study", "nosuch"], "--resume: study 'nosuch' in sqlite:///"),
+        (["lqr", "nosuch"], "unknown scenario 'nosuch'"),
+        (["lqr", "--set", "plant.mass_cart1_kg=-1"], "mass_cart1_kg = -1"),
+        (["toy_untunable"], "controller 'toy_untunable' declares no search space; allowed: arc, drc, pid, lqr"),
+    ],
+)
+def test_bad_input_is_one_line_exit_2(tmp_path, monkeypatch, capsys, args, message):
+    monkeypatch.chdir(tmp_path)
+    with CONTROLLERS.registered(NO_SPACE):
+        storage = [] if "--storage" in args else ["--storage", f"sqlite:///{tmp_path / 't.db'}"]
+        code = cli.main(["tune", *args, *storage])
+    err = capsys.readouterr().err
+    assert code == 2, err
+    assert message in err and err.count("\n") == 1 and "Traceback" not in err
+
+
+def test_a_stored_study_is_resumed_only_for_what_it_tunes(tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    assert _tune(tmp_path, "--trials", "1", "--study", "s") == 0
+    assert _tune(tmp_path, "--trials", "1", "--study", "s") == 2  # exists: needs --resume
+    assert "exists; allowed: --resume" in capsys.readouterr().err
+    storage = f"sqlite:///{tmp_path / 't.db'}"
+    code = cli.main(
+        ["tune", "lqr", "p2p_slow", "--duration-s", "1.0", "--storage", storage, "--study", "s", "--resume"]
+    )
+    err = capsys.readouterr().err
+    assert code == 2 and "tunes another setup (its scenarios differ)" in err and err.count("\n") == 1
+
+
+def test_the_search_spaces_are_log_ranges_around_the_shipped_gains():
+    paper = SCENARIOS["paper"]
+    for name in ("arc", "drc", "arc_paper", "pid", "lqr"):
+        config = TuneConfig(name, (paper,))
+        shipped = config.space.values_of(config.shipped)
+        for d in config.space.dimensions:
+            assert d.low == pytest.approx(shipped[d.key] / 10) and d.high == pytest.approx(shipped[d.key] * 10)
+    assert "gamma[0]" in TuneConfig("arc", (paper,)).space.keys
+    assert "gamma[0]" not in TuneConfig("drc", (paper,)).space.keys  # theta_hat is held: Gamma does nothing
+    lqr = TuneConfig("lqr", (paper,)).space
+    assert lqr.apply(paper.lqr, {"q_state[2]": 7.0}) == dataclasses.replace(paper.lqr, q_state=(1e6, 1e3, 7.0, 1e2))
