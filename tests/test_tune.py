@@ -141,6 +141,7 @@ def test_the_same_seed_draws_the_same_trials_and_another_seed_others(tmp_path, m
     assert first[0] == other[0] and first[1:] != other[1:]  # trial 0 is the shipped gains in every study
 
 
+@pytest.mark.slow  # two fresh interpreters import fosc-mj and Optuna: tens of seconds on a loaded machine
 def test_workers_are_processes_that_share_the_study(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     assert _tune(tmp_path, "--trials", "5", "--study", "w", "--workers", "2") == 0

@@ -164,6 +164,7 @@ def execute(args: argparse.Namespace) -> int:
             f"{', '.join(label for label, _ in config.cases())}; {args.trials} trials, sampler {args.sampler}, "
             f"{args.workers} worker(s)"
         )
+    before = len(tuning.finished_trials(study))
     bar = None if quiet else TrialProgress(args.trials, study)
     try:
         tuning.optimize(
@@ -180,9 +181,10 @@ def execute(args: argparse.Namespace) -> int:
         if bar is not None:
             bar.close()
         kept = len(tuning.finished_trials(study))
+        left = max(1, args.trials - (kept - before))
         print(
             f"fosc-mj: interrupted; study {name!r} keeps its {kept} finished trials in "
-            f"{tuning.shown_storage(args.storage)}; continue it with: {resume_command(args, name)}",
+            f"{tuning.shown_storage(args.storage)}; continue it with: {resume_command(args, name, left)}",
             file=sys.stderr,
         )
         return INTERRUPT_EXIT.get(received_signal[0], 130)
@@ -193,7 +195,7 @@ def execute(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-def resume_command(args: argparse.Namespace, name: str) -> str:
+def resume_command(args: argparse.Namespace, name: str, trials: int) -> str:
     words = ["fosc-mj", "tune", args.controller, *args.scenarios, "--study", name, "--storage", args.storage]
     words += [w for item in args.set for w in ("--set", item)] + [w for item in args.effect for w in ("--effect", item)]
     if args.duration_s is not None:
@@ -205,7 +207,7 @@ def resume_command(args: argparse.Namespace, name: str) -> str:
     ):
         if value != default:
             words += [flag, value]
-    return shlex.join([*words, "--resume", "--trials", str(args.trials)])
+    return shlex.join([*words, "--resume", "--trials", str(trials)])
 
 
 def report(study, config, args, name: str, output: str | None, figure: str | None) -> None:

@@ -22,6 +22,7 @@ import math
 import multiprocessing
 import signal
 import time
+import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -37,6 +38,9 @@ DEFAULT_STORAGE = "sqlite:///fosc-mj-tune.db"
 SAMPLERS = ("tpe", "cmaes")
 STICTION = ("soft", "hard")  # MuJoCo's frictionloss; the hard_stiction effect (tests/golden.py does the same)
 SQLITE_TIMEOUT_S = 60.0
+# A running trial beats every HEARTBEAT_S; one silent for STALE_AFTER_S (a worker killed, a machine
+# lost) is marked failed by the next optimize on the study, rather than staying "running" forever.
+HEARTBEAT_S, STALE_AFTER_S = 30, 120
 IDENTITY_ATTR = "fosc_mj_tune"  # the study's user attribute that says what it tunes, checked on --resume
 CASE_KEYS = ("e_rms_m", "e_final_max_m", "saturation_fraction", "c_u", "outcome")
 
@@ -123,9 +127,12 @@ def evaluate(config: TuneConfig, gains: object) -> dict[str, dict | None]:
     for label, scenario in config.cases():
         try:
             run = run_scenario(scenario.replace(**{config.spec.gains_field: gains}), config.controller)
-            out[label] = run.metrics
         except FoscError:  # bad gains (validation) or a controller fault: an infeasible case, not a crash
             out[label] = None
+            continue
+        if run.result.interrupted:  # the simulation stops short on Ctrl-C: the trial must not score it
+            raise KeyboardInterrupt
+        out[label] = run.metrics
     return out
 
 
@@ -172,7 +179,11 @@ def open_storage(url: str):
         if "://" not in url:
             raise ValueError("not a URL")
         engine = {"connect_args": {"timeout": SQLITE_TIMEOUT_S}} if url.startswith("sqlite") else {}
-        return optuna.storages.RDBStorage(url, engine_kwargs=engine)
+        with warnings.catch_warnings():  # the heartbeat is marked experimental; it is what fails stale trials
+            warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+            return optuna.storages.RDBStorage(
+                url, engine_kwargs=engine, heartbeat_interval=HEARTBEAT_S, grace_period=STALE_AFTER_S
+            )
     except Exception as exc:  # SQLAlchemy's and Optuna's errors for a bad URL, a missing driver, a bad path
         reason = str(exc).splitlines()[0][:160] if str(exc) else type(exc).__name__
         raise ConfigError(f"--storage {url!r} is invalid ({reason}); {allowed}") from None
@@ -203,7 +214,9 @@ def make_sampler(name: str, seed: int, space: SearchSpace, shipped: object):
 def _quiet_optuna() -> None:
     import optuna
 
-    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    # ERROR: Optuna logs each trial at INFO and an interrupted one with its traceback at WARNING;
+    # the command prints its own one-line progress and messages
+    optuna.logging.set_verbosity(optuna.logging.ERROR)
 
 
 def finished_trials(study) -> list:
@@ -257,24 +270,22 @@ def prepare(config: TuneConfig, storage_url: str, study_name: str, *, resume: bo
 
 
 def _worker(config: TuneConfig, storage_url: str, study_name: str, sampler: str, seed: int, trials: int) -> None:
-    """One worker process: its own sampler (seeded apart), the shared study, `trials` trials."""
+    """One worker process: its own sampler (seeded apart), the shared study, `trials` trials.
+    SIGTERM (the parent stopping it) and Ctrl-C (which reaches every process of the terminal's
+    group) end it after its running trial, so that no trial is left half-written in the storage."""
+    stop: list[int] = []
+    for signum in (signal.SIGTERM, signal.SIGINT):
+        signal.signal(signum, lambda number, frame: stop.append(number))
     import optuna
 
-    signal.signal(signal.SIGTERM, _interrupt)  # a stopped worker fails its running trial cleanly
     _quiet_optuna()
     study = optuna.load_study(
         study_name=study_name,
         storage=open_storage(storage_url),
         sampler=make_sampler(sampler, seed, config.space, config.shipped),
     )
-    try:
-        study.optimize(objective_function(config), n_trials=trials)
-    except KeyboardInterrupt:
-        pass
-
-
-def _interrupt(signum, frame):
-    raise KeyboardInterrupt
+    if not stop:
+        study.optimize(objective_function(config), n_trials=trials, callbacks=[lambda s, t: stop and s.stop()])
 
 
 def optimize(
@@ -345,10 +356,10 @@ def _waiting(study) -> int:
     return len(study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.WAITING,)))
 
 
-def _stop(processes, timeout_s: float = 10.0) -> None:
+def _stop(processes, timeout_s: float = 30.0) -> None:
     for process in processes:
         if process.is_alive():
-            process.terminate()  # SIGTERM: the worker's handler fails its running trial in the storage
+            process.terminate()  # SIGTERM: the worker stops after its running trial
     deadline = time.monotonic() + timeout_s
     for process in processes:
         process.join(max(0.0, deadline - time.monotonic()))
