@@ -209,3 +209,61 @@ def test_the_search_spaces_are_log_ranges_around_the_shipped_gains():
     assert "gamma[0]" not in TuneConfig("drc", (paper,)).space.keys  # theta_hat is held: Gamma does nothing
     lqr = TuneConfig("lqr", (paper,)).space
     assert lqr.apply(paper.lqr, {"q_state[2]": 7.0}) == dataclasses.replace(paper.lqr, q_state=(1e6, 1e3, 7.0, 1e2))
+
+
+def test_cma_es_is_remembered_by_the_study_and_a_journal_file_is_a_storage(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    assert _tune(tmp_path, "--trials", "3", "--study", "c", "--sampler", "cmaes") == 0
+    assert _tune(tmp_path, "--trials", "2", "--study", "c", "--resume") == 0
+    study = optuna.load_study(study_name="c", storage=f"sqlite:///{tmp_path / 't.db'}")
+    assert study.user_attrs["sampler"] == "cmaes" and len(study.trials) == 5
+    journal = tmp_path / "j.log"
+    storage = ["--storage", f"journal:{journal}"]
+    args = ["tune", "pid", "--duration-s", "1.0", "--trials", "2", "--quiet", "--study", "j", *storage]
+    assert cli.main(args) == 0
+    from optuna.storages.journal import JournalFileBackend
+
+    stored = optuna.load_study(study_name="j", storage=optuna.storages.JournalStorage(JournalFileBackend(str(journal))))
+    assert len(stored.trials) == 2
+
+
+@pytest.mark.slow  # a fresh interpreter tunes until it is interrupted, then another resumes it
+def test_ctrl_c_keeps_the_study_exits_130_and_prints_the_command_that_resumes_it(tmp_path):
+    import shlex
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    from tests.support import ENV
+
+    storage = f"sqlite:///{tmp_path / 't.db'}"
+    command = [sys.executable, "-m", "fosc_mj", "tune", "lqr", "--duration-s", "1.0", "--storage", storage]
+    process = subprocess.Popen(
+        [*command, "--study", "i", "--trials", "100000"], cwd=tmp_path, env=ENV, stderr=subprocess.PIPE, text=True
+    )
+    try:
+        deadline = time.monotonic() + 240
+        while time.monotonic() < deadline:
+            time.sleep(1.0)
+            try:
+                study = optuna.load_study(study_name="i", storage=storage)
+            except KeyError:  # not created yet
+                continue
+            if sum(t.state == optuna.trial.TrialState.COMPLETE for t in study.trials) >= 3:
+                break
+        process.send_signal(signal.SIGINT)
+        _, err = process.communicate(timeout=120)
+    finally:
+        process.kill()
+    assert process.returncode == 130, err
+    assert "Traceback" not in err and "keeps its" in err
+    complete = [t for t in optuna.load_study(study_name="i", storage=storage).trials if t.value is not None]
+    resume = shlex.split(err.rsplit("continue it with: ", 1)[1])
+    assert resume[:2] == ["fosc-mj", "tune"] and "--resume" in resume
+    trials_at = resume.index("--trials") + 1
+    resume[trials_at] = "2"
+    again = subprocess.run([sys.executable, "-m", "fosc_mj", *resume[1:], "--quiet"], cwd=tmp_path, env=ENV)
+    assert again.returncode == 0
+    after = [t for t in optuna.load_study(study_name="i", storage=storage).trials if t.value is not None]
+    assert len(after) == len(complete) + 2

@@ -36,7 +36,7 @@ def add_parser(sub: argparse._SubParsersAction, raw: type[argparse.HelpFormatter
     p.add_argument("--trials", type=int, default=100, help="trials to run now (default: 100; trial 0 is the shipped)")
     p.add_argument("--workers", type=int, default=1, help="processes running trials at once on the storage (default 1)")
     p.add_argument("--seed", type=int, default=0, help="the sampler's seed (default 0; reproducible with --workers 1)")
-    p.add_argument("--sampler", default="tpe", help=f"{' or '.join(SAMPLERS)} (default: tpe)")
+    p.add_argument("--sampler", help=f"{' or '.join(SAMPLERS)} (default: tpe; on --resume the study's own)")
     p.add_argument("--storage", default=DEFAULT_STORAGE, help=f"an RDB URL or journal:FILE (default {DEFAULT_STORAGE})")
     p.add_argument("--study", help="the study's name (default: from the controller, scenarios and settings)")
     p.add_argument("--resume", action="store_true", help="continue the stored study instead of starting one")
@@ -156,7 +156,9 @@ def execute(args: argparse.Namespace) -> int:
     name = args.study or config.default_study_name()
     output = output_path(args.output, "--output", "best gains", f"{name}_best", (".toml",))
     figure = output_path(args.plot, "--plot", "figure", f"{name}_history", FIGURE_SUFFIXES)
-    study, seed = tuning.prepare(config, args.storage, name, resume=args.resume, sampler=args.sampler, seed=args.seed)
+    study, seed, args.sampler = tuning.prepare(
+        config, args.storage, name, resume=args.resume, sampler=args.sampler, seed=args.seed
+    )
     quiet = args.quiet
     if not quiet:
         print(
@@ -196,17 +198,21 @@ def execute(args: argparse.Namespace) -> int:
 
 
 def resume_command(args: argparse.Namespace, name: str, trials: int) -> str:
+    from fosc_mj.study.tuning.objective import DEFAULT_MAX_C_U, DEFAULT_MAX_SATURATION
+
     words = ["fosc-mj", "tune", args.controller, *args.scenarios, "--study", name, "--storage", args.storage]
     words += [w for item in args.set for w in ("--set", item)] + [w for item in args.effect for w in ("--effect", item)]
     if args.duration_s is not None:
         words += ["--duration-s", repr(args.duration_s)]
     for flag, value, default in (
         ("--objective", args.objective, "worst"),
+        ("--max-saturation", args.max_saturation, DEFAULT_MAX_SATURATION),
+        ("--max-cu", args.max_cu, DEFAULT_MAX_C_U),
         ("--stiction", args.stiction, "soft,hard"),
-        ("--sampler", args.sampler, "tpe"),
+        ("--workers", args.workers, 1),
     ):
         if value != default:
-            words += [flag, value]
+            words += [flag, str(value)]
     return shlex.join([*words, "--resume", "--trials", str(trials)])
 
 
@@ -217,6 +223,7 @@ def report(study, config, args, name: str, output: str | None, figure: str | Non
     from fosc_mj.cli.common import report_written
     from fosc_mj.study.tuning import fragment
     from fosc_mj.study.tuning.figure import plot_history
+    from fosc_mj.study.tuning.objective import OBJECTIVES
     from fosc_mj.study.tuning.study import best_gains, best_trial, finished_trials, shown_storage
 
     best = best_trial(study)
@@ -242,7 +249,8 @@ def report(study, config, args, name: str, output: str | None, figure: str | Non
         doc = fragment.document(config.scenarios[0], config.controller, spec.gains_field, gains)
         outputs.write_text(output, fragment.render(doc, provenance), label="best gains")
     if figure:
-        plot_history(figure, trials, title=f"{name}: {len(trials)} trials", objective=config.objective.name)
+        label = OBJECTIVES[config.objective.name][0].split(" (m)")[0]
+        plot_history(figure, trials, title=f"{name}: {len(trials)} trials", objective=label)
     if args.quiet:
         return
     feasible = "feasible" if best.user_attrs.get("feasible") else "INFEASIBLE: no trial met the constraints"

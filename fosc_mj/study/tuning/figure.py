@@ -33,15 +33,15 @@ def plot_history(path: str | Path, trials: list, *, title: str, objective: str) 
     else:
         top = 1.0
     if infeasible:
-        ax.plot(infeasible, [top] * len(infeasible), "x", ms=4, color="0.5", label="infeasible (penalised)")
+        ax.plot(infeasible, [top * 1.15] * len(infeasible), "x", ms=4, color="0.5", label="infeasible (penalised)")
     shipped = [t for t in trials if t.user_attrs.get("shipped")]
     if shipped and shipped[0].user_attrs.get("feasible"):
         ax.plot([shipped[0].number], [shipped[0].value * 1e3], "o", ms=9, mfc="none", color="k", label="shipped gains")
     ax.set_xlabel("trial")
-    ax.set_ylabel(f"objective (mm): {objective}")
+    ax.set_ylabel(f"{objective} (mm)")
     ax.set_title(title)
     ax.grid(True, which="both", alpha=0.3)
-    ax.legend(loc="upper right", fontsize=8)
+    ax.legend(loc="center right", fontsize=8)
     path = Path(path)
     fmt = path.suffix.lower().lstrip(".") or "png"
     try:

@@ -201,13 +201,13 @@ def shown_storage(url: str) -> str:
         return url.split("://", 1)[0] + "://..."
 
 
-def make_sampler(name: str, seed: int, space: SearchSpace, shipped: object):
+def make_sampler(name: str, seed: int):
     import optuna
 
     if name == "tpe":
         return optuna.samplers.TPESampler(seed=seed)
-    if name == "cmaes":  # started at the shipped gains; Optuna searches log-uniform dimensions in log space
-        return optuna.samplers.CmaEsSampler(seed=seed, x0=space.values_of(shipped))
+    if name == "cmaes":  # its mean starts at the centre of the log-scaled ranges: the shipped gains
+        return optuna.samplers.CmaEsSampler(seed=seed)
     raise unknown_name("sampler", str(name), SAMPLERS)
 
 
@@ -225,15 +225,18 @@ def finished_trials(study) -> list:
     return study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.COMPLETE,))
 
 
-def prepare(config: TuneConfig, storage_url: str, study_name: str, *, resume: bool, sampler: str, seed: int):
+def prepare(
+    config: TuneConfig, storage_url: str, study_name: str, *, resume: bool, sampler: str | None, seed: int
+) -> tuple[object, int, str]:
     """Create the study (trial 0: the shipped gains, enqueued), or load it for `resume` after
-    checking it tunes what `config` says. Returns (study, seed): the sampler's seed, `seed` moved on
-    by the trials a resumed study holds (the workers' samplers are seeded from it)."""
+    checking it tunes what `config` says. Returns (study, seed, sampler): the sampler's seed is
+    `seed` moved on by the trials a resumed study holds (the workers' samplers are seeded from it);
+    the sampler is `sampler`, or for a resumed study without one the sampler it was made with."""
     import optuna
 
     _quiet_optuna()
     require_name("study", study_name)
-    if sampler not in SAMPLERS:
+    if sampler is not None and sampler not in SAMPLERS:
         raise unknown_name("sampler", str(sampler), SAMPLERS)
     storage = open_storage(storage_url)
     summaries = {s.study_name: s for s in optuna.get_all_study_summaries(storage, include_best_trial=False)}
@@ -244,11 +247,8 @@ def prepare(config: TuneConfig, storage_url: str, study_name: str, *, resume: bo
     if exists and not resume:
         raise ConfigError(f"{where} exists; allowed: --resume to continue it, or --study NAME for a new one")
     space = config.space
-    if exists:  # a resumed sampler draws anew: its seed moves on by the trials already stored
-        seed += summaries[study_name].n_trials
-    sampler_obj = make_sampler(sampler, seed, space, config.shipped)
     if exists:
-        study = optuna.load_study(study_name=study_name, storage=storage, sampler=sampler_obj)
+        study = optuna.load_study(study_name=study_name, storage=storage)
         stored = study.user_attrs.get(IDENTITY_ATTR)
         wanted = config.identity()
         if stored != wanted:
@@ -257,13 +257,23 @@ def prepare(config: TuneConfig, storage_url: str, study_name: str, *, resume: bo
                 f"--resume: {where} tunes another setup (its {', '.join(differ)} differ); "
                 "allowed: the same controller, scenarios, settings and objective, or --study NAME for a new one"
             )
-        return study, seed
-    study = optuna.create_study(study_name=study_name, storage=storage, sampler=sampler_obj, direction="minimize")
+        sampler = sampler or study.user_attrs.get("sampler", "tpe")
+        seed += summaries[study_name].n_trials  # a resumed sampler draws anew
+        study.sampler = make_sampler(sampler, seed)
+        return study, seed, sampler
+    sampler = sampler or "tpe"
+    study = optuna.create_study(
+        study_name=study_name,
+        storage=storage,
+        sampler=make_sampler(sampler, seed),
+        direction="minimize",
+    )
     study.set_user_attr(IDENTITY_ATTR, config.identity())
+    study.set_user_attr("sampler", sampler)
     study.set_user_attr("fosc_mj_version", __version__)
     study.set_user_attr("search_space", {d.key: [d.low, d.high] for d in space.dimensions})
     study.enqueue_trial(space.values_of(space.apply(config.shipped, {})), user_attrs={"shipped": True})
-    return study, seed
+    return study, seed, sampler
 
 
 # --- running trials -------------------------------------------------------------------------------------
@@ -282,7 +292,7 @@ def _worker(config: TuneConfig, storage_url: str, study_name: str, sampler: str,
     study = optuna.load_study(
         study_name=study_name,
         storage=open_storage(storage_url),
-        sampler=make_sampler(sampler, seed, config.space, config.shipped),
+        sampler=make_sampler(sampler, seed),
     )
     if not stop:
         study.optimize(objective_function(config), n_trials=trials, callbacks=[lambda s, t: stop and s.stop()])
