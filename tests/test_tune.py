@@ -267,3 +267,17 @@ def test_ctrl_c_keeps_the_study_exits_130_and_prints_the_command_that_resumes_it
     assert again.returncode == 0
     after = [t for t in optuna.load_study(study_name="i", storage=storage).trials if t.value is not None]
     assert len(after) == len(complete) + 2
+
+
+def test_the_default_study_name_tells_setups_apart_and_stays_a_safe_name():
+    from fosc_mj.study.names import is_safe_name
+
+    paper = SCENARIOS["paper"]
+    assert TuneConfig("lqr", (paper,)).default_study_name() == "lqr-paper"
+    assert TuneConfig("arc", (paper,)).default_study_name() != TuneConfig("arc_paper", (paper,)).default_study_name()
+    mine = TuneConfig("lqr", (paper,), settings=("--set plant.mass_cart1_kg=1.5",)).default_study_name()
+    other = TuneConfig("lqr", (paper,), settings=("--set plant.mass_cart1_kg=2",)).default_study_name()
+    assert mine.startswith("lqr-paper-") and mine != other
+    assert TuneConfig("lqr", (paper,), objective=Objective("mean")).default_study_name() != "lqr-paper"
+    every = TuneConfig("arc", tuple(SCENARIOS.values())).default_study_name()
+    assert is_safe_name(every) and every.startswith("arc-paper-and-9-more-")

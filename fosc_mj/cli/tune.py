@@ -33,15 +33,39 @@ def add_parser(sub: argparse._SubParsersAction, raw: type[argparse.HelpFormatter
     )
     p.add_argument("controller", help="the controller to tune (`fosc-mj controllers`)")
     p.add_argument("scenarios", nargs="*", metavar="SCENARIO", help="scenario names or .toml files (default: paper)")
-    p.add_argument("--trials", type=int, default=100, help="trials to run now (default: 100; trial 0 is the shipped)")
-    p.add_argument("--workers", type=int, default=1, help="processes running trials at once on the storage (default 1)")
-    p.add_argument("--seed", type=int, default=0, help="the sampler's seed (default 0; reproducible with --workers 1)")
-    p.add_argument("--sampler", help=f"{' or '.join(SAMPLERS)} (default: tpe; on --resume the study's own)")
-    p.add_argument("--storage", default=DEFAULT_STORAGE, help=f"an RDB URL or journal:FILE (default {DEFAULT_STORAGE})")
-    p.add_argument("--study", help="the study's name (default: from the controller, scenarios and settings)")
+    p.add_argument(
+        "--trials",
+        metavar="N",
+        type=int,
+        default=100,
+        help="trials to run now (default: 100; trial 0 is the shipped gains)",
+    )
+    p.add_argument(
+        "--workers",
+        metavar="N",
+        type=int,
+        default=1,
+        help="processes running trials at once on the storage (default 1)",
+    )
+    p.add_argument(
+        "--seed", metavar="N", type=int, default=0, help="the sampler's seed (default 0; reproducible with --workers 1)"
+    )
+    p.add_argument(
+        "--sampler", metavar="NAME", help=f"{' or '.join(SAMPLERS)} (default: tpe; on --resume the study's own)"
+    )
+    p.add_argument(
+        "--storage",
+        metavar="URL",
+        default=DEFAULT_STORAGE,
+        help=f"an RDB URL or journal:FILE (default {DEFAULT_STORAGE})",
+    )
+    p.add_argument(
+        "--study", metavar="NAME", help="the study's name (default: from the controller, scenarios and settings)"
+    )
     p.add_argument("--resume", action="store_true", help="continue the stored study instead of starting one")
     p.add_argument(
         "--objective",
+        metavar="NAME",
         default="worst",
         help="; ".join(f"{k}: {v[0]}" for k, v in OBJECTIVES.items()) + " (default: worst)",
     )
@@ -57,7 +81,12 @@ def add_parser(sub: argparse._SubParsersAction, raw: type[argparse.HelpFormatter
         default=DEFAULT_MAX_C_U,
         help=f"feasible: c_u (the noise margin) at most this in every case (default {DEFAULT_MAX_C_U:g})",
     )
-    p.add_argument("--stiction", default="soft,hard", help="the plants of every scenario: soft, hard or soft,hard")
+    p.add_argument(
+        "--stiction",
+        metavar="PLANTS",
+        default="soft,hard",
+        help="the plants of every scenario: soft, hard or soft,hard",
+    )
     p.add_argument(
         "--set",
         action="append",

@@ -106,16 +106,17 @@ class TuneConfig:
         }
 
     def default_study_name(self) -> str:
-        """`<controller>_<scenario>_...`, with a digest of the settings and objective where they
-        are not the defaults (so a retuned plant gets a study of its own)."""
+        """`<controller>-<scenario>-...` ("-" apart: controllers and scenarios have "_" in their
+        names), with a digest of the settings and objective where they are not the defaults (so a
+        retuned plant gets a study of its own)."""
         names = [s.name for s in self.scenarios]
-        name = "_".join([self.controller, *names])
+        name = "-".join([self.controller, *names])
         default = not self.settings and self.objective == Objective() and self.stiction == STICTION
         digest = hashlib.sha256(json.dumps(self.identity(), sort_keys=True).encode()).hexdigest()[:8]
         if not default:
-            name = f"{name}_{digest}"
+            name = f"{name}-{digest}"
         if len(name) > NAME_MAX_CHARS:
-            name = f"{self.controller}_{names[0]}_and_{len(names) - 1}_more_{digest}"
+            name = f"{self.controller}-{names[0]}-and-{len(names) - 1}-more-{digest}"
         return name
 
 
