@@ -281,3 +281,20 @@ def test_the_default_study_name_tells_setups_apart_and_stays_a_safe_name():
     assert TuneConfig("lqr", (paper,), objective=Objective("mean")).default_study_name() != "lqr-paper"
     every = TuneConfig("arc", tuple(SCENARIOS.values())).default_study_name()
     assert is_safe_name(every) and every.startswith("arc-paper-and-9-more-")
+
+
+def test_a_study_for_your_own_plant_writes_a_fragment_that_runs_on_that_plant(tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    assert _tune(tmp_path, "--trials", "3", "--set", "plant.mass_cart1_kg=1.5") == 0
+    [fragment] = (tmp_path / "runs").glob("lqr-paper-*_best.toml")  # a study name of its own
+    scenario = load_toml(str(fragment))
+    assert scenario.plant.mass_cart1_kg == 1.5 and tomllib.loads(fragment.read_text())["plant"] == {
+        "mass_cart1_kg": 1.5
+    }
+    study = optuna.load_study(
+        study_name=fragment.name.removesuffix("_best.toml"), storage=f"sqlite:///{tmp_path / 't.db'}"
+    )
+    best = min(study.trials, key=lambda t: t.value)
+    capsys.readouterr()
+    assert cli.main(["run", str(fragment), "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["e_rms_m"] == best.user_attrs["cases"]["paper/soft"]["e_rms_m"]
