@@ -1,8 +1,16 @@
 """Report figures with matplotlib: the paper's Fig. 2 (reference and y1; tracking error), Fig. 3
-(control voltage) and the parameter estimates. Headless (Agg); reads buffers only."""
+(control voltage) and the parameter estimates beside their true values. Headless (Agg); reads
+buffers only.
+
+Every axis holds one quantity and says its unit in brackets; legends stand outside the data; a
+panel whose positive values span a decade or more is drawn on a log scale, a series of few points
+with markers. `*_figure` functions return the matplotlib figure, the others write it.
+"""
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -10,10 +18,109 @@ import numpy as np
 from fosc_mj import outputs
 from fosc_mj.errors import ConfigError
 
-THETA_LABELS = ("b1 [N s/m]", "Ff1 [N]", "Delta1n [N]", "b2 [N s/m]", "Ff2 [N]", "Delta2n [N]")
-SIZE_IN = (9.0, 10.0)
+# theta = (b1, Ff1, Delta1n, b2, Ff2, Delta2n): two quantities, so two axes
+THETA_NAMES = ("b1", "Ff1", "Delta1n", "b2", "Ff2", "Delta2n")
+THETA_DAMPING, THETA_FORCES = (0, 3), (1, 2, 4, 5)
+THETA_COLORS = ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown")
+SIZE_IN = (10.0, 12.0)
 DPI = 100
 FORMATS = ("png", "pdf", "svg")
+SPARSE_POINTS = 40  # a series of at most this many points gets markers
+LOG_DECADES = 1.0  # positive values spanning at least this many decades get a log y axis
+
+
+@dataclass(frozen=True)
+class Units:
+    """Axis units: the position's (and the scale from metres), the control's, a force's, a damping's."""
+
+    position: str = "mm"
+    position_scale: float = 1e3
+    control: str = "V"
+    force: str = "N"
+    damping: str = "N s/m"
+
+
+SI = Units()
+# the Wie-Bernstein benchmark is stated in dimensionless units (m1 = m2 = k = 1, |u| <= 1)
+NORMALISED = Units("dimensionless", 1.0, "dimensionless", "dimensionless", "dimensionless")
+
+
+def units_of(plant: Mapping[str, float]) -> Units:
+    """NORMALISED for a plant whose masses, spring and motor constant are all 1 (a scenario stated
+    in normalised units), else SI. `plant` holds PlantParams' fields (`dataclasses.asdict`)."""
+    keys = ("mass_cart1_kg", "mass_cart2_kg", "spring_stiffness_n_per_m", "motor_force_per_volt_n_per_v")
+    return NORMALISED if all(plant.get(k) == 1.0 for k in keys) else SI
+
+
+def _pyplot():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _legend_outside(ax) -> None:
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0, fontsize=8)
+
+
+def _finish(fig, axes, title: str) -> None:
+    for ax in axes:
+        ax.grid(True, alpha=0.3)
+        _legend_outside(ax)
+    if title:
+        fig.suptitle(title)
+
+
+def run_figure(
+    t_s: np.ndarray,
+    y_d_m: np.ndarray,
+    y1_m: np.ndarray,
+    u_v: np.ndarray,
+    theta_hat: np.ndarray | None = None,
+    *,
+    theta_true: tuple[float, ...] | None = None,
+    title: str = "",
+    units: Units = SI,
+):
+    """Fig. 2, Fig. 3 and, where the run has them, the estimates: damping and forces on their own
+    axes, each true value a dashed line of its estimate's colour."""
+    plt = _pyplot()
+    theta = theta_hat is not None and theta_hat.size
+    rows = 5 if theta else 3
+    size = SIZE_IN if theta else (SIZE_IN[0], 7.5)
+    fig, axes = plt.subplots(rows, 1, figsize=size, dpi=DPI, sharex=True, layout="constrained")
+    p, scale = units.position, units.position_scale
+    ax = axes[0]
+    ax.plot(t_s, scale * y_d_m, color="0.45", lw=1.5, label=f"reference y_d [{p}]")
+    ax.plot(t_s, scale * y1_m, color="tab:blue", lw=1.0, ls="--", label=f"free mass y1 [{p}]")
+    ax.set_ylabel(f"position [{p}]")
+    ax.set_title("Fig. 2 (top): reference and free-mass position")
+    ax = axes[1]
+    ax.plot(t_s, scale * (y1_m - y_d_m), color="tab:red", lw=0.8)
+    ax.set_ylabel(f"z1 = y1 - y_d [{p}]")
+    ax.set_title("Fig. 2 (bottom): tracking error")
+    ax = axes[2]
+    ax.plot(t_s, u_v, color="k", lw=0.8)
+    ax.set_ylabel(f"u [{units.control}]")
+    ax.set_title("Fig. 3: control input")
+    if theta:
+        for ax, group, unit, what in (
+            (axes[3], THETA_DAMPING, units.damping, "viscous damping"),
+            (axes[4], THETA_FORCES, units.force, "Coulomb friction and lumped disturbance"),
+        ):
+            for i in group:
+                color = THETA_COLORS[i]
+                ax.plot(t_s, theta_hat[:, i], lw=1.0, color=color, label=f"{THETA_NAMES[i]} estimate [{unit}]")
+                if theta_true is not None:
+                    ax.axhline(theta_true[i], color=color, lw=1.0, ls=":", label=f"{THETA_NAMES[i]} true [{unit}]")
+            ax.set_ylabel(f"theta_hat [{unit}]")
+            ax.set_title(f"estimates of the {what}")
+    axes[-1].set_xlabel("time [s]")
+    _finish(fig, axes, title)
+    return fig
 
 
 def plot(
@@ -24,81 +131,54 @@ def plot(
     u_v: np.ndarray,
     theta_hat: np.ndarray | None = None,
     *,
+    theta_true: tuple[float, ...] | None = None,
     title: str = "",
+    units: Units = SI,
 ) -> Path:
-    """Write the figure to `path` (PNG, 900 x 1000 px) and return the path."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    rows = 4 if theta_hat is not None and theta_hat.size else 3
-    fig, axes = plt.subplots(rows, 1, figsize=SIZE_IN, dpi=DPI, sharex=True)
-    ax = axes[0]
-    ax.plot(t_s, 1e3 * y_d_m, color="0.45", lw=1.5, label="reference y_d")
-    ax.plot(t_s, 1e3 * y1_m, color="tab:blue", lw=1.0, ls="--", label="free mass y1")
-    ax.set_ylabel("position [mm]")
-    ax.set_title("Fig. 2 (top): reference and free-mass position")
-    ax.legend(loc="upper right")
-    ax = axes[1]
-    ax.plot(t_s, 1e3 * (y1_m - y_d_m), color="tab:red", lw=0.8)
-    ax.set_ylabel("z1 = y1 - y_d [mm]")
-    ax.set_title("Fig. 2 (bottom): tracking error")
-    ax = axes[2]
-    ax.plot(t_s, u_v, color="k", lw=0.8)
-    ax.set_ylabel("u [V]")
-    ax.set_title("Fig. 3: control voltage")
-    if rows == 4:
-        ax = axes[3]
-        for i in range(theta_hat.shape[1]):
-            ax.plot(t_s, theta_hat[:, i], lw=1.0, label=THETA_LABELS[i])
-        ax.set_ylabel("theta_hat")
-        ax.set_title("parameter estimates")
-        ax.legend(loc="upper right", ncol=3, fontsize=8)
-    axes[-1].set_xlabel("time [s]")
-    for a in axes:
-        a.grid(True, alpha=0.3)
-    if title:
-        fig.suptitle(title)
-    return _save(fig, path)
+    """Write `run_figure` to `path` (PNG, or the format its suffix names) and return the path."""
+    fig = run_figure(t_s, y_d_m, y1_m, u_v, theta_hat, theta_true=theta_true, title=title, units=units)
+    return save(fig, path)
 
 
-def plot_comparison(path: str | Path, series: dict, *, title: str = "") -> Path:
-    """Tracking error and voltage of several runs overlaid; `series` maps a name to (t, z1, u)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, (ax_e, ax_u) = plt.subplots(2, 1, figsize=(9.0, 7.0), dpi=DPI, sharex=True)
+def comparison_figure(series: dict, *, title: str = "", units: Units = SI, extra_panels: list = ()):
+    """Tracking error and control input of several runs overlaid; `series` maps a name to (t, z1, u).
+    `extra_panels` (as `panels_figure`'s) go below."""
+    plt = _pyplot()
+    rows = 2 + len(extra_panels)
+    fig, axes = plt.subplots(rows, 1, figsize=(10.0, 3.4 * rows + 0.6), dpi=DPI, layout="constrained")
+    ax_e, ax_u = axes[0], axes[1]
     for name, (t, e, u) in series.items():
-        ax_e.plot(t, 1e3 * e, lw=0.9, label=name)
+        ax_e.plot(t, units.position_scale * e, lw=0.9, label=name)
         ax_u.plot(t, u, lw=0.7, label=name)
-    ax_e.set_ylabel("z1 = y1 - y_d [mm]")
+    ax_e.set_ylabel(f"z1 = y1 - y_d [{units.position}]")
     ax_e.set_title("tracking error")
-    ax_e.legend(loc="upper right")
-    ax_u.set_ylabel("u [V]")
-    ax_u.set_xlabel("time [s]")
-    ax_u.set_title("control voltage")
-    for a in (ax_e, ax_u):
-        a.grid(True, alpha=0.3)
-    if title:
-        fig.suptitle(title)
-    return _save(fig, path)
+    ax_u.set_ylabel(f"u [{units.control}]")
+    ax_u.set_title("control input")
+    for ax in (ax_e, ax_u):
+        ax.set_xlabel("time [s]")
+    for ax, panel in zip(axes[2:], extra_panels, strict=True):
+        _draw_panel(ax, panel, markers=False)
+    _finish(fig, axes, title)
+    return fig
 
 
-def _save(fig, path: str | Path) -> Path:
+def plot_comparison(path: str | Path, series: dict, *, title: str = "", units: Units = SI) -> Path:
+    """Write `comparison_figure` to `path`."""
+    return save(comparison_figure(series, title=title, units=units), path)
+
+
+def save(fig, path: str | Path) -> Path:
     """Write `fig` (PNG, or the format its suffix names: .pdf, .svg) whole under `path`, or a
     one-line error; free it either way."""
-    import matplotlib.pyplot as plt
-
+    plt = _pyplot()
     path = Path(path)
     fmt = path.suffix.lower().lstrip(".") or "png"
     if fmt not in FORMATS:
         plt.close(fig)
         raise ConfigError(f"figure {str(path)!r} has an unknown type; allowed: a path ending in .png, .pdf or .svg")
     try:
-        fig.tight_layout()
+        if fig.get_layout_engine() is None:
+            fig.tight_layout()
         with outputs.atomic(path, label="figure") as tmp:
             fig.savefig(tmp, format=fmt)
     finally:
@@ -106,24 +186,168 @@ def _save(fig, path: str | Path) -> Path:
     return path
 
 
+def _spans_decades(lines: list) -> bool:
+    values = np.concatenate([np.ravel(np.asarray(line[2], float)) for line in lines]) if lines else np.zeros(0)
+    values = values[np.isfinite(values)]
+    if not values.size or np.any(values <= 0):
+        return False
+    return bool(np.log10(values.max() / values.min()) >= LOG_DECADES)
+
+
+def _draw_panel(ax, panel, *, markers: bool) -> None:
+    """One panel: (title, ylabel, lines[, xlabel][, options]). A line is (label, x, y[, style]),
+    `style` keyword arguments of `Axes.plot` (e.g. {"ls": "--"}); options: {"log_y": True/False}
+    (default: log where positive values span a decade), {"markers": True}."""
+    panel_title, ylabel, lines, *rest = panel
+    xlabel = next((r for r in rest if isinstance(r, str)), "time [s]")
+    options = next((r for r in rest if isinstance(r, Mapping)), {})
+    ax.set_xlabel(xlabel)
+    for label, x, y, *style in lines:
+        sparse = markers or options.get("markers", False) or np.size(y) <= SPARSE_POINTS
+        shown = label if len(lines) > 1 else "_nolegend_"  # one series: the axis label names it
+        kwargs = {"lw": 1.0, "ms": 4, "label": shown, **({"marker": "o"} if sparse else {})}
+        kwargs.update(style[0] if style else {})
+        ax.plot(x, y, **kwargs)
+    ticks = options.get("xticklabels")
+    if ticks:
+        ax.set_xticks(range(len(ticks)), ticks, rotation=20, fontsize=8)
+    log_y = options.get("log_y")
+    if log_y or (log_y is None and _spans_decades(lines)):
+        ax.set_yscale("log")
+    ax.set_title(panel_title)
+    ax.set_ylabel(ylabel)
+
+
+def panels_figure(panels: list, *, title: str = "", markers: bool = False):
+    """Stacked panels (`_draw_panel`); the x label defaults to time [s]."""
+    plt = _pyplot()
+    size = (10.0, 2.8 * len(panels) + 0.8)
+    fig, axes = plt.subplots(len(panels), 1, figsize=size, dpi=DPI, squeeze=False, layout="constrained")
+    for ax, panel in zip(axes[:, 0], panels, strict=True):
+        _draw_panel(ax, panel, markers=markers)
+    _finish(fig, axes[:, 0], title)
+    return fig
+
+
 def plot_panels(path: str | Path, panels: list, *, title: str = "", markers: bool = False) -> Path:
-    """Stacked line plots: `panels` is a list of (title, ylabel, [(label, x, y), ...][, xlabel]);
-    the x label defaults to time [s]."""
-    import matplotlib
+    """Stacked line plots: `panels` is a list of (title, ylabel, [(label, x, y[, style]), ...]
+    [, xlabel][, options]) (`_draw_panel`); the x label defaults to time [s]."""
+    return save(panels_figure(panels, title=title, markers=markers), path)
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(len(panels), 1, figsize=(9.0, 2.6 * len(panels) + 0.8), dpi=DPI, squeeze=False)
-    for ax, (panel_title, ylabel, lines, *rest) in zip(axes[:, 0], panels, strict=True):
-        ax.set_xlabel(rest[0] if rest else "time [s]")
-        for label, x, y in lines:
-            ax.plot(x, y, "o-" if markers else "-", lw=1.0, ms=3, label=label)
-        ax.set_title(panel_title)
-        ax.set_ylabel(ylabel)
-        ax.grid(True, alpha=0.3)
-        if len(lines) > 1:
-            ax.legend(loc="upper right", fontsize=8)
-    if title:
-        fig.suptitle(title)
-    return _save(fig, path)
+# the series `fosc-mj plot` draws, by the entity each run writes (viz/recording.py)
+PLOTTED = (
+    "/tracking/position",
+    "/control/voltage",
+    "/adaptation/theta_hat",
+    "/adaptation/true",
+    "/backstepping/z",
+    "/backstepping/virtual_controls",
+)
+
+
+def recording_figure(rec, *, title: str = ""):
+    """The figure of a fosc-mj recording (`viz.readback.Recording`, read with `PLOTTED`): a run's
+    Fig. 2, Fig. 3 and estimates; for several runs (a comparison, a demo) every run's z1 and u,
+    their e_F and the estimates of the first run that adapts them; a single run under its own name
+    (a demo of one run) adds its backstepping errors and virtual controls."""
+    runs = rec.runs()
+    if not runs:
+        raise ConfigError("the recording holds no tracking signals; allowed: a recording written by fosc-mj")
+    units = units_of(rec.run_properties(runs[0], "plant"))
+    if runs == [""]:
+        t, (position, voltage, theta, true) = _aligned(rec, "", PLOTTED[:4])
+        true_values = tuple(true[0]) if true is not None else None
+        return run_figure(
+            t, position[:, 0], position[:, 1], voltage[:, 0], theta, theta_true=true_values, title=title, units=units
+        )
+    series, names = {}, {}
+    for prefix in runs:
+        name = prefix.strip("/")
+        names[prefix] = name
+        t, (position, voltage) = _aligned(rec, prefix, PLOTTED[:2])
+        series[name] = (t, position[:, 1] - position[:, 0], voltage[:, 0])
+    extra = []
+    if len(runs) > 1:
+        e_f = [rec.run_properties(p, "metrics").get("e_final_max_m") for p in runs]
+        if all(isinstance(v, (int, float)) for v in e_f):
+            window = rec.run_properties(runs[0], "metrics").get("e_final_window_s", float("nan"))
+            extra.append(
+                (
+                    f"final error e_F (max |z1| over the last {window:g} s) of each run",
+                    f"e_F [{units.position}]",
+                    [("e_F", np.arange(len(runs)), units.position_scale * np.array(e_f, float), {"ls": "none"})],
+                    "run",
+                    {"markers": True, "xticklabels": [names[p] for p in runs]},
+                )
+            )
+    adapting = next((p for p in runs if _varies(rec, p + "/adaptation/theta_hat")), None)
+    if adapting is not None:
+        extra += _theta_panels(rec, adapting, names[adapting], units)
+    if len(runs) == 1 and runs[0] + "/backstepping/z" in rec.series:  # one run (a demo of ARC's steps)
+        extra += _backstepping_panels(rec, runs[0], names[runs[0]], units)
+    return comparison_figure(series, title=title, units=units, extra_panels=extra)
+
+
+def _varies(rec, entity: str) -> bool:
+    return entity in rec.series and bool(np.any(np.ptp(rec.series[entity][1], axis=0) > 0))
+
+
+def _aligned(rec, prefix: str, entities: tuple[str, ...]):
+    """(t, [values of each entity at t, or None where the run has no such series]) over the times
+    every one of them holds (a recording cut short may end one series before another)."""
+    present = [prefix + e for e in entities if prefix + e in rec.series and e != "/adaptation/true"]
+    common = rec.series[prefix + entities[0]][0]
+    for entity in present:
+        common = np.intersect1d(common, rec.series[entity][0])
+    values = []
+    for e in entities:
+        entity = prefix + e
+        if entity not in rec.series:
+            values.append(None)
+        elif e == "/adaptation/true":  # flat lines: two samples, the run's first and last time
+            values.append(rec.series[entity][1])
+        else:
+            t, v = rec.series[entity]
+            values.append(v[np.isin(t, common)])
+    return common, values
+
+
+def _theta_panels(rec, prefix: str, name: str, units: Units) -> list:
+    t, theta = rec.series[prefix + "/adaptation/theta_hat"]
+    true = rec.series.get(prefix + "/adaptation/true")
+    panels = []
+    for group, unit, what in ((THETA_DAMPING, units.damping, "damping"), (THETA_FORCES, units.force, "forces")):
+        lines = []
+        for i in group:
+            color = {"color": THETA_COLORS[i]}
+            lines.append((f"{THETA_NAMES[i]} estimate [{unit}]", t, theta[:, i], color))
+            if true is not None:
+                flat = np.full(2, true[1][0, i])
+                lines.append((f"{THETA_NAMES[i]} true [{unit}]", t[[0, -1]], flat, {**color, "ls": ":", "marker": ""}))
+        panels.append((f"{name}: estimates of the {what}", f"theta_hat [{unit}]", lines, {"log_y": False}))
+    return panels
+
+
+def _backstepping_panels(rec, prefix: str, name: str, units: Units) -> list:
+    """z1..z4 and the virtual controls against the states they command, one unit per axis: the
+    positions (m) on one, the velocities (m/s) on another, in mm and mm/s."""
+    scale, p = units.position_scale, units.position
+    speed = f"{p}/s" if p != "dimensionless" else p
+    panels = []
+    steps = (
+        ("/backstepping/z", "errors of the backstepping steps"),
+        ("/backstepping/virtual_controls", "virtual controls and the states they command"),
+    )
+    for entity, what in steps:
+        if prefix + entity not in rec.series:
+            continue
+        t, values = rec.series[prefix + entity]
+        labels = rec.names.get(prefix + entity) or [f"column {j}" for j in range(values.shape[1])]
+        for unit, shown in (("[m]", p), ("[m/s]", speed)):
+            cols = [j for j, label in enumerate(labels) if label.endswith(unit)]
+            if cols:
+                lines = [(labels[j].replace(unit, f"[{shown}]"), t, scale * values[:, j]) for j in cols]
+                quantity = "positions" if unit == "[m]" else "velocities"
+                panels.append((f"{name}: {what}", f"{quantity} [{shown}]", lines, {"log_y": False}))
+    return panels

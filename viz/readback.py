@@ -19,15 +19,35 @@ from fosc_mj.errors import ConfigError
 TIMELINE = "sim_time"
 PROPERTIES = "/__properties"
 SCALARS = "Scalars:scalars"
+NAMES = "SeriesLines:names"
+POSITION = "/tracking/position"
 
 
 class Recording:
-    """Properties (`group:key` -> value) and series (`entity` -> (t_s, values (n, k)), each time
-    once, in order)."""
+    """Properties (`group:key` -> value), series (`entity` -> (t_s, values (n, k)), each time
+    once, in order) and the legend names written for each series read (`entity` -> names)."""
 
-    def __init__(self, properties: dict[str, object], series: dict[str, tuple[np.ndarray, np.ndarray]]):
+    def __init__(
+        self,
+        properties: dict[str, object],
+        series: dict[str, tuple[np.ndarray, np.ndarray]],
+        names: dict[str, list[str]] | None = None,
+    ):
         self.properties = properties
         self.series = series
+        self.names = names or {}
+
+    def runs(self) -> list[str]:
+        """The runs it holds, by entity prefix: [""] for a `run --save` recording, ["/arc", "/drc", ...]
+        for one of `compare --save` or a demo (each run under /<name>/), in the order they were read."""
+        found = [e.removesuffix(POSITION) for e in self.series if e.endswith(POSITION) and self.series[e][0].size]
+        return sorted(found, key=lambda prefix: list(self.series).index(prefix + POSITION))
+
+    def run_properties(self, prefix: str, group: str) -> dict[str, object]:
+        """One property group of the run under `prefix` (its groups are tagged `<name>_<group>`)."""
+        tag = prefix.strip("/").replace("/", "_")
+        head = f"{tag}_{group}:" if tag else f"{group}:"
+        return {k.removeprefix(head): v for k, v in self.properties.items() if k.startswith(head)}
 
     def scenario_json(self) -> dict:
         text = self.properties.get("scenario:json")
@@ -39,7 +59,9 @@ class Recording:
         return json.loads(text)
 
 
-def read(path: str | Path, entities: list[str] | None = None) -> Recording:
+def read(path: str | Path, entities: list[str] | None = None, *, suffixes: tuple[str, ...] = ()) -> Recording:
+    """The properties, and the series of the `entities` named or ending in one of `suffixes`
+    (e.g. "/tracking/error" reads that series of every run a comparison holds)."""
     path = Path(path)
     if not path.is_file():
         raise ConfigError(f"recording {str(path)!r} does not exist; allowed: a .rrd file")
@@ -49,6 +71,11 @@ def read(path: str | Path, entities: list[str] | None = None) -> Recording:
     wanted = set(entities or [])
     properties: dict[str, object] = {}
     pieces: dict[str, list[tuple[np.ndarray, np.ndarray]]] = {}
+    names: dict[str, list[str]] = {}
+
+    def is_wanted(entity: str) -> bool:
+        return entity in wanted or any(entity.endswith(suffix) for suffix in suffixes)
+
     try:
         with warnings.catch_warnings():
             warnings.filterwarnings("ignore", message="RRD file has no footer")  # a full scan reads it anyway
@@ -64,9 +91,12 @@ def read(path: str | Path, entities: list[str] | None = None) -> Recording:
                 for field, column in zip(batch.schema, batch.columns, strict=True):
                     if field.metadata and field.metadata.get(b"rerun:kind") == b"data":
                         properties[f"{group}:{field.name}" if group else field.name] = _value(column[-1].as_py())
-            elif entity in wanted and not chunk.is_static:
+            elif is_wanted(entity):
                 batch = chunk.to_record_batch()
-                if SCALARS in batch.schema.names and TIMELINE in batch.schema.names:
+                if chunk.is_static:
+                    if NAMES in batch.schema.names and len(batch):
+                        names[entity] = [str(n) for n in batch.column(NAMES)[len(batch) - 1].as_py() or []]
+                elif SCALARS in batch.schema.names and TIMELINE in batch.schema.names:
                     pieces.setdefault(entity, []).append(_rows(batch))
     except ConfigError:
         raise
@@ -84,7 +114,7 @@ def read(path: str | Path, entities: list[str] | None = None) -> Recording:
         if not first.all():  # a time sent twice (a file from an older, interruptible writer): keep the first
             t, values = t[first], values[first]
         series[entity] = (t, values)
-    return Recording(properties, series)
+    return Recording(properties, series, names)
 
 
 def _rows(batch) -> tuple[np.ndarray, np.ndarray]:

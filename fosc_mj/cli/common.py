@@ -20,6 +20,7 @@ AUTO = "<auto>"  # an output flag given without a path: a name from the scenario
 RECORDING_BYTES_PER_SAMPLE = 512
 FIGURE_SUFFIXES = (".png", ".pdf", ".svg")
 TABLE_SUFFIXES = (".csv", ".json")
+VIDEO_SUFFIXES = (".mp4",)
 
 
 def output_path(value: str | None, flag: str, label: str, stem: str, suffixes: tuple[str, ...]) -> str | None:
@@ -139,12 +140,38 @@ def chain_progress(*callbacks):
     return progress
 
 
-def format_metrics(scenario: str, controller: str, m: dict) -> str:
+# Yao's indices as every command names them (metrics JSON key in brackets); docs/glossary.md
+# holds the same lines (tests/test_show.py checks it), with the metrics JSON keys and their units.
+INDICES = (
+    ("L2[e]", "sqrt(mean(z1^2)) over the run, z1 = y1 - y_d the tracking error (e_rms_m)"),
+    ("e_M", "max |z1| over the run (e_max_m)"),
+    ("e_F", "max |z1| over the final window, the last final_window_s seconds (e_final_max_m)"),
+    ("L2[u]", "sqrt(mean(u^2)) of the applied (saturated) control u (u_rms_v)"),
+    ("u_M", "max |u| (u_max_v)"),
+    ("c_u", "L2[delta u] / L2[u] with delta u(j) = u(j) - u(j-1): how much u chatters (c_u)"),
+    ("saturation", "the share of samples whose command exceeded the voltage limit (saturation_fraction)"),
+    (
+        "outcome",
+        "tracking, limit_cycle (in the final window over half the samples saturate and the command "
+        "reverses at least twice) or diverged (the run stopped on its divergence check)",
+    ),
+)
+GLOSSARY = "glossary (docs/glossary.md):\n" + "\n".join(f"  {term:10s} {meaning}" for term, meaning in INDICES)
+
+
+def format_metrics(scenario: str, controller: str, m: dict, *, has_estimates: bool = True) -> str:
+    """The summary line of a run, in the glossary's names, with `metric_warnings` at its end; the
+    theta_hat line only for a controller that estimates theta."""
     mm = 1e3
-    return (
-        f"{scenario} / {controller}: RMS e {m['e_rms_m'] * mm:.4f} mm, max e {m['e_max_m'] * mm:.4f} mm, "
+    bounds = f"theta_hat in bounds: {m['theta_hat_in_bounds']}, " if has_estimates else ""
+    line = (
+        f"{scenario} / {controller}: L2[e] {m['e_rms_m'] * mm:.4f} mm, e_M {m['e_max_m'] * mm:.4f} mm, "
         f"e_F (last {m['e_final_window_s']:g} s) {m['e_final_max_m'] * mm:.4f} mm, "
-        f"RMS u {m['u_rms_v']:.3f} V, max u {m['u_max_v']:.3f} V, c_u {m['c_u']:.4f}, "
-        f"saturated {100 * m['saturation_fraction']:.1f} %, theta_hat in bounds: {m['theta_hat_in_bounds']}, "
+        f"L2[u] {m['u_rms_v']:.3f} V, u_M {m['u_max_v']:.3f} V, c_u {m['c_u']:.4f}, "
+        f"saturated {100 * m['saturation_fraction']:.1f} %, outcome {m['outcome']}, {bounds}"
         f"{m['steps']} steps in {m['wall_time_s']:.3g} s"
     )
+    from fosc_mj.study.compare import metric_warnings
+
+    notes = metric_warnings(m)
+    return line + "".join(f"; warning: {note}" for note in notes)

@@ -13,6 +13,7 @@ from fosc_mj.cli.common import (
     EXIT_DIVERGED,
     EXIT_OK,
     FIGURE_SUFFIXES,
+    GLOSSARY,
     INTERRUPT_EXIT,
     RECORDING_BYTES_PER_SAMPLE,
     TABLE_SUFFIXES,
@@ -35,7 +36,8 @@ def add_parser(sub: argparse._SubParsersAction, raw: type[argparse.HelpFormatter
         ),
         epilog=(
             "examples:\n  fosc-mj compare\n  fosc-mj compare p2p_fast --controllers arc,lqr --table runs/fast.csv\n"
-            "  fosc-mj compare --json > table.json\n  fosc-mj compare --save runs/all.rrd --plot runs/all.png"
+            "  fosc-mj compare --json > table.json\n  fosc-mj compare --save runs/all.rrd --plot runs/all.png\n\n"
+            + GLOSSARY
         ),
         formatter_class=raw,
     )

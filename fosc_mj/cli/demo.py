@@ -9,6 +9,9 @@ import threading
 from fosc_mj import outputs
 from fosc_mj.cli.common import (
     EXIT_OK,
+    GLOSSARY,
+    VIDEO_SUFFIXES,
+    format_metrics,
     report_written,
 )
 from fosc_mj.errors import ConfigError, FoscError
@@ -19,7 +22,10 @@ def add_parser(sub: argparse._SubParsersAction, raw: type[argparse.HelpFormatter
         "demo",
         help="teaching demos that write a recording and a figure",
         description="Run a teaching demo headless; it writes runs/demo_NAME.rrd (with notes) and runs/demo_NAME.png.",
-        epilog="examples:\n  fosc-mj demo --list\n  fosc-mj demo why_adapt\n  fosc-mj demo friction --viewer",
+        epilog=(
+            "examples:\n  fosc-mj demo --list\n  fosc-mj demo why_adapt\n  fosc-mj demo friction --viewer\n"
+            "  fosc-mj demo backstepping --duration-s 4 --video runs/backstepping.mp4\n\n" + GLOSSARY
+        ),
         formatter_class=raw,
     )
     demo.add_argument("name", nargs="?", help="the demo to run (see --list)")
@@ -27,11 +33,16 @@ def add_parser(sub: argparse._SubParsersAction, raw: type[argparse.HelpFormatter
     demo.add_argument("--out", default="runs", metavar="DIR", help="output folder (default: runs)")
     demo.add_argument("--duration-s", type=float, help="simulated seconds per run (default: the demo's)")
     demo.add_argument("--viewer", action="store_true", help="also show MuJoCo's passive viewer (needs a display)")
+    demo.add_argument(
+        "--video",
+        metavar="PATH.mp4",
+        help="also render the demo's first run offscreen at 50 Hz with z1 overlaid, as MP4",
+    )
     demo.add_argument("--quiet", action="store_true", help="print nothing but errors")
 
 
 def execute(args: argparse.Namespace) -> int:
-    from fosc_mj.study.demos import DEMOS, PassiveViewer, run_demo, summary_lines
+    from fosc_mj.study.demos import DEMOS, PassiveViewer, run_demo
 
     if args.list or not args.name:
         width = max(len(n) for n in DEMOS)
@@ -43,6 +54,13 @@ def execute(args: argparse.Namespace) -> int:
 
         raise unknown_name("demo", args.name, DEMOS)
     out = outputs.folder(args.out, flag="--out")
+    video = None
+    if args.video:
+        video = str(
+            outputs.resolve(
+                args.video, flag="--video", label="video", default_name=f"demo_{args.name}.mp4", suffixes=VIDEO_SUFFIXES
+            )
+        )
     threads = set(threading.enumerate())
     viewer = _passive_viewer(PassiveViewer) if args.viewer else None
     try:
@@ -50,14 +68,23 @@ def execute(args: argparse.Namespace) -> int:
     finally:
         if viewer is not None:  # closed here: a window still open at interpreter exit crashes GLFW
             _close_viewer(viewer, set(threading.enumerate()) - threads)
+    if video:
+        from fosc_mj.study.animation import write_video
+
+        label, first = next(iter(output.runs.items()))
+        write_video(video, first.scenario, first.result, label=f"demo {args.name}: {label}")
     if not args.quiet:
         print(f"demo {args.name}: {DEMOS[args.name].summary}")
-        for line in summary_lines(output):
-            print("  " + line)
+        for label, run in output.runs.items():
+            print("  " + format_metrics(args.name, label, run.metrics, has_estimates=_estimates(run)))
         if outputs.written(output.recording):
             print(f"recording written to {output.recording} (open it with: rerun {output.recording})")
-        report_written((("figure", output.figure),))
+        report_written((("figure", output.figure), ("video", video)))
     return EXIT_OK
+
+
+def _estimates(run) -> bool:
+    return any(n.startswith("theta_hat_") for n in run.result.signal_names)
 
 
 def _passive_viewer(factory):

@@ -16,8 +16,10 @@ from fosc_mj.cli.common import (
     EXIT_DIVERGED,
     EXIT_OK,
     FIGURE_SUFFIXES,
+    GLOSSARY,
     INTERRUPT_EXIT,
     RECORDING_BYTES_PER_SAMPLE,
+    VIDEO_SUFFIXES,
     ProgressBar,
     add_scenario_arguments,
     chain_progress,
@@ -37,11 +39,15 @@ def add_parser(sub: argparse._SubParsersAction, raw: type[argparse.HelpFormatter
     run = sub.add_parser(
         "run",
         help="run one scenario and print Yao's indices",
-        description="Run one scenario (default: the paper's experiment) and print Yao's indices.",
+        description=(
+            "Run one scenario (default: the paper's experiment) and print Yao's indices L2[e], e_M, e_F, L2[u], "
+            "u_M, c_u, the saturation and the outcome, with a warning where one misleads."
+        ),
         epilog=(
             "examples:\n  fosc-mj run\n  fosc-mj run --controller lqr --duration-s 10 --metrics out.json\n"
             "  fosc-mj run sinusoid --set arc.k1=25 --save runs/arc.rrd --plot runs/arc.png\n"
-            "  fosc-mj run my_scenario.toml\n  fosc-mj run --from-recording runs/arc.rrd --metrics again.json"
+            "  fosc-mj run my_scenario.toml\n  fosc-mj run --from-recording runs/arc.rrd --metrics again.json\n"
+            "  fosc-mj run --duration-s 4 --video runs/arc.mp4\n\n" + GLOSSARY
         ),
         formatter_class=raw,
     )
@@ -58,6 +64,13 @@ def add_parser(sub: argparse._SubParsersAction, raw: type[argparse.HelpFormatter
     )
     run.add_argument(
         "--plot", nargs="?", const=AUTO, metavar="PATH.png", help="draw Fig. 2, Fig. 3 and theta_hat (default: runs/…)"
+    )
+    run.add_argument(
+        "--video",
+        nargs="?",
+        const=AUTO,
+        metavar="PATH.mp4",
+        help="render the carts offscreen at 50 Hz with z1 overlaid, as MP4 (default name: runs/…)",
     )
     run.add_argument(
         "--from-recording", metavar="RUN.rrd", help="re-run the scenario and controller recorded in RUN.rrd"
@@ -108,6 +121,7 @@ def execute(args: argparse.Namespace) -> int:
     args.metrics = output_path(args.metrics, "--metrics", "metrics", stem, (".json",))
     args.save = output_path(args.save, "--save", "recording", stem, (".rrd",))
     args.plot = output_path(args.plot, "--plot", "figure", stem, FIGURE_SUFFIXES)
+    args.video = output_path(args.video, "--video", "video", stem, VIDEO_SUFFIXES)
     if args.save:
         samples = scenario.duration_s / scenario.control_period_s
         outputs.require_space(
@@ -155,13 +169,19 @@ def execute(args: argparse.Namespace) -> int:
             metrics.write_json(run.metrics, args.metrics)
         if args.plot:
             run.save_figure(args.plot)
+        if args.video:
+            from fosc_mj.study.animation import write_video
+
+            write_video(args.video, scenario, run.result, label=f"{scenario.name} / {scenario.controller}")
     if args.json:
         print(json.dumps(metrics.jsonable(run.metrics), indent=2))
     elif not args.quiet:
-        print(format_metrics(scenario.name, scenario.controller, run.metrics))
+        estimates = any(n.startswith("theta_hat_") for n in run.result.signal_names)
+        print(format_metrics(scenario.name, scenario.controller, run.metrics, has_estimates=estimates))
         if run.result.stop_reason:
             print(f"stopped: {run.result.stop_reason}")
-        report_written((("metrics", args.metrics), ("recording", args.save), ("figure", args.plot)))
+        written = (("metrics", args.metrics), ("recording", args.save), ("figure", args.plot), ("video", args.video))
+        report_written(written)
     if fault is not None:
         raise fault
     if caught:

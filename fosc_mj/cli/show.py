@@ -15,7 +15,10 @@ def add_parser(sub: argparse._SubParsersAction, raw: type[argparse.HelpFormatter
     show = sub.add_parser(
         "show",
         help="print a scenario as TOML (a starting point for your own file)",
-        description="Print every field of a scenario as TOML; edit it and pass the file to run or compare.",
+        description=(
+            "Print every field of a scenario as TOML, each with a comment giving its meaning, [unit] and allowed "
+            "range ([mismatch] lists the plant parameters it scales); edit it and pass the file to run or compare."
+        ),
         epilog="example:\n  fosc-mj show sinusoid > mine.toml && fosc-mj run mine.toml",
         formatter_class=raw,
     )

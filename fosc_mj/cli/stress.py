@@ -9,6 +9,7 @@ import time
 from fosc_mj import outputs
 from fosc_mj.cli.common import (
     EXIT_OK,
+    GLOSSARY,
     INTERRUPT_EXIT,
     add_scenario_arguments,
     received_signal,
@@ -32,7 +33,7 @@ def add_parser(sub: argparse._SubParsersAction, raw: type[argparse.HelpFormatter
             "  fosc-mj stress paper --effect motor_lag.time_constant_s=0.001,0.01,0.03 --controllers arc,lqr\n"
             "  fosc-mj stress --effect mismatch.coulomb_cart1_n=1:3 --samples 12 --out runs/friction --resume\n"
             "  fosc-mj stress testbed --effect sensing.resolution_m=11e-6,22.75e-6,45.5e-6,91e-6 --controllers arc\n"
-            "  fosc-mj stress --samples 200 --backend ray --address 10.0.0.5:6379 --format parquet"
+            "  fosc-mj stress --samples 200 --backend ray --address 10.0.0.5:6379 --format parquet\n\n" + GLOSSARY
         ),
         formatter_class=raw,
     )

@@ -26,6 +26,28 @@ COLUMNS = (
     ("saturation_fraction", "sat %", 100.0, "{:.1f}"),
     ("wall_time_s", "wall s", 1.0, "{:.2f}"),
 )
+# a run saturated longer than this share of its samples is flagged: its indices describe the limit
+SATURATION_WARNING_FRACTION = 0.2
+
+
+def metric_warnings(m: dict) -> list[str]:
+    """Where an index of the metrics `m` misleads: e_F of a run no longer than its final window is
+    e_M; a run saturated over SATURATION_WARNING_FRACTION of the time, or not tracking."""
+    notes = []
+    window, sim_time = m.get("e_final_window_s"), m.get("sim_time_s")
+    if isinstance(window, (int, float)) and isinstance(sim_time, (int, float)) and sim_time <= window:
+        notes.append(f"e_F is e_M: the run ({sim_time:g} s) is not longer than the final window ({window:g} s)")
+    saturation = m.get("saturation_fraction")
+    if isinstance(saturation, float) and saturation > SATURATION_WARNING_FRACTION:
+        notes.append(
+            f"saturated {100 * saturation:.0f} % of the time (over {100 * SATURATION_WARNING_FRACTION:.0f} %): "
+            "the voltage limit, not the controller, shapes these indices"
+        )
+    if m.get("outcome") in ("limit_cycle", "diverged"):
+        notes.append(f"outcome {m['outcome']}: the control did not settle into tracking")
+    return notes
+
+
 RANKED = {"e_rms_m", "e_max_m", "e_final_max_m", "u_rms_v", "c_u", "saturation_fraction"}
 
 
@@ -90,7 +112,12 @@ def markdown(runs: dict[str, Run], *, color: bool = False) -> str:
         return "| " + " | ".join(c + " " * (w - len(_plain(c))) for c, w in zip(cells, widths, strict=True)) + " |"
 
     rule = "|" + "|".join("-" * (w + 2) for w in widths) + "|"
-    return "\n".join([line(titles), rule, *(line(c) for c in body)])
+    return "\n".join([line(titles), rule, *(line(c) for c in body), *footer(table)])
+
+
+def footer(table: list[dict]) -> list[str]:
+    """Below the table: each row's `metric_warnings`, one line each."""
+    return [f"{r['controller']}: warning: {note}" for r in table for note in metric_warnings(r)]
 
 
 def _plain(text: str) -> str:
@@ -140,7 +167,12 @@ def save_recording(
 
 
 def save_figure(runs: dict[str, Run], path: str | Path, title: str) -> Path:
+    """Every run's z1 and u overlaid, in the scenario's units (normalised where its plant is)."""
+    import dataclasses
+
     from fosc_mj.viz import figures
 
     series = {name: (run.result.t_s, run.result.tracking_error_m, run.result.u_v) for name, run in runs.items()}
-    return figures.plot_comparison(path, series, title=title)
+    first = next(iter(runs.values()), None)
+    units = figures.units_of(dataclasses.asdict(first.scenario.plant)) if first is not None else figures.SI
+    return figures.plot_comparison(path, series, title=title, units=units)

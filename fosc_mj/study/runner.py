@@ -76,7 +76,11 @@ class Run:
         r = self.result
         theta = r.signals[:, -6:] if r.signal_names[-6:] and r.signal_names[-1].startswith("theta_hat_") else None
         title = f"{self.scenario.name} / {self.controller}"
-        return figures.plot(path, r.t_s, r.ref[:, 0], r.x[:, 0], r.u_v, theta, title=title)
+        units = figures.units_of(dataclasses.asdict(self.scenario.plant))
+        true = theta_reference(self.scenario)["true"]
+        return figures.plot(
+            path, r.t_s, r.ref[:, 0], r.x[:, 0], r.u_v, theta, theta_true=true, title=title, units=units
+        )
 
 
 def lyapunov_rate(scenario: Scenario, controller: str) -> tuple[float, float] | None:

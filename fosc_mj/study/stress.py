@@ -672,7 +672,8 @@ def summary_figures(rows: list[Row], axes: list[Axis], out: Path) -> list[Path]:
             lines.append((controller, np.array([p[0] for p in pts]), np.array([p[1] for p in pts])))
         xs = np.array(sorted({x for _, xv, _ in lines for x in xv}))
         if xs.size:
-            lines.append(("diverged (drawn here)", xs, np.full(xs.size, ceiling)))
+            style = {"color": "0.5", "ls": "--", "marker": "none"}
+            lines.append(("diverged or failed runs (drawn here)", xs, np.full(xs.size, ceiling), style))
         xlabel = axis.label
         if axis.values and isinstance(axis.values[0], str):
             xlabel += " (" + ", ".join(f"{i} = {v}" for i, v in enumerate(axis.values)) + ")"

@@ -8,6 +8,7 @@ the gains of every registered controller ([arc], [arc_paper], [pid], [lqr]), plu
 from __future__ import annotations
 
 import dataclasses
+import re
 
 from fosc_mj.controllers.arc import ThetaBounds
 from fosc_mj.errors import ConfigError, unknown_name
@@ -177,10 +178,53 @@ def from_recorded(text: object, source: str) -> Scenario:
         raise ConfigError(f"recording {source!r}: {exc}") from None
 
 
-def to_toml(scenario: Scenario) -> str:
+def to_toml(scenario: Scenario, *, comments: bool = True) -> str:
+    """The scenario as a TOML document that `load_toml` reads back to the same scenario; with
+    `comments`, each field has a line above it saying its meaning, unit and allowed range
+    (`annotations.comment`), and [mismatch] lists the plant parameters it accepts."""
     import tomli_w
 
-    return tomli_w.dumps(to_dict(scenario))
+    text = tomli_w.dumps(to_dict(scenario))
+    return _commented(scenario, text) if comments else text
+
+
+def _commented(scenario: Scenario, text: str) -> str:
+    from fosc_mj.study.scenario import annotations
+
+    tables = {**{name: getattr(scenario, name) for name in sections()}, "reference": scenario.reference}
+    out = [
+        f"# fosc-mj scenario {scenario.name!r}: every field, each with its meaning, [unit] and allowed range.",
+        "# Load it with `fosc-mj run FILE.toml`; a file may hold any subset of these fields.",
+    ]
+    instance: object = scenario
+    for line in text.splitlines():
+        header = re.fullmatch(r"\[([^\]]+)\]", line)
+        if header:
+            name = header.group(1)
+            instance = tables.get(name)
+            note = annotations.source_comments(Scenario).get(name.split(".")[0], "")
+            if name == "mismatch":
+                keys = ", ".join(PlantParams.field_names())
+                note = f"{note}; each factor > 0; keys: {keys}"
+            elif name == "effects":
+                note = f"{note}; e.g. [effects.motor_lag] time_constant_s = 0.01"
+            if note and instance is None:
+                out += [f"# {part}" for part in _wrap(note)]
+            out.append(line)
+            continue
+        key = re.match(r"([A-Za-z_][A-Za-z0-9_]*) = ", line)
+        if key and instance is not None and dataclasses.is_dataclass(instance) and hasattr(instance, key.group(1)):
+            note = annotations.comment(instance, key.group(1))
+            if note:
+                out += [f"# {part}" for part in _wrap(note)]
+        out.append(line)
+    return "\n".join(out) + "\n"
+
+
+def _wrap(text: str, width: int = 100) -> list[str]:
+    import textwrap
+
+    return textwrap.wrap(text, width) or [text]
 
 
 def resolve(name_or_path: str) -> Scenario:
