@@ -35,6 +35,7 @@ validation:
 nav:
   - Home: index.md
   - Commands and scenarios: usage.md
+  - Glossary: glossary.md
   - Tutorial:
       - From install to your first recording: getting-started.md
       - The teaching demos and what they show: demos.md

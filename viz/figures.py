@@ -277,7 +277,7 @@ def recording_figure(rec, *, title: str = ""):
                     f"final error e_F (max |z1| over the last {window:g} s) of each run",
                     f"e_F [{units.position}]",
                     [("e_F", np.arange(len(runs)), units.position_scale * np.array(e_f, float), {"ls": "none"})],
-                    "run",
+                    "run [name]",
                     {"markers": True, "xticklabels": [names[p] for p in runs]},
                 )
             )

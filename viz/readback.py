@@ -20,7 +20,7 @@ TIMELINE = "sim_time"
 PROPERTIES = "/__properties"
 SCALARS = "Scalars:scalars"
 NAMES = "SeriesLines:names"
-POSITION = "/tracking/position"
+POSITION, VOLTAGE = "/tracking/position", "/control/voltage"
 
 
 class Recording:
@@ -38,9 +38,14 @@ class Recording:
         self.names = names or {}
 
     def runs(self) -> list[str]:
-        """The runs it holds, by entity prefix: [""] for a `run --save` recording, ["/arc", "/drc", ...]
-        for one of `compare --save` or a demo (each run under /<name>/), in the order they were read."""
-        found = [e.removesuffix(POSITION) for e in self.series if e.endswith(POSITION) and self.series[e][0].size]
+        """The runs it holds (with a position and a voltage series), by entity prefix: [""] for a
+        `run --save` recording, ["/arc", "/drc", ...] for one of `compare --save` or a demo (each
+        run under /<name>/), in the order they were read."""
+        found = [
+            e.removesuffix(POSITION)
+            for e in self.series
+            if e.endswith(POSITION) and self.series[e][0].size and e.removesuffix(POSITION) + VOLTAGE in self.series
+        ]
         return sorted(found, key=lambda prefix: list(self.series).index(prefix + POSITION))
 
     def run_properties(self, prefix: str, group: str) -> dict[str, object]:

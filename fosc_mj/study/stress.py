@@ -674,12 +674,20 @@ def summary_figures(rows: list[Row], axes: list[Axis], out: Path) -> list[Path]:
         if xs.size:
             style = {"color": "0.5", "ls": "--", "marker": "none"}
             lines.append(("diverged or failed runs (drawn here)", xs, np.full(xs.size, ceiling), style))
-        xlabel = axis.label
+        xlabel = f"{axis.label} [{_axis_unit(axis.label)}]"
         if axis.values and isinstance(axis.values[0], str):
-            xlabel += " (" + ", ".join(f"{i} = {v}" for i, v in enumerate(axis.values)) + ")"
+            xlabel = f"{axis.label} [index: " + ", ".join(f"{i} = {v}" for i, v in enumerate(axis.values)) + "]"
         panel = (f"e_F against {axis.label}", "e_F [mm]", lines, xlabel)
         paths.append(figures.plot_panels(out / f"stress_{axis.label}.png", [panel], title="stress sweep", markers=True))
     return paths
+
+
+def _axis_unit(label: str) -> str:
+    """A sweep axis's unit: a mismatch is a factor; a parameter says its unit in its name."""
+    from fosc_mj.study.scenario.annotations import unit_of
+
+    section, _, key = label.rpartition(".")
+    return "factor" if section == "mismatch" else unit_of(key) or "dimensionless"
 
 
 def worst_recordings(base: Scenario, rows: list[Row], out: Path) -> list[Path]:

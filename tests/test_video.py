@@ -1,0 +1,56 @@
+"""`--video` renders headless, decodes with the same library, at 50 Hz, and its frames change."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from fosc_mj import cli
+from fosc_mj.study import animation
+from fosc_mj.viz import video
+
+
+def _renders() -> str | None:
+    try:
+        context = animation.gl_context(16, 16)
+    except Exception as exc:  # no EGL/OSMesa on this machine
+        return f"no OpenGL backend for offscreen rendering ({type(exc).__name__}: {exc})"
+    context.free()
+    return None
+
+
+def test_run_video_writes_a_decodable_mp4_at_50_hz(tmp_path, capsys):
+    reason = _renders()
+    if reason:
+        pytest.skip(reason)
+    path = tmp_path / "arc.mp4"
+    assert cli.main(["run", "--duration-s", "0.6", "--video", str(path)]) == 0
+    assert f"video written to {path}" in capsys.readouterr().out
+    frames = video.read_frames(path)
+    assert len(frames) == 30  # 0.6 s at 50 Hz
+    assert frames[0].shape == (360, 640, 3)
+    first, last = frames[0].astype(int), frames[-1].astype(int)
+    assert np.abs(first - last).mean() > 0.1  # the carts moved, the caption changed
+
+
+def test_demo_video(tmp_path, capsys):
+    reason = _renders()
+    if reason:
+        pytest.skip(reason)
+    path = tmp_path / "demo.mp4"
+    assert cli.main(["demo", "unmatched", "--duration-s", "0.2", "--out", str(tmp_path), "--video", str(path)]) == 0
+    assert len(video.read_frames(path)) == 10
+
+
+def test_a_bad_suffix_is_one_line_before_any_run(capsys):
+    assert cli.main(["run", "--video", "out.avi"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "--video" in err and ".mp4" in err
+    assert cli.main(["demo", "unmatched", "--video", "out.gif"]) == 2
+    assert ".mp4" in capsys.readouterr().err
+
+
+def test_caption_draws_on_the_frame():
+    frame = np.zeros((90, 160, 3), np.uint8)
+    drawn = video.caption(frame, ["z1 = +0.1 mm"])
+    assert drawn.shape == frame.shape and drawn.max() == 255 and frame.max() == 0
