@@ -145,7 +145,7 @@ def test_demo_figures_carry_units(tmp_path, drawn):
         try:
             assert_readable(drawn[0], tuple(output.runs) + ("S_f", "sign"))
         except AssertionError as exc:
-            failures.append(f"{name}: {exc}")
+            failures.append(f"{name}: {str(exc).splitlines()[0]}")
     if failures:
         pytest.xfail("demo panels without units: " + "; ".join(failures))
 

@@ -113,6 +113,9 @@ def test_figures_from_a_run_and_from_its_recording_are_real_images(recorded, tmp
     subprocess.run(cmd, check=True, env=ENV, timeout=300, capture_output=True)
     for png in (direct, tmp_path / "from_rrd.png"):
         image = matplotlib.image.imread(png)
-        assert image.shape[:2] == (1000, 900)
+        from fosc_mj.viz import figures
+
+        width, height = figures.SIZE_IN
+        assert image.shape[:2] == (round(height * figures.DPI), round(width * figures.DPI))
         ink = (image[..., :3] < 0.5).any(axis=2).mean()  # dark pixels: axes, labels, curves
         assert 0.01 < ink < 0.5

@@ -211,6 +211,7 @@ def _draw_panel(ax, panel, *, markers: bool) -> None:
     ticks = options.get("xticklabels")
     if ticks:
         ax.set_xticks(range(len(ticks)), ticks, rotation=20, fontsize=8)
+        ax.set_xlim(-0.5, len(ticks) - 0.5)  # categories: none on the frame
     log_y = options.get("log_y")
     if log_y or (log_y is None and _spans_decades(lines)):
         ax.set_yscale("log")
