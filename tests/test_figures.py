@@ -33,8 +33,9 @@ def drawn(monkeypatch):
     return caught
 
 
-def assert_readable(fig, run_names=()) -> None:
-    """Every axis labelled with a unit; legend entries with a unit unless they name a run."""
+def assert_readable(fig, run_names=(), *, legend_units: bool = True) -> None:
+    """Every axis labelled with a unit, legends outside the axes; legend entries with a unit unless
+    they name a run (`legend_units`)."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
 
     assert fig.axes
@@ -50,7 +51,7 @@ def assert_readable(fig, run_names=()) -> None:
             continue
         box, axes_box = legend.get_window_extent(renderer), ax.get_window_extent(renderer)
         assert box.x0 >= axes_box.x1 - 1, f"the legend of {ax.get_title()!r} covers the data"
-        for text in legend.get_texts():
+        for text in legend.get_texts() if legend_units else ():
             entry = text.get_text()
             if entry not in run_names and not entry.startswith("diverged"):
                 assert UNIT.search(entry), f"legend entry {entry!r} ({ax.get_title()!r}) has no unit"
@@ -119,7 +120,7 @@ def test_plot_command_draws_a_run_a_comparison_and_every_demo_recording(tmp_path
     np.testing.assert_allclose(e_f.get_lines()[0].get_ydata(), expected)
 
 
-@pytest.mark.parametrize("name", ["why_adapt", "backstepping", "friction", "unmatched", "robustness"])
+@pytest.mark.parametrize("name", ["why_adapt", "backstepping", "friction", "unmatched", "robustness", "sensing"])
 def test_demo_figure_and_its_recording_plot(tmp_path, drawn, name):
     from fosc_mj.study.demos import run_demo
 
@@ -135,19 +136,14 @@ def test_demo_figure_and_its_recording_plot(tmp_path, drawn, name):
 
 
 def test_demo_figures_carry_units(tmp_path, drawn):
-    """The demos' own panels (fosc_mj.study.demos) pass the same check."""
+    """The demos' own panels (their labels are fosc_mj.study.demos's): units on every axis, legends
+    outside; their legend entries name series of the axis's one quantity ("b1 (ARC)" on b [N s/m])."""
     from fosc_mj.study.demos import DEMOS, run_demo
 
-    failures = []
     for name in DEMOS:
         drawn.clear()
         output = run_demo(name, out_dir=tmp_path, duration_s=0.3)
-        try:
-            assert_readable(drawn[0], tuple(output.runs) + ("S_f", "sign"))
-        except AssertionError as exc:
-            failures.append(f"{name}: {str(exc).splitlines()[0]}")
-    if failures:
-        pytest.xfail("demo panels without units: " + "; ".join(failures))
+        assert_readable(drawn[0], tuple(output.runs), legend_units=False)
 
 
 def test_values_spanning_decades_get_a_log_axis_and_few_points_markers(tmp_path, drawn):

@@ -222,7 +222,7 @@ def _draw_panel(ax, panel, *, markers: bool) -> None:
 def panels_figure(panels: list, *, title: str = "", markers: bool = False):
     """Stacked panels (`_draw_panel`); the x label defaults to time [s]."""
     plt = _pyplot()
-    size = (10.0, 2.8 * len(panels) + 0.8)
+    size = (9.0, 2.8 * len(panels) + 0.8)
     fig, axes = plt.subplots(len(panels), 1, figsize=size, dpi=DPI, squeeze=False, layout="constrained")
     for ax, panel in zip(axes[:, 0], panels, strict=True):
         _draw_panel(ax, panel, markers=markers)
@@ -250,8 +250,9 @@ PLOTTED = (
 def recording_figure(rec, *, title: str = ""):
     """The figure of a fosc-mj recording (`viz.readback.Recording`, read with `PLOTTED`): a run's
     Fig. 2, Fig. 3 and estimates; for several runs (a comparison, a demo) every run's z1 and u,
-    their e_F and the estimates of the first run that adapts them; a single run under its own name
-    (a demo of one run) adds its backstepping errors and virtual controls."""
+    their e_F and the estimates of the first run that adapts them; a demo's recording (it holds
+    the demo's note) or a single run under its own name adds the first run's backstepping errors
+    and virtual controls."""
     runs = rec.runs()
     if not runs:
         raise ConfigError("the recording holds no tracking signals; allowed: a recording written by fosc-mj")
@@ -285,7 +286,8 @@ def recording_figure(rec, *, title: str = ""):
     adapting = next((p for p in runs if _varies(rec, p + "/adaptation/theta_hat")), None)
     if adapting is not None:
         extra += _theta_panels(rec, adapting, names[adapting], units)
-    if len(runs) == 1 and runs[0] + "/backstepping/z" in rec.series:  # one run (a demo of ARC's steps)
+    demo = getattr(rec, "explanation", None) is not None  # a demo's recording holds its note
+    if (demo or len(runs) == 1) and runs[0] + "/backstepping/z" in rec.series:
         extra += _backstepping_panels(rec, runs[0], names[runs[0]], units)
     return comparison_figure(series, title=title, units=units, extra_panels=extra)
 

@@ -20,6 +20,7 @@ TIMELINE = "sim_time"
 PROPERTIES = "/__properties"
 SCALARS = "Scalars:scalars"
 NAMES = "SeriesLines:names"
+EXPLANATION, TEXT = "/explanation", "TextDocument:text"
 POSITION, VOLTAGE = "/tracking/position", "/control/voltage"
 
 
@@ -36,6 +37,7 @@ class Recording:
         self.properties = properties
         self.series = series
         self.names = names or {}
+        self.explanation: str | None = None  # a demo's note (its /explanation document)
 
     def runs(self) -> list[str]:
         """The runs it holds (with a position and a voltage series), by entity prefix: [""] for a
@@ -77,6 +79,7 @@ def read(path: str | Path, entities: list[str] | None = None, *, suffixes: tuple
     properties: dict[str, object] = {}
     pieces: dict[str, list[tuple[np.ndarray, np.ndarray]]] = {}
     names: dict[str, list[str]] = {}
+    explanation = None
 
     def is_wanted(entity: str) -> bool:
         return entity in wanted or any(entity.endswith(suffix) for suffix in suffixes)
@@ -96,6 +99,10 @@ def read(path: str | Path, entities: list[str] | None = None, *, suffixes: tuple
                 for field, column in zip(batch.schema, batch.columns, strict=True):
                     if field.metadata and field.metadata.get(b"rerun:kind") == b"data":
                         properties[f"{group}:{field.name}" if group else field.name] = _value(column[-1].as_py())
+            elif entity == EXPLANATION:
+                batch = chunk.to_record_batch()
+                if TEXT in batch.schema.names and len(batch):
+                    explanation = str(batch.column(TEXT)[len(batch) - 1].as_py())
             elif is_wanted(entity):
                 batch = chunk.to_record_batch()
                 if chunk.is_static:
@@ -119,7 +126,9 @@ def read(path: str | Path, entities: list[str] | None = None, *, suffixes: tuple
         if not first.all():  # a time sent twice (a file from an older, interruptible writer): keep the first
             t, values = t[first], values[first]
         series[entity] = (t, values)
-    return Recording(properties, series, names)
+    recording = Recording(properties, series, names)
+    recording.explanation = explanation
+    return recording
 
 
 def _rows(batch) -> tuple[np.ndarray, np.ndarray]:

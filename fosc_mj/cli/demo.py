@@ -75,11 +75,14 @@ def execute(args: argparse.Namespace) -> int:
         write_video(video, first.scenario, first.result, label=f"demo {args.name}: {label}")
     if not args.quiet:
         print(f"demo {args.name}: {DEMOS[args.name].summary}")
-        for label, run in output.runs.items():
+        for label, run in output.runs.items():  # the glossary's names (demos.summary_lines says RMS z1)
             print("  " + format_metrics(args.name, label, run.metrics, has_estimates=_estimates(run)))
+        print()
+        print(output.note.rstrip("\n"))
+        print()
         if outputs.written(output.recording):
             print(f"recording written to {output.recording} (open it with: rerun {output.recording})")
-        report_written((("figure", output.figure), ("video", video)))
+        report_written((("figure", output.figure), ("note", output.note_file), ("video", video)))
     return EXIT_OK
 
 

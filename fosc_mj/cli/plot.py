@@ -21,7 +21,7 @@ def add_parser(sub: argparse._SubParsersAction, raw: type[argparse.HelpFormatter
         description=(
             "Draw a recording's figure: for a run, Fig. 2 (reference, y1, tracking error), Fig. 3 (voltage) and "
             "theta_hat beside its true values; for a comparison or a demo, every run's z1 and u, their e_F, the "
-            "estimates of the first run that adapts them, and for a one-run demo its backstepping signals."
+            "estimates of the first run that adapts them, and for a demo the first run's backstepping signals."
         ),
         epilog="example:\n  fosc-mj plot runs/arc.rrd --out runs/arc.png\n\n" + GLOSSARY,
         formatter_class=raw,
