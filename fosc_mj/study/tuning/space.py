@@ -109,9 +109,21 @@ _ARC_CORE = (
 _GAMMA = tuple(f"gamma[{i}]" for i in range(6))
 
 
+# Cart 2's adaptation rates reach down to 1e-4 of the shipped ones: at the shipped rates Ff2 and
+# Delta2n jump between their bounds within a millisecond (docs/estimates.md), so a study must be
+# able to find rates at which they estimate instead.
+CART2_GAMMA_DOWN = 1e4
+
+
 def arc_space(gains) -> SearchSpace:
     """ARC: the step gains, the V4 weights, S_f's width, the robust terms, the anti-windup rate and Gamma."""
-    return around(gains, _ARC_CORE + _GAMMA)
+    space = around(gains, _ARC_CORE + _GAMMA)
+    cart2 = {f"gamma[{i}]" for i in (3, 4, 5)}
+    dimensions = tuple(
+        Dimension(d.key, d.low * DEFAULT_FACTOR / CART2_GAMMA_DOWN, d.high) if d.key in cart2 else d
+        for d in space.dimensions
+    )
+    return SearchSpace(dimensions, space.fixed)
 
 
 def drc_space(gains) -> SearchSpace:
