@@ -143,7 +143,12 @@ def objective_function(config: TuneConfig) -> Callable:
 
     def objective(trial) -> float:
         values = {d.key: trial.suggest_float(d.key, d.low, d.high, log=True) for d in space.dimensions}
-        cases = evaluate(config, space.apply(shipped, values))
+        try:
+            gains = space.apply(shipped, values)
+        except FoscError:  # values the gains' own validation refuses (e.g. P(0) above its trace limit)
+            cases = dict.fromkeys((label for label, _ in config.cases()))
+        else:
+            cases = evaluate(config, gains)
         value, violation = config.objective.score(list(cases.values()))
         trial.set_user_attr("violation", violation)
         trial.set_user_attr("feasible", violation == 0)
