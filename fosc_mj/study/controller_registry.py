@@ -248,6 +248,7 @@ for _spec in (
         DiarcGains,
         _diarc,
         compiled="arc",
+        search_space=tuning_space.diarc_space,
     ),
 ):
     CONTROLLERS.register(_spec)

@@ -150,3 +150,20 @@ def lqr_space(gains) -> SearchSpace:
     """LQR-I: the four state weights, the integral weight and R (only Q/R matters; R is kept so a
     user can read the weights in the units the shipped ones have)."""
     return around(gains, ("q_state[0]", "q_state[1]", "q_state[2]", "q_state[3]", "q_integral", "r"))
+
+
+def diarc_space(gains) -> SearchSpace:
+    """DIARC: its estimator (filter, P(0), covariance limit, rate limits, S_f's width, sliding gate)
+    and d_c (gain, bound, rate); the control law's gains are the scenario's [arc], tuned with ARC.
+    The forgetting factor is kept: it lives in (0, 1], which a log range around it would leave."""
+    keys = (
+        "filter_time_constant_s",
+        *(f"covariance_initial[{i}]" for i in range(3)),
+        "covariance_trace_max",
+        *(f"rate_max[{i}]" for i in range(3)),
+        "sign_width_m_per_s",
+        "gate_velocity_m_per_s",
+        "gate_hold_s",
+        *(f"{name}[{i}]" for name in ("dc_gain", "dc_max_n", "dc_rate_max_n_per_s") for i in range(2)),
+    )
+    return around(gains, keys)
