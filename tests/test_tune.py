@@ -298,3 +298,20 @@ def test_a_study_for_your_own_plant_writes_a_fragment_that_runs_on_that_plant(tm
     capsys.readouterr()
     assert cli.main(["run", str(fragment), "--json"]) == 0
     assert json.loads(capsys.readouterr().out)["e_rms_m"] == best.user_attrs["cases"]["paper/soft"]["e_rms_m"]
+
+
+def test_values_the_gains_refuse_make_an_infeasible_trial_not_a_crash():
+    """DIARC's P(0) may be sampled above its own trace limit: that trial is scored infeasible in
+    every case (the penalty) and the study goes on."""
+    from fosc_mj.study.tuning.study import objective_function
+
+    config = TuneConfig("diarc", (_paper(),))
+    space = config.space
+    refused = {d.key: d.high if d.key.startswith("covariance_initial") else d.low for d in space.dimensions}
+    study = optuna.create_study()
+    study.enqueue_trial(refused)
+    study.optimize(objective_function(config), n_trials=1)
+    trial = study.trials[0]
+    assert trial.state == optuna.trial.TrialState.COMPLETE
+    assert trial.value >= PENALTY_M and trial.user_attrs["feasible"] is False
+    assert all(case is None for case in trial.user_attrs["cases"].values())
