@@ -119,3 +119,46 @@ def test_figures_from_a_run_and_from_its_recording_are_real_images(recorded, tmp
         assert image.shape[:2] == (round(height * figures.DPI), round(width * figures.DPI))
         ink = (image[..., :3] < 0.5).any(axis=2).mean()  # dark pixels: axes, labels, curves
         assert 0.01 < ink < 0.5
+
+
+def blueprint_views(path) -> dict[str, list[str]]:
+    """The views of a recording's blueprint as the file stores them: display name -> the entity
+    queries of its contents."""
+    from rerun.chunk import RrdReader
+
+    reader = RrdReader(path)
+    names, queries = {}, {}
+    for chunk in reader.stream(store=reader.blueprints()[0]):
+        entity, batch = chunk.entity_path, chunk.to_record_batch()
+        if "ViewBlueprint:display_name" in batch.schema.names:
+            names[entity] = batch.column("ViewBlueprint:display_name")[len(batch) - 1].as_py()[0]
+        if "ViewContents:query" in batch.schema.names:
+            queries[entity.removesuffix("/ViewContents")] = batch.column("ViewContents:query")[len(batch) - 1].as_py()
+    return {name: queries.get(view, []) for view, name in names.items()}
+
+
+def test_a_comparison_recording_draws_every_adaptive_controllers_estimates_beside_the_true_values(tmp_path):
+    from fosc_mj import cli
+    from fosc_mj.controllers.arc import THETA_NAMES
+    from fosc_mj.study.runner import theta_reference
+    from fosc_mj.study.scenario import SCENARIOS
+    from fosc_mj.viz.blueprint import THETA_VIEW
+
+    path = tmp_path / "x.rrd"
+    argv = ["compare", "paper", "--controllers", "arc,drc,diarc", "--duration-s", "0.5", "--save", str(path)]
+    assert cli.main([*argv, "--quiet"]) == 0
+    views = blueprint_views(path)
+    # drc records theta_hat frozen at zero: not an adaptive run
+    assert sorted(views[THETA_VIEW]) == sorted(
+        ["/arc/adaptation/theta_hat", "/diarc/adaptation/theta_hat", "/arc/adaptation/true"]
+    )
+    assert views["z1, all"] == ["/arc/tracking/error", "/drc/tracking/error", "/diarc/tracking/error"]
+    entities = ["/arc/adaptation/theta_hat", "/diarc/adaptation/theta_hat", "/arc/adaptation/true"]
+    back = readback.read(path, entities).series
+    scenario = SCENARIOS["paper"].replace(duration_s=0.5)
+    for name in ("arc", "diarc"):
+        run = run_scenario(scenario, name)
+        theta = np.column_stack([run.result.signal(f"theta_hat_{n}") for n in THETA_NAMES])
+        np.testing.assert_array_equal(back[f"/{name}/adaptation/theta_hat"][1], theta)
+    true = back["/arc/adaptation/true"][1]
+    np.testing.assert_array_equal(true, np.tile(theta_reference(scenario)["true"], (2, 1)))

@@ -7,6 +7,8 @@ import io
 import json
 from pathlib import Path
 
+import numpy as np
+
 from fosc_mj import outputs
 from fosc_mj.errors import ConfigError, unknown_name
 from fosc_mj.sim.metrics import METRIC_KEYS
@@ -144,26 +146,34 @@ def write_table(runs: dict[str, Run], path: str | Path) -> Path:
 def save_recording(
     runs: dict[str, Run], path: str | Path, *, explanation: str | None = None, extra_views: tuple = ()
 ) -> Path:
-    """All runs side by side in one .rrd, each under /<name>/ (a controller, or a variant's label)."""
-    import rerun.blueprint as rrb
-
+    """All runs side by side in one .rrd, each under /<name>/ (a controller, or a variant's label);
+    its blueprint (`viz.blueprint.comparison_blueprint`) draws the estimates of every run whose
+    theta_hat moves beside the true values of each distinct plant among them."""
     from fosc_mj.viz import recording
+    from fosc_mj.viz.blueprint import comparison_blueprint
 
-    names = list(runs)
-    views = [
-        rrb.TimeSeriesView(origin="/", contents=[f"/{n}/tracking/error" for n in names], name="z1, all"),
-        rrb.TimeSeriesView(origin="/", contents=[f"/{n}/control/voltage" for n in names], name="voltage, all"),
-        *extra_views,
-        rrb.Tabs(*(rrb.TimeSeriesView(origin=f"/{n}/tracking/position", name=f"{n}: y1 vs y_d") for n in names)),
-    ]
-    if explanation:
-        views.insert(0, rrb.TextDocumentView(origin="/explanation", name="what to look at"))
-    bp = rrb.Blueprint(rrb.Vertical(*views), collapse_panels=True)
+    adaptive = [name for name, run in runs.items() if _adapts(run)]
+    true_of, seen = [], set()
+    for name in adaptive:
+        true = tuple(theta_reference(runs[name].scenario)["true"])
+        if true not in seen:
+            seen.add(true)
+            true_of.append(name)
+    bp = comparison_blueprint(
+        list(runs), adaptive=adaptive, true_of=true_of, explanation=bool(explanation), extra_views=extra_views
+    )
     payload = {
         name: (run.result, run.provenance(), lyapunov_rate(run.scenario, run.controller), theta_reference(run.scenario))
         for name, run in runs.items()
     }
     return recording.write_many(payload, path, blueprint_override=bp, explanation=explanation)
+
+
+def _adapts(run: Run) -> bool:
+    """Whether the run's theta_hat changes (DRC records its estimates, frozen at their initial values)."""
+    r = run.result
+    cols = [i for i, n in enumerate(r.signal_names) if n.startswith("theta_hat_")]
+    return bool(cols) and r.samples > 0 and bool(np.any(np.ptp(r.signals[:, cols], axis=0) > 0))
 
 
 def save_figure(runs: dict[str, Run], path: str | Path, title: str) -> Path:
