@@ -22,6 +22,11 @@ def assert_note_printed_and_written(output: DemoOutput) -> None:
     assert outputs.written(output.note_file)
     assert output.note_file.read_text() == output.note
     printed = summary_lines(output)
+    for line, (label, run) in zip(printed, output.runs.items(), strict=False):  # each run's L2[e] (Yao's name) and e_F
+        r = run.result
+        final = r.tracking_error_m[r.t_s > r.t_s[-1] - run.scenario.final_window_s]
+        l2e, e_f = 1e3 * rms(r.tracking_error_m), 1e3 * np.max(np.abs(final))
+        assert line.split()[:1] == [label] and f"L2[e] {l2e:.4f} mm, e_F {e_f:.4f} mm" in line, line
     assert printed[-len(output.note.splitlines()) :] == output.note.splitlines()
     assert output.note.startswith("# ")
 
@@ -30,7 +35,8 @@ def assert_one_unit_per_axis(output: DemoOutput) -> None:
     """Every panel names one quantity with its unit on each axis ("name [unit]")."""
     import re
 
-    for _title, ylabel, lines, *xlabel in output.panels:
+    for _title, ylabel, lines, *rest in output.panels:
+        xlabel = [r for r in rest if isinstance(r, str)]  # the rest may hold the panel's options too
         for label in (ylabel, *(xlabel or ["time [s]"])):
             assert re.fullmatch(r"[^\[\]]+ \[[^\[\]]+\]", label), label
         assert lines
@@ -39,7 +45,10 @@ def assert_one_unit_per_axis(output: DemoOutput) -> None:
 def true_lines(output: DemoOutput) -> dict[str, float]:
     """The flat true-value lines of the figure's panels, by label."""
     return {
-        label: float(y[0]) for _t, _y, lines, *_ in output.panels for label, _x, y in lines if label.startswith("true ")
+        label: float(y[0])
+        for _t, _y, lines, *_ in output.panels
+        for label, _x, y, *_style in lines
+        if label.startswith("true ")
     }
 
 

@@ -17,6 +17,7 @@ from fosc_mj.study.scenario import SCENARIOS
 from fosc_mj.viz import figures
 
 UNIT = re.compile(r"\[[^\]]+\]|dimensionless")
+VALUE_WITH_UNIT = re.compile(r"= -?\d[\d.eE+-]* [A-Za-z][\w /^.-]*$")  # a legend's "true Ff1 = 1.03 N"
 
 
 @pytest.fixture
@@ -54,7 +55,8 @@ def assert_readable(fig, run_names=(), *, legend_units: bool = True) -> None:
         for text in legend.get_texts() if legend_units else ():
             entry = text.get_text()
             if entry not in run_names and not entry.startswith("diverged"):
-                assert UNIT.search(entry), f"legend entry {entry!r} ({ax.get_title()!r}) has no unit"
+                has_unit = UNIT.search(entry) or VALUE_WITH_UNIT.search(entry)
+                assert has_unit, f"legend entry {entry!r} ({ax.get_title()!r}) has no unit"
 
 
 def test_run_plot_draws_estimates_and_true_values_one_unit_per_axis(tmp_path, drawn):
@@ -120,7 +122,9 @@ def test_plot_command_draws_a_run_a_comparison_and_every_demo_recording(tmp_path
     np.testing.assert_allclose(e_f.get_lines()[0].get_ydata(), expected)
 
 
-@pytest.mark.parametrize("name", ["why_adapt", "backstepping", "friction", "unmatched", "robustness", "sensing"])
+@pytest.mark.parametrize(
+    "name", ["why_adapt", "estimates", "backstepping", "friction", "unmatched", "robustness", "sensing"]
+)
 def test_demo_figure_and_its_recording_plot(tmp_path, drawn, name):
     from fosc_mj.study.demos import run_demo
 
@@ -137,13 +141,14 @@ def test_demo_figure_and_its_recording_plot(tmp_path, drawn, name):
 
 def test_demo_figures_carry_units(tmp_path, drawn):
     """The demos' own panels (their labels are fosc_mj.study.demos's): units on every axis, legends
-    outside; their legend entries name series of the axis's one quantity ("b1 (ARC)" on b [N s/m])."""
+    outside, every legend entry that is a quantity with its unit ("b1 (ARC) [N s/m]"); an entry
+    that names one of the demo's runs needs none."""
     from fosc_mj.study.demos import DEMOS, run_demo
 
     for name in DEMOS:
         drawn.clear()
         output = run_demo(name, out_dir=tmp_path, duration_s=0.3)
-        assert_readable(drawn[0], tuple(output.runs), legend_units=False)
+        assert_readable(drawn[0], tuple(output.runs))
 
 
 def test_values_spanning_decades_get_a_log_axis_and_few_points_markers(tmp_path, drawn):

@@ -21,6 +21,7 @@ from fosc_mj.plant.model import EngineOptions
 from fosc_mj.study import compare
 from fosc_mj.study.runner import Run, run_scenario, theta_reference
 from fosc_mj.study.scenario import SCENARIOS, Scenario
+from fosc_mj.viz.figures import THETA_COLORS
 
 MM = 1e3
 KAPPA = 0.2785  # of the tanh robust terms (controllers/arc_derivation.py)
@@ -130,7 +131,7 @@ def _why_adapt(duration_s, progress) -> Built:
     facts["ff1_error_pct"] = 100 * abs(facts["end"]["Ff1"] - true["Ff1"]) / true["Ff1"]
 
     def estimates(names, unit):
-        lines = [(f"{n} (ARC)", t, theta[n]) for n in names]
+        lines = [(f"{n} (ARC) [{unit}]", t, theta[n]) for n in names]
         return lines + [_true_line(n, unit, true[n], t) for n in names]
 
     panels = [
@@ -163,6 +164,116 @@ def _why_adapt_note(f: dict) -> str:
         f"bound {100 * f['at_upper']['b2']:.0f} % of the time; Ff2 ends at {e['Ff2']:.2f} N "
         f"(true {tr['Ff2']:.2f} N); Delta2n (true {tr['Delta2n']:g} N) sits on one of its "
         f"+-{f['upper']['Delta2n']:g} N bounds {100 * f['on_bound']['Delta2n']:.0f} % of the time.\n"
+    )
+
+
+# --- estimates ------------------------------------------------------------------------------------
+
+ESTIMATORS = {"arc": "ARC", "diarc": "DIARC"}
+ESTIMATE_STYLE = {"arc": "-", "diarc": "-."}  # the true value: dashed, in the estimate's colour
+ESTIMATE_GROUPS = (
+    ("viscous damping", "b [N s/m]", "N s/m", ("b1", "b2")),
+    ("Coulomb friction", "Ff [N]", "N", ("Ff1", "Ff2")),
+    ("constant disturbances", "Delta_n [N]", "N", ("Delta1n", "Delta2n")),
+)
+
+
+def _bound_lines(names, unit: str, lower: dict, upper: dict, t_s: np.ndarray) -> list:
+    """One grey dotted line per distinct projection bound of `names`, naming the estimates it bounds."""
+    by_value: dict[float, list[str]] = {}
+    for n in names:
+        for v in (lower[n], upper[n]):
+            by_value.setdefault(float(v), []).append(n)
+    style = {"color": "0.5", "ls": ":", "marker": ""}
+    return [
+        (f"bound of {', '.join(dict.fromkeys(ns))} = {v:g} {unit}", t_s[[0, -1]], np.array([v, v]), style)
+        for v, ns in sorted(by_value.items())
+    ]
+
+
+def _estimates(duration_s, progress) -> Built:
+    s = _paper(duration_s)
+    runs = {name: run_scenario(s, name, progress=progress) for name in ESTIMATORS}
+    ref = theta_reference(s)
+    true, lower, upper = (
+        {n: float(v) for n, v in zip(THETA_NAMES, ref[k], strict=True)} for k in ("true", "lower", "upper")
+    )
+    facts = {"true": true, "lower": lower, "upper": upper, "window_s": runs["arc"].metrics["e_final_window_s"]}
+    for name, run in runs.items():
+        m = run.metrics
+        end = dict(zip(THETA_NAMES, m["theta_hat_final"], strict=True))
+        on_bound = dict(zip(THETA_NAMES, m["theta_at_bound_fraction"], strict=True))
+        # a nonzero true value's miss in per cent of it, a zero one's in N
+        miss_pct = {n: 100 * abs(end[n] - true[n]) / abs(true[n]) for n in THETA_NAMES if true[n] != 0}
+        miss_n = {n: abs(end[n] - true[n]) for n in THETA_NAMES if true[n] == 0}
+        worst_pct, worst_n = max(miss_pct, key=miss_pct.get), max(miss_n, key=miss_n.get)
+        facts[name] = {
+            "l2e_mm": MM * m["e_rms_m"],
+            "e_final_mm": MM * m["e_final_max_m"],
+            "end": end,
+            "on_bound": on_bound,
+            "worst_pct": (worst_pct, miss_pct[worst_pct]),
+            "worst_n": (worst_n, miss_n[worst_n]),
+            "bounded": sorted((n for n in THETA_NAMES if on_bound[n] > 0), key=lambda n: -on_bound[n]),
+        }
+    t = runs["arc"].result.t_s
+    panels = [("tracking error", "z1 = y1 - y_d [mm]", _errors_mm(runs))]
+    for what, ylabel, unit, names in ESTIMATE_GROUPS:
+        lines = []
+        for n in names:
+            color = THETA_COLORS[THETA_NAMES.index(n)]
+            for c, label in ESTIMATORS.items():
+                r = runs[c].result
+                lines.append(
+                    (
+                        f"{n} ({label}) [{unit}]",
+                        r.t_s,
+                        r.signal(f"theta_hat_{n}"),
+                        {"color": color, "ls": ESTIMATE_STYLE[c]},
+                    )
+                )
+            lines.append((*_true_line(n, unit, true[n], t), {"color": color, "ls": "--", "marker": ""}))
+        lines += _bound_lines(names, unit, lower, upper, t)
+        panels.append((f"estimates of the {what}", ylabel, lines, {"log_y": False}))
+    return Built(runs, panels, facts)
+
+
+def _bounded_text(f: dict) -> str:
+    shares = [f"{n} {100 * f['on_bound'][n]:.0f} %" for n in f["bounded"]]
+    return ", ".join(shares) if shares else "none of them"
+
+
+def _fixed(value: float, decimals: int = 3) -> str:
+    """`value` to `decimals` places, never "-0.000"."""
+    return f"{round(value, decimals) + 0.0:.{decimals}f}"
+
+
+def _estimates_note(f: dict) -> str:
+    arc, di, tr = f["arc"], f["diarc"], f["true"]
+    units = {n: unit for _w, _y, unit, names in ESTIMATE_GROUPS for n in names}
+    rows = "\n".join(
+        f"| {n} [{units[n]}] | {_fixed(tr[n])} | {_fixed(arc['end'][n])} | {100 * arc['on_bound'][n]:.0f} | "
+        f"{_fixed(di['end'][n])} | {100 * di['on_bound'][n]:.0f} |"
+        for n in THETA_NAMES
+    )
+    w = f["window_s"]
+    return (
+        "# Estimates: ARC against DIARC\n\n"
+        "Both runs apply ARC's control law with the same gains on the paper's experiment. ARC adapts "
+        "theta_hat from the tracking errors (30); DIARC takes it from an indirect estimator of each "
+        "cart's dynamics and adds a bounded compensation d_c (docs/diarc.md). Both project theta_hat "
+        "onto the same bounds.\n\n"
+        f"- L2[e]: ARC {arc['l2e_mm']:.4f} mm, DIARC {di['l2e_mm']:.4f} mm; e_F (the largest |z1| over the "
+        f"last {w:g} s): ARC {arc['e_final_mm']:.4f} mm, DIARC {di['e_final_mm']:.4f} mm.\n"
+        f"- Of the estimates whose true value is not zero, DIARC's farthest from it at the end is "
+        f"{di['worst_pct'][0]} ({di['worst_pct'][1]:.0f} % off), ARC's {arc['worst_pct'][0]} "
+        f"({arc['worst_pct'][1]:.0f} % off). Of those whose true value is zero, DIARC's "
+        f"{di['worst_n'][0]} ends {di['worst_n'][1]:.3f} N from it, ARC's {arc['worst_n'][0]} "
+        f"{arc['worst_n'][1]:.3f} N.\n"
+        f"- Share of the last {w:g} s on a projection bound: ARC {_bounded_text(arc)}; DIARC "
+        f"{_bounded_text(di)}.\n\n"
+        f"| theta | true | ARC at the end | ARC on a bound [%] | DIARC at the end | DIARC on a bound [%] |\n"
+        f"|---|---|---|---|---|---|\n{rows}\n"
     )
 
 
@@ -225,24 +336,28 @@ def _backstepping(duration_s, progress) -> Built:
         (
             "step 1: x3 follows alpha2 (z3 = x3 - alpha2)",
             "position [mm]",
-            [("alpha2", t, MM * r.signal("alpha2")), ("x3 = y2", t, MM * r.x[:, 2]), ("z3", t, MM * r.signal("z3"))],
+            [
+                ("alpha2 [mm]", t, MM * r.signal("alpha2")),
+                ("x3 = y2 [mm]", t, MM * r.x[:, 2]),
+                ("z3 [mm]", t, MM * r.signal("z3")),
+            ],
         ),
         (
             "step 2: x4 follows d(alpha2)/dt, not alpha3",
             "velocity [m/s]",
             [
-                ("alpha3", t, r.signal("alpha3")),
-                ("d(alpha2)/dt", t, np.gradient(r.signal("alpha2"), t)),
-                ("x4 = y2'", t, r.x[:, 3]),
+                ("alpha3 [m/s]", t, r.signal("alpha3")),
+                ("d(alpha2)/dt [m/s]", t, np.gradient(r.signal("alpha2"), t)),
+                ("x4 = y2' [m/s]", t, r.x[:, 3]),
             ],
         ),
         (
             "z4 = x4 - alpha3 is step 2's feedback on z3, turned around",
             "velocity [m/s]",
             [
-                ("z4", t, r.signal("z4")),
-                ("k3 z3 - alpha3s2", t, -_step2_feedback(s, r.signal("z3"))),
-                (f"z4, {label}", t, runs[label].result.signal("z4")),
+                ("z4 [m/s]", t, r.signal("z4")),
+                ("k3 z3 - alpha3s2 [m/s]", t, -_step2_feedback(s, r.signal("z3"))),
+                (f"z4, {label} [m/s]", t, runs[label].result.signal("z4")),
             ],
         ),
     ]
@@ -306,7 +421,7 @@ def _friction(duration_s, progress) -> Built:
         (
             f"the controller's smooth sign S_f(v) = tanh(v / {MM * width:g} mm/s) against sign(v)",
             "friction / Ff [1]",
-            [("S_f", v * MM, np.tanh(v / width)), ("sign", v * MM, np.sign(v))],
+            [("S_f [1]", v * MM, np.tanh(v / width)), ("sign [1]", v * MM, np.sign(v))],
             "velocity [mm/s]",
         ),
         (
@@ -380,7 +495,7 @@ def _unmatched(duration_s, progress) -> Built:
         (
             "ARC's estimate of Delta_1n beside its true value",
             "Delta_1n [N]",
-            [("Delta1n (ARC)", t, estimate), _true_line("Delta1n", "N", true, t)],
+            [("Delta1n (ARC) [N]", t, estimate), _true_line("Delta1n", "N", true, t)],
         ),
     ]
     return Built(runs, panels, facts)
@@ -434,8 +549,8 @@ def _robustness(duration_s, progress) -> Built:
             "final error e_F against the friction factor",
             "e_F [mm]",
             [
-                ("e_F", np.array(ROBUSTNESS_FACTORS), np.array(e_f)),
-                ("2 x e_F at factor 1", np.array(ROBUSTNESS_FACTORS), np.full(len(e_f), 2 * e_f[0])),
+                ("e_F [mm]", np.array(ROBUSTNESS_FACTORS), np.array(e_f)),
+                ("2 x e_F at factor 1 [mm]", np.array(ROBUSTNESS_FACTORS), np.full(len(e_f), 2 * e_f[0])),
             ],
             "Coulomb friction factor [1]",
         ),
@@ -549,6 +664,12 @@ DEMOS = {
             _why_adapt,
         ),
         Demo(
+            "estimates",
+            "ARC's and DIARC's estimates of the plant's parameters beside their true values and bounds",
+            _estimates_note,
+            _estimates,
+        ),
+        Demo(
             "backstepping",
             "how well x3 follows alpha2 and x4 follows alpha3, and why z4 is large",
             _backstepping_note,
@@ -598,14 +719,13 @@ def run_demo(name: str, *, out_dir: str | Path = "runs", duration_s: float | Non
 
 
 def summary_lines(output: DemoOutput) -> list[str]:
-    """Each run's RMS z1 and e_F, then the demo's note (what `fosc-mj demo` prints)."""
+    """Each run's L2[e] (RMS of z1) and e_F, then the demo's note (what `fosc-mj demo` prints)."""
     lines = []
     for label, run in output.runs.items():
         m = run.metrics
         e_f = m["e_final_max_m"] * MM
         lines.append(
-            f"{label:20s} RMS z1 {m['e_rms_m'] * MM:.4f} mm, e_F {e_f:.4f} mm"
-            + (" (diverged)" if m["diverged"] else "")
+            f"{label:20s} L2[e] {m['e_rms_m'] * MM:.4f} mm, e_F {e_f:.4f} mm" + (" (diverged)" if m["diverged"] else "")
         )
     return [*lines, "", *output.note.rstrip("\n").splitlines()]
 
