@@ -261,3 +261,22 @@ def test_metrics_carry_the_final_estimates_and_none_for_controllers_without_them
     assert len(diarc.metrics["theta_at_bound_fraction"]) == 6
     pid = run_scenario(scenario, "pid").metrics
     assert pid["theta_hat_final"] is None and pid["theta_at_bound_fraction"] is None
+
+
+@pytest.mark.parametrize("name", list(SCENARIOS))
+def test_compare_arc_and_diarc_runs_on_every_registered_scenario(name, capsys):
+    import json
+
+    from fosc_mj import cli
+
+    assert cli.main(["compare", name, "--controllers", "arc,diarc", "--duration-s", "2", "--json"]) == 0
+    rows = json.loads(capsys.readouterr().out)
+    assert [r["controller"] for r in rows] == ["arc", "diarc"]
+    bounds = SCENARIOS[name].theta_bounds
+    for row in rows:
+        assert not row["diverged"] and row["sim_time_s"] == pytest.approx(2.0, abs=0.01)
+        assert all(math.isfinite(row[k]) for k in ("e_rms_m", "e_max_m", "u_rms_v"))
+        theta = np.array(row["theta_hat_final"])  # projected: inside the scenario's bounds
+        assert np.all(theta >= np.array(bounds.lower)) and np.all(theta <= np.array(bounds.upper))
+        again = run_scenario(SCENARIOS[name].replace(duration_s=2.0), row["controller"]).metrics
+        assert row["e_rms_m"] == again["e_rms_m"] and row["theta_hat_final"] == again["theta_hat_final"]
