@@ -315,3 +315,10 @@ def test_values_the_gains_refuse_make_an_infeasible_trial_not_a_crash():
     assert trial.state == optuna.trial.TrialState.COMPLETE
     assert trial.value >= PENALTY_M and trial.user_attrs["feasible"] is False
     assert all(case is None for case in trial.user_attrs["cases"].values())
+
+
+def test_the_soft_case_of_a_scenario_with_hard_stiction_built_in_runs_without_it():
+    cases = dict(TuneConfig("pid", (SCENARIOS["testbed"],)).cases())
+    assert "hard_stiction" in SCENARIOS["testbed"].effects
+    assert "hard_stiction" not in cases["testbed/soft"].effects and "hard_stiction" in cases["testbed/hard"].effects
+    assert cases["testbed/soft"].sensing == SCENARIOS["testbed"].sensing  # everything else is kept

@@ -91,7 +91,8 @@ class TuneConfig:
         out = []
         for scenario in self.scenarios:
             for kind in self.stiction:
-                s = scenario if kind == "soft" else scenario.replace(effects={**scenario.effects, "hard_stiction": {}})
+                soft = {k: v for k, v in scenario.effects.items() if k != "hard_stiction"}  # testbed has it
+                s = scenario.replace(effects=soft if kind == "soft" else {**soft, "hard_stiction": {}})
                 out.append((f"{scenario.name}/{kind}", s))
         return out
 
