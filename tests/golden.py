@@ -50,7 +50,8 @@ def runs() -> dict[str, dict]:
     out: dict[str, dict] = {}
     for name, scenario in SCENARIOS.items():
         for stiction in ("soft", "hard"):
-            s = scenario if stiction == "soft" else scenario.replace(effects={"hard_stiction": {}})
+            soft = {k: v for k, v in scenario.effects.items() if k != "hard_stiction"}  # testbed has it
+            s = scenario.replace(effects=soft if stiction == "soft" else {**soft, "hard_stiction": {}})
             for controller in CONTROLLERS:
                 out[f"{name}/{controller}/{stiction}"] = _run(s, controller)
     paper = SCENARIOS["paper"].replace(duration_s=EFFECT_DURATION_S)

@@ -224,14 +224,15 @@ def test_the_final_tracking_error_is_no_worse_than_arcs(paper_runs, case):
 
 RMS_OUT_OF_REACH = pytest.mark.xfail(
     strict=True,
-    reason="out of reach so far: the whole-run RMS is dominated by the first moves, made while the "
-    "estimates climb from zero on the first sliding data (docs/diarc.md gives the measured ratios)",
+    reason="out of reach with the exact-sensing [diarc] defaults (their study found no feasible trial): the "
+    "whole-run RMS is dominated by the first moves, made while the estimates climb from zero on the first "
+    "sliding data (docs/diarc.md gives the measured ratios); the testbed's studied settings meet it",
 )
 
 
 @pytest.mark.parametrize(
     "case",
-    ["paper/soft", pytest.param("paper/hard", marks=RMS_OUT_OF_REACH), pytest.param("testbed", marks=RMS_OUT_OF_REACH)],
+    ["paper/soft", pytest.param("paper/hard", marks=RMS_OUT_OF_REACH), "testbed"],
 )
 def test_the_rms_tracking_error_is_no_worse_than_arcs(paper_runs, case):
     arc, diarc = (paper_runs[case][c].metrics for c in ("arc", "diarc"))

@@ -102,7 +102,9 @@ def test_on_a_saturating_run_the_integrator_stays_bounded_and_the_error_smaller(
 ):
     runs = {}
     for aw in ("true", "false"):
-        s = apply_settings(SCENARIOS[scenario], [f"{controller}.anti_windup={aw}", "duration_s=8.0"])
+        # the hand-set gains the tuning studies started from: they saturate there for long stretches
+        base = SCENARIOS[scenario].replace(**{controller: {"lqr": LqrWeights(), "pid": PidGains()}[controller]})
+        s = apply_settings(base, [f"{controller}.anti_windup={aw}", "duration_s=8.0"])
         r = run_scenario(s, controller).result
         assert not r.diverged
         runs[aw] = r

@@ -16,9 +16,10 @@ from fosc_mj.study.compare import meets_spec
 from fosc_mj.study.report.format import diverged, ef, mm, num, pct, rms_ef, stopped, table
 from fosc_mj.study.scenario import SCENARIOS, Scenario
 from fosc_mj.study.testbed_search import FRICTION_FACTOR, TARGETS, plants
+from fosc_mj.study.tuning.objective import PENALTY_M
 
 Job = tuple[Scenario, str]  # a scenario and the controller to run on it
-ALL = ("arc", "drc", "pid", "lqr", "arc_paper")
+ALL = ("arc", "drc", "pid", "lqr", "arc_paper", "diarc")
 BASELINES = ("arc", "drc", "pid", "lqr")
 PAPER = SCENARIOS["paper"]
 TESTBED = SCENARIOS["testbed"]
@@ -81,8 +82,9 @@ def _arc_paper(m: dict) -> str:
     soft, hard = _verdict(m["soft"], volts), _verdict(m["hard"], volts)
     said = f"{soft} with soft and hard stiction" if soft == hard else f"{soft} with soft stiction and {hard} with hard"
     return (
-        "`arc_paper` is the paper's ARC with its structure as written and one untuned gain set chosen here "
-        f"(the paper gives no gains); on the paper's experiment it {said}."
+        "`arc_paper` is the paper's ARC with its structure as written (w3 = w4 = 1, measured-state "
+        "compensation, constant-gain robust terms, no anti-windup) and the gains of its `fosc-mj tune` "
+        f"study, the same budget as every controller's (the paper gives no gains); on the paper's experiment it {said}."
     )
 
 
@@ -432,10 +434,47 @@ def resolution_figure(m: dict, path) -> object:
     return path
 
 
+# --- the shipped tuning studies -------------------------------------------------------------------
+
+
+def _no_runs() -> dict:
+    return {}
+
+
+def _studies(m: dict) -> str:
+    """Each study's provenance, read from its fragment's header (no runs), applied ones first."""
+    from fosc_mj.study.scenario.studied import provenance, shipped_studies, unapplied_studies
+
+    rows = []
+    for name, applied in [*((n, True) for n in shipped_studies()), *((n, False) for n in unapplied_studies())]:
+        p = provenance(name)
+        value = float(p["best value"].split()[0])
+        labels = [case.split("/") for case in p["cases"].split(", ")]
+        scenarios = ", ".join(dict.fromkeys(s for s, _ in labels))
+        plants = ", ".join(dict.fromkeys(k for _, k in labels))
+        feasible = value < PENALTY_M
+        # Wie-Bernstein is normalised (m1 = m2 = k = 1): its lengths have no unit
+        best = f"{num(value)} (normalised)" if "wie_bernstein" in scenarios else f"{mm(value)} mm"
+        rows.append(
+            [
+                f"`{name}`",
+                p["controller"],
+                f"{scenarios} ({plants})",
+                p["trials"].split()[0],
+                p["best trial"],
+                best if feasible else "none feasible",
+                "yes" if applied else f"no: {p['not applied']}",
+            ]
+        )
+    header = ["study", "controller", "cases", "trials", "best trial", "best worst-case RMS z1 + e_F", "applied"]
+    return table(header, rows)
+
+
 TABLES: dict[str, Table] = {
     t.name: t
     for t in (
         Table("headline", "the paper's experiment, every controller, soft and hard stiction", _paper_runs, _headline),
+        Table("studies", "the shipped tuning studies: cases, trials, best trial and value", _no_runs, _studies),
         Table("arc_paper", "the sentence on the paper's ARC as written, from its outcome", _arc_paper_runs, _arc_paper),
         Table(
             "margins",

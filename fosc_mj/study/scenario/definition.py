@@ -23,7 +23,7 @@ from fosc_mj.plant.params import PlantParams
 from fosc_mj.plant.sensing import Sensing
 from fosc_mj.study.controller_registry import CONTROLLERS
 from fosc_mj.study.names import require_name
-from fosc_mj.study.scenario.tuned import EXPERIMENT_BOUNDS, PAPER_ARC, PROJECT_ARC
+from fosc_mj.study.scenario.tuned import EXPERIMENT_BOUNDS, IDEAL_LQR, IDEAL_PID, PAPER_ARC, PROJECT_ARC
 
 REFERENCES = {
     "point_to_point": PointToPoint,
@@ -47,8 +47,8 @@ class Scenario:
     theta_bounds: ThetaBounds = EXPERIMENT_BOUNDS
     # DIARC's estimator and dynamic compensation; its control law takes the [arc] gains
     diarc: DiarcGains = field(default_factory=DiarcGains)
-    pid: PidGains = field(default_factory=PidGains)
-    lqr: LqrWeights = field(default_factory=LqrWeights)
+    pid: PidGains = IDEAL_PID
+    lqr: LqrWeights = IDEAL_LQR
     control_period_s: float = 1e-3
     duration_s: float = 20.0
     final_window_s: float = 5.0

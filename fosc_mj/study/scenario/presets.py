@@ -8,6 +8,10 @@ from fosc_mj.errors import unknown_name
 from fosc_mj.plant.sensing import TESTBED_RESOLUTION_M, Sensing
 from fosc_mj.study.scenario.definition import Scenario
 from fosc_mj.study.scenario.tuned import (
+    TESTBED_DIARC,
+    TESTBED_LQR,
+    TESTBED_PAPER_ARC,
+    TESTBED_PID,
     WIE_BERNSTEIN_ARC,
     WIE_BERNSTEIN_BOUNDS,
     WIE_BERNSTEIN_DIARC,
@@ -71,6 +75,10 @@ TESTBED = Scenario(
     description="The paper's experiment as built: 22.75 um encoders on both carts, a Kalman estimate,"
     " hard stiction, 6 V, 1 kHz; ARC tuned for it",
     arc=TESTBED_ARC,
+    arc_paper=TESTBED_PAPER_ARC,
+    diarc=TESTBED_DIARC,
+    pid=TESTBED_PID,
+    lqr=TESTBED_LQR,
     sensing=TESTBED_SENSING,
     effects={"hard_stiction": {}},
 )

@@ -1,4 +1,9 @@
-"""Tuned gains and bounds the presets use (docs/tuning.md, docs/results.md "Wie-Bernstein")."""
+"""Tuned gains and bounds the presets use (docs/tuning.md, docs/results.md "Wie-Bernstein").
+
+The gains of every controller on the ideal-sensing scenarios and on `testbed` come from the shipped
+`fosc-mj tune` studies (`studied`: one fragment per study, each with its provenance); the values
+typed here are where those studies started (their trial 0).
+"""
 
 from __future__ import annotations
 
@@ -6,6 +11,7 @@ from fosc_mj.controllers.arc import ArcGains, ThetaBounds
 from fosc_mj.controllers.diarc import DiarcGains
 from fosc_mj.controllers.linear import LqrWeights, PidGains
 from fosc_mj.plant.params import PlantParams
+from fosc_mj.study.scenario.studied import studied
 
 # Omega_theta of the experiment: b in [0, 6] N s/m, Ff in [0, 2] N (about 1.2 V), Delta_n in [-2, 2] N.
 EXPERIMENT_BOUNDS = ThetaBounds(lower=(0.0, 0.0, -2.0, 0.0, 0.0, -2.0), upper=(6.0, 2.0, 2.0, 6.0, 2.0, 2.0))
@@ -42,8 +48,9 @@ PROJECT_ARC = ArcGains(
     **_tanh_robust(h2=3.0, h3=0.6, h4=2.0, small_signal_gain=80.0, w3=125.0, w4=1250.0),
 )
 
-# The paper's ARC as written: w3 = w4 = 1, state compensation, constant-gain robust terms.
-PAPER_ARC = ArcGains(
+# The paper's ARC as written: w3 = w4 = 1, state compensation, constant-gain robust terms; one
+# untuned set, where its studies started (trial 0).
+_PAPER_ARC_START = ArcGains(
     k1=25.0, k2=25.0, k3=25.0, k4=25.0, gamma=(10.0,) * 6, friction_sign_width_m_per_s=0.01, ks2=5.0, ks3=5.0, ks4=5.0
 )
 
@@ -82,5 +89,17 @@ WIE_BERNSTEIN_ARC = ArcGains(
 # limit cycle at k = 2); the estimator alone settles in 6.3, 9.2 and 6.5 s at k = 1, 0.5, 2.
 WIE_BERNSTEIN_DIARC = DiarcGains(dc_gain=(0.0, 0.0))
 WIE_BERNSTEIN_BOUNDS = ThetaBounds(lower=(0.0, 0.0, -0.2, 0.0, 0.0, -0.2), upper=(0.5, 0.2, 0.2, 0.5, 0.2, 0.2))
-WIE_BERNSTEIN_PID = PidGains(kp_v_per_m=0.1, ki_v_per_m_s=0.02, kd_v_s_per_m=0.5)
-WIE_BERNSTEIN_LQR = LqrWeights(q_state=(10.0, 1.0, 1.0, 1.0), q_integral=0.01, r=1.0)
+# where the Wie-Bernstein studies of the baselines started (their trial 0)
+_WIE_BERNSTEIN_PID_START = PidGains(kp_v_per_m=0.1, ki_v_per_m_s=0.02, kd_v_s_per_m=0.5)
+_WIE_BERNSTEIN_LQR_START = LqrWeights(q_state=(10.0, 1.0, 1.0, 1.0), q_integral=0.01, r=1.0)
+
+# --- the shipped studies' gains (fosc_mj/study/scenario/studies/*.toml) ------------------------------
+PAPER_ARC = studied("arc_paper_ideal", "arc_paper", _PAPER_ARC_START)
+TESTBED_PAPER_ARC = studied("arc_paper_testbed", "arc_paper", _PAPER_ARC_START)
+IDEAL_PID = studied("pid_ideal", "pid", PidGains())
+TESTBED_PID = studied("pid_testbed", "pid", PidGains())
+IDEAL_LQR = studied("lqr_ideal", "lqr", LqrWeights())
+TESTBED_LQR = studied("lqr_testbed", "lqr", LqrWeights())
+TESTBED_DIARC = studied("diarc_testbed", "diarc", DiarcGains())
+WIE_BERNSTEIN_PID = studied("pid_wie_bernstein", "pid", _WIE_BERNSTEIN_PID_START)
+WIE_BERNSTEIN_LQR = studied("lqr_wie_bernstein", "lqr", _WIE_BERNSTEIN_LQR_START)

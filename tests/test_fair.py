@@ -1,0 +1,52 @@
+"""Comparisons on equal terms: the shipped gains of every controller come from `fosc-mj tune`
+studies with one budget, and with them no integrating baseline limit-cycles or diverges on any
+registered scenario, under soft or hard stiction."""
+
+from __future__ import annotations
+
+import pytest
+
+from fosc_mj.study.controller_registry import CONTROLLERS
+from fosc_mj.study.runner import run_scenario
+from fosc_mj.study.scenario import SCENARIOS
+from fosc_mj.study.scenario.studied import provenance, shipped_studies, studied
+from fosc_mj.study.testbed_search import plants
+
+BASELINES = ("pid", "lqr")
+
+
+def _cases():
+    for name, scenario in SCENARIOS.items():
+        frictionless = scenario.plant.coulomb_cart1_n == 0 and scenario.plant.coulomb_cart2_n == 0
+        for plant, variant in plants(scenario).items():
+            if frictionless and plant == "hard":
+                continue  # no friction: hard stiction changes nothing
+            yield pytest.param(variant, id=f"{name}-{plant}")
+
+
+@pytest.mark.parametrize("controller", BASELINES)
+@pytest.mark.parametrize("scenario", list(_cases()))
+def test_no_baseline_limit_cycles_or_diverges_on_a_registered_scenario(scenario, controller):
+    m = run_scenario(scenario, controller).metrics
+    assert m["outcome"] == "tracking", (m["outcome"], m["saturation_fraction"])
+
+
+def test_every_shipped_study_had_the_same_budget_and_objective():
+    studies = [provenance(name) for name in shipped_studies()]
+    assert len({p["trials"] for p in studies}) == 1 and {p["objective"] for p in studies} == {studies[0]["objective"]}
+    assert len({p["sampler"] for p in studies}) == 1
+    for name in shipped_studies():
+        assert provenance(name)["study"] == name
+
+
+SCENARIO_OF_SET = {"ideal": "paper", "testbed": "testbed", "wie_bernstein": "wie_bernstein"}
+
+
+@pytest.mark.parametrize("study", shipped_studies())
+def test_the_shipped_gains_are_the_studies_best_trials(study):
+    """Each preset's gains equal its study's fragment field for field (none retyped)."""
+    p = provenance(study)
+    spec = CONTROLLERS[p["controller"]]
+    kind = study[len(p["controller"]) + 1 :]
+    gains = spec.gains(SCENARIOS[SCENARIO_OF_SET[kind]])
+    assert studied(study, spec.gains_field, gains) == gains
