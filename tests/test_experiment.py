@@ -55,7 +55,13 @@ def test_arc_stays_precise_under_hard_stiction(soft, hard):
     assert arc["e_final_max_m"] < hard["lqr"]["e_final_max_m"]
 
 
-def test_the_paper_arc_as_written_falls_into_a_saturation_limit_cycle(soft):
-    """The documented reason for the departures: w3 = w4 = 1, state compensation, no anti-windup."""
-    assert soft["arc_paper"]["saturation_fraction"] > 0.5
-    assert soft["arc_paper"]["e_final_max_m"] > 10 * MM
+def test_the_paper_arc_as_written_limit_cycles_untuned_and_tracks_with_its_studied_gains(soft):
+    """The paper's structure (w3 = w4 = 1, state compensation, no anti-windup) with the untuned set
+    its study started from falls into the +-6 V limit cycle; with its study's gains it tracks, but
+    two orders of magnitude less precisely than the project's ARC."""
+    from fosc_mj.study.scenario.tuned import PAPER_ARC_UNTUNED
+
+    untuned = run_scenario(Scenario().replace(arc_paper=PAPER_ARC_UNTUNED), "arc_paper").metrics
+    assert untuned["outcome"] == "limit_cycle" and untuned["saturation_fraction"] > 0.5
+    assert soft["arc_paper"]["outcome"] == "tracking"
+    assert soft["arc_paper"]["e_rms_m"] > 10 * soft["arc"]["e_rms_m"]

@@ -50,7 +50,7 @@ PROJECT_ARC = ArcGains(
 
 # The paper's ARC as written: w3 = w4 = 1, state compensation, constant-gain robust terms; one
 # untuned set, where its studies started (trial 0).
-_PAPER_ARC_START = ArcGains(
+PAPER_ARC_UNTUNED = ArcGains(
     k1=25.0, k2=25.0, k3=25.0, k4=25.0, gamma=(10.0,) * 6, friction_sign_width_m_per_s=0.01, ks2=5.0, ks3=5.0, ks4=5.0
 )
 
@@ -94,8 +94,8 @@ _WIE_BERNSTEIN_PID_START = PidGains(kp_v_per_m=0.1, ki_v_per_m_s=0.02, kd_v_s_pe
 _WIE_BERNSTEIN_LQR_START = LqrWeights(q_state=(10.0, 1.0, 1.0, 1.0), q_integral=0.01, r=1.0)
 
 # --- the shipped studies' gains (fosc_mj/study/scenario/studies/*.toml) ------------------------------
-PAPER_ARC = studied("arc_paper_ideal", "arc_paper", _PAPER_ARC_START)
-TESTBED_PAPER_ARC = studied("arc_paper_testbed", "arc_paper", _PAPER_ARC_START)
+PAPER_ARC = studied("arc_paper_ideal", "arc_paper", PAPER_ARC_UNTUNED)
+TESTBED_PAPER_ARC = studied("arc_paper_testbed", "arc_paper", PAPER_ARC_UNTUNED)
 IDEAL_PID = studied("pid_ideal", "pid", PidGains())
 TESTBED_PID = studied("pid_testbed", "pid", PidGains())
 IDEAL_LQR = studied("lqr_ideal", "lqr", LqrWeights())
