@@ -58,7 +58,7 @@ def test_arc_stays_precise_under_hard_stiction(soft, hard):
 def test_the_paper_arc_as_written_limit_cycles_untuned_and_tracks_with_its_studied_gains(soft):
     """The paper's structure (w3 = w4 = 1, state compensation, no anti-windup) with the untuned set
     its study started from falls into the +-6 V limit cycle; with its study's gains it tracks, but
-    two orders of magnitude less precisely than the project's ARC."""
+    more than ten times less precisely than the project's ARC."""
     from fosc_mj.study.scenario.tuned import PAPER_ARC_UNTUNED
 
     untuned = run_scenario(Scenario().replace(arc_paper=PAPER_ARC_UNTUNED), "arc_paper").metrics
