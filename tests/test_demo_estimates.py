@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from fosc_mj.controllers.arc import THETA_NAMES
+from fosc_mj.study.runner import true_theta
 from tests.demo_support import (
     assert_docs_quote,
     assert_note_printed_and_written,
@@ -26,16 +27,7 @@ def demo(tmp_path_factory):
 
 
 def _true(run) -> dict[str, float]:
-    p = run.scenario.engine_plant
-    values = (
-        p.damping_cart1_n_s_per_m,
-        p.coulomb_cart1_n,
-        p.disturbance_cart1_n,
-        p.damping_cart2_n_s_per_m,
-        p.coulomb_cart2_n,
-        p.disturbance_cart2_n,
-    )
-    return dict(zip(THETA_NAMES, values, strict=True))
+    return dict(zip(THETA_NAMES, true_theta(run.scenario), strict=True))
 
 
 def _end(run) -> dict[str, float]:

@@ -6,7 +6,7 @@ their tracking, on `paper` (soft and hard stiction) and `testbed`.
 
 from __future__ import annotations
 
-from fosc_mj.study.runner import run_scenario
+from fosc_mj.study.runner import run_scenario, true_theta
 from fosc_mj.study.scenario import SCENARIOS
 
 THETA = ("b1", "Ff1", "Delta1n", "b2", "Ff2", "Delta2n")
@@ -21,20 +21,11 @@ def cases() -> dict:
     }
 
 
-def truth(scenario) -> tuple[float, ...]:
-    """The engine's theta: the plant's damping, Coulomb level and Delta_n of each cart."""
-    p = scenario.plant
-    return (
-        p.damping_cart1_n_s_per_m, p.coulomb_cart1_n, p.disturbance_cart1_n,
-        p.damping_cart2_n_s_per_m, p.coulomb_cart2_n, p.disturbance_cart2_n,
-    )  # fmt: skip
-
-
 def markdown() -> str:
     head = "| case | controller | " + " | ".join(THETA) + " | max on-bound share | e_rms (um) | e_F (um) |"
     lines = [head, "|" + "---|" * (len(THETA) + 5)]
     for case, scenario in cases().items():
-        lines.append(f"| {case} | engine | " + " | ".join(f"{v:.3f}" for v in truth(scenario)) + " | | | |")
+        lines.append(f"| {case} | engine | " + " | ".join(f"{v:.3f}" for v in true_theta(scenario)) + " | | | |")
         for controller in ("arc", "diarc"):
             m = run_scenario(scenario, controller).metrics
             theta = " | ".join(f"{v:.3f}" for v in m["theta_hat_final"])

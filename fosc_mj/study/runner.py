@@ -88,10 +88,10 @@ def lyapunov_rate(scenario: Scenario, controller: str) -> tuple[float, float] | 
     return controller_registry.lyapunov_rate(scenario, controller)
 
 
-def theta_reference(scenario: Scenario) -> dict[str, tuple[float, ...]]:
-    """Flat lines drawn beside theta_hat: the bounds and the plant's true values."""
-    b, p = scenario.theta_bounds, scenario.engine_plant
-    true = (
+def true_theta(scenario: Scenario) -> tuple[float, ...]:
+    """The engine's theta (b1, Ff1, Delta1n, b2, Ff2, Delta2n; N s/m, N): what the estimates aim at."""
+    p = scenario.engine_plant
+    return (
         p.damping_cart1_n_s_per_m,
         p.coulomb_cart1_n,
         p.disturbance_cart1_n,
@@ -99,7 +99,12 @@ def theta_reference(scenario: Scenario) -> dict[str, tuple[float, ...]]:
         p.coulomb_cart2_n,
         p.disturbance_cart2_n,
     )
-    return {"lower": b.lower, "upper": b.upper, "true": true}
+
+
+def theta_reference(scenario: Scenario) -> dict[str, tuple[float, ...]]:
+    """Flat lines drawn beside theta_hat: the bounds and the plant's true values."""
+    b = scenario.theta_bounds
+    return {"lower": b.lower, "upper": b.upper, "true": true_theta(scenario)}
 
 
 def run_scenario(
