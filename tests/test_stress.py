@@ -13,6 +13,7 @@ import time
 
 import pytest
 
+from fosc_mj.controllers.linear import LqrWeights
 from fosc_mj.errors import ConfigError
 from fosc_mj.study import stress
 from fosc_mj.study.runner import run_scenario
@@ -213,10 +214,12 @@ def test_sigint_during_a_sweep_keeps_the_finished_rows_and_resume_completes_it(t
 
 
 def test_the_soft_versus_hard_stiction_verdict_flips_for_lqr_and_not_for_arc():
-    """A 1 mm e_F specification on the paper's experiment: LQR-I meets it on MuJoCo's default soft
-    frictionloss (impedance 0.9) and fails it once stuck carts stick firmly (0.99); ARC meets both."""
+    """A 1 mm e_F specification on the paper's experiment: LQR-I with its hand-set weights (tuned on
+    the paper's experiment alone) meets it on MuJoCo's default soft frictionloss (impedance 0.9) and
+    fails it once stuck carts stick firmly (0.99); ARC meets both."""
     axis = stress.parse_axis("stiction_stiffness.impedance=0.9,0.99")
-    rows = stress.sweep(SCENARIOS["paper"], [axis], ("arc", "lqr"), samples=1, seed=0)
+    paper = SCENARIOS["paper"].replace(lqr=LqrWeights())
+    rows = stress.sweep(paper, [axis], ("arc", "lqr"), samples=1, seed=0)
     verdict = {(r["controller"], r["run"]): r["e_final_max_m"] <= 1e-3 for r in rows}
     assert verdict == {("arc", 0): True, ("arc", 1): True, ("lqr", 0): True, ("lqr", 1): False}
 

@@ -17,7 +17,7 @@ from fosc_mj.study.controller_registry import CONTROLLERS, ControllerSpec
 from fosc_mj.study.runner import run_scenario
 from fosc_mj.study.scenario import SCENARIOS, load_toml
 from fosc_mj.study.tuning.objective import PENALTY_M, Objective
-from fosc_mj.study.tuning.space import PAPER_STRUCTURE
+from fosc_mj.study.tuning.space import CART2_GAMMA_DOWN, PAPER_STRUCTURE
 from fosc_mj.study.tuning.study import TuneConfig, best_gains, evaluate
 
 DURATION_S = 1.0  # short runs: each trial is two 1 s simulations
@@ -73,8 +73,10 @@ def test_a_limit_cycling_diverging_over_saturated_or_chattering_case_makes_the_t
     assert failed >= PENALTY_M
 
 
-def test_the_papers_arc_limit_cycling_with_its_shipped_gains_is_infeasible():
-    config = TuneConfig("arc_paper", (SCENARIOS["paper"],))
+def test_the_papers_arc_limit_cycling_with_its_untuned_gains_is_infeasible():
+    from fosc_mj.study.scenario.tuned import PAPER_ARC_UNTUNED
+
+    config = TuneConfig("arc_paper", (SCENARIOS["paper"].replace(arc_paper=PAPER_ARC_UNTUNED),))
     cases = evaluate(config, config.space.apply(config.shipped, {}))
     assert {m["outcome"] for m in cases.values()} == {"limit_cycle"}
     value, violation = config.objective.score(list(cases.values()))
@@ -204,11 +206,14 @@ def test_the_search_spaces_are_log_ranges_around_the_shipped_gains():
         config = TuneConfig(name, (paper,))
         shipped = config.space.values_of(config.shipped)
         for d in config.space.dimensions:
-            assert d.low == pytest.approx(shipped[d.key] / 10) and d.high == pytest.approx(shipped[d.key] * 10)
+            # ARC's cart-2 rates reach down to 1e-4 of the shipped ones (space.CART2_GAMMA_DOWN)
+            down = CART2_GAMMA_DOWN if name == "arc" and d.key in ("gamma[3]", "gamma[4]", "gamma[5]") else 10
+            assert d.low == pytest.approx(shipped[d.key] / down) and d.high == pytest.approx(shipped[d.key] * 10)
     assert "gamma[0]" in TuneConfig("arc", (paper,)).space.keys
     assert "gamma[0]" not in TuneConfig("drc", (paper,)).space.keys  # theta_hat is held: Gamma does nothing
     lqr = TuneConfig("lqr", (paper,)).space
-    assert lqr.apply(paper.lqr, {"q_state[2]": 7.0}) == dataclasses.replace(paper.lqr, q_state=(1e6, 1e3, 7.0, 1e2))
+    q = paper.lqr.q_state
+    assert lqr.apply(paper.lqr, {"q_state[2]": 7.0}) == dataclasses.replace(paper.lqr, q_state=(q[0], q[1], 7.0, q[3]))
 
 
 def test_cma_es_is_remembered_by_the_study_and_a_journal_file_is_a_storage(tmp_path, monkeypatch):

@@ -2,30 +2,37 @@
 
 from __future__ import annotations
 
+import subprocess
+import sys
+
 import numpy as np
 import pytest
 
 from fosc_mj import cli
-from fosc_mj.study import animation
 from fosc_mj.viz import video
+from tests.support import ENV, fosc
+
+# Rendering runs in a child process: an OpenGL context in the suite's own process would meet
+# whatever GL state earlier tests left there (a failing driver aborts the whole process).
+HEADLESS = {k: v for k, v in ENV.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
+PROBE = "from fosc_mj.study import animation; animation.gl_context(16, 16).free()"
 
 
 def _renders() -> str | None:
-    try:
-        context = animation.gl_context(16, 16)
-    except Exception as exc:  # no EGL/OSMesa on this machine
-        return f"no OpenGL backend for offscreen rendering ({type(exc).__name__}: {exc})"
-    context.free()
+    probe = subprocess.run([sys.executable, "-c", PROBE], capture_output=True, text=True, env=HEADLESS, timeout=120)
+    if probe.returncode != 0:  # no EGL/OSMesa on this machine
+        return f"no OpenGL backend for offscreen rendering ({probe.stderr.strip().splitlines()[-1:]})"
     return None
 
 
-def test_run_video_writes_a_decodable_mp4_at_50_hz(tmp_path, capsys):
+def test_run_video_writes_a_decodable_mp4_at_50_hz(tmp_path):
     reason = _renders()
     if reason:
         pytest.skip(reason)
     path = tmp_path / "arc.mp4"
-    assert cli.main(["run", "--duration-s", "0.6", "--video", str(path)]) == 0
-    assert f"video written to {path}" in capsys.readouterr().out
+    done = fosc("run", "--duration-s", "0.6", "--video", str(path), env=HEADLESS)
+    assert done.returncode == 0, done.stderr
+    assert f"video written to {path}" in done.stdout
     frames = video.read_frames(path)
     assert len(frames) == 30  # 0.6 s at 50 Hz
     assert frames[0].shape == (360, 640, 3)
@@ -33,12 +40,14 @@ def test_run_video_writes_a_decodable_mp4_at_50_hz(tmp_path, capsys):
     assert np.abs(first - last).mean() > 0.1  # the carts moved, the caption changed
 
 
-def test_demo_video(tmp_path, capsys):
+def test_demo_video(tmp_path):
     reason = _renders()
     if reason:
         pytest.skip(reason)
     path = tmp_path / "demo.mp4"
-    assert cli.main(["demo", "unmatched", "--duration-s", "0.2", "--out", str(tmp_path), "--video", str(path)]) == 0
+    args = ("demo", "unmatched", "--duration-s", "0.2", "--out", str(tmp_path), "--video", str(path))
+    done = fosc(*args, env=HEADLESS)
+    assert done.returncode == 0, done.stderr
     assert len(video.read_frames(path)) == 10
 
 
