@@ -17,6 +17,7 @@ from fosc_mj.controllers import arc_derivation, formulas
 from fosc_mj.controllers.arc import ArcController, ArcGains
 from fosc_mj.controllers.arc_generated import load_kernel
 from fosc_mj.controllers.diarc import DiarcController
+from fosc_mj.controllers.linear import LqrWeights
 from fosc_mj.errors import ConfigError
 from fosc_mj.plant.engine import Plant
 from fosc_mj.sim import formula_c, native, native_layout
@@ -137,7 +138,8 @@ def test_engine_variants_sample_once_per_period_on_both_paths(settings, monkeypa
 
 @pytest.mark.parametrize("anti_windup", ["true", "false"])
 def test_a_saturating_lqr_run_is_the_same_on_both_paths_with_and_without_anti_windup(anti_windup, monkeypatch):
-    scenario = apply_settings(SCENARIOS["sinusoid"], [f"lqr.anti_windup={anti_windup}", "duration_s=8.0"])
+    hand_set = SCENARIOS["sinusoid"].replace(lqr=LqrWeights())  # weights that saturate there (pre-tuning)
+    scenario = apply_settings(hand_set, [f"lqr.anti_windup={anti_windup}", "duration_s=8.0"])
     python, compiled = both_paths(scenario, "lqr", monkeypatch)
     assert np.mean(np.abs(compiled.u_command_v) > 6.0) > 0.2  # the integrator's branch is exercised
     assert_same_run(python, compiled)
@@ -154,7 +156,8 @@ def test_diarc_runs_bit_for_bit_alike_on_both_paths_with_sensing_and_stiction(ca
 
 
 def test_a_diverging_run_stops_at_the_same_sample_with_the_same_reason(monkeypatch):
-    scenario = apply_settings(SCENARIOS["sinusoid"], ["lqr.anti_windup=false"])  # the plain integrator
+    hand_set = SCENARIOS["sinusoid"].replace(lqr=LqrWeights())  # the pre-tuning weights diverge there
+    scenario = apply_settings(hand_set, ["lqr.anti_windup=false"])  # the plain integrator
     python, compiled = both_paths(scenario, "lqr", monkeypatch)  # LQR-I limit-cycles out
     assert compiled.diverged and "state left its sane range" in compiled.stop_reason
     assert_same_run(python, compiled)

@@ -97,7 +97,7 @@ def test_a_registered_controller_and_effect_run_through_run_scenario(toys):
     assert run.controller == "toy_pd" and r.controller == "toy_pd" and r.extras["controller_path"] == "python"
     assert r.signals[0, 0] == -2e-3  # the controller saw y1 = 0 through the 2 mm offset
     assert np.all(np.isfinite(r.x)) and r.samples == 300
-    assert run.provenance()["gains"] == dataclasses.asdict(PidGains())
+    assert run.provenance()["gains"] == dataclasses.asdict(scenario.pid)
     assert lyapunov_rate(scenario, "toy_pd") is None
     stiffer = run_scenario(apply_settings(scenario, ["pid.kp_v_per_m=300"]))
     assert not np.array_equal(stiffer.result.x, r.x)  # its gains come from the scenario's [pid]
