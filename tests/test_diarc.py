@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from fosc_mj import EngineOptions, Plant
-from fosc_mj.controllers.arc import ArcController, ArcGains, ThetaBounds
+from fosc_mj.controllers.arc import ArcController, ThetaBounds
 from fosc_mj.controllers.base import DesignModel
 from fosc_mj.controllers.diarc import DiarcController, DiarcGains
 from fosc_mj.controllers.formulas import limited_component
@@ -23,6 +23,7 @@ from fosc_mj.controllers.reference import MultiSine
 from fosc_mj.errors import ConfigError
 from fosc_mj.plant.params import PlantParams
 from fosc_mj.sim.simulation import Simulation
+from fosc_mj.study.estimates_study import DESIGN_EXACT_ARC, DESIGN_EXACT_BOUNDS
 from fosc_mj.study.runner import run_scenario
 from fosc_mj.study.scenario import SCENARIOS, apply_settings
 from tests.test_theorems import FF, WIDTH, design_model_plant, smooth_friction
@@ -31,12 +32,7 @@ THETA = ("b1", "Ff1", "Delta1n", "b2", "Ff2", "Delta2n")
 PLANT = PlantParams()
 EXACT_TRUTH = (PLANT.damping_cart1_n_s_per_m, FF, 0.3, PLANT.damping_cart2_n_s_per_m, FF, -0.4)
 # The Theorem 2 test's ARC gains and bounds: DIARC's control law on the design-exact plant
-THEOREM2_ARC = ArcGains(
-    k1=30, k2=40, k3=30, k4=20, w3=125.0, w4=125.0, gamma=(10, 300, 300, 10, 300, 300),
-    friction_sign_width_m_per_s=WIDTH, robust="tanh", compensation="state",
-    h2=2.0, h3=0.4, h4=3.0, eps2=0.01, eps3=0.07, eps4=3.9,
-)  # fmt: skip
-THEOREM2_BOUNDS = ThetaBounds(lower=(0, 0, -2, 0, 0, -2), upper=(6, 2, 2, 6, 2, 2))
+THEOREM2_ARC, THEOREM2_BOUNDS = DESIGN_EXACT_ARC, DESIGN_EXACT_BOUNDS
 EXACT_MODEL = DesignModel(voltage_limit_v=100.0)  # the plant's amplifier: what the estimator assumes applied
 
 

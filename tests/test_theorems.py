@@ -17,8 +17,9 @@ from fosc_mj import EngineOptions, Plant
 from fosc_mj.controllers.arc import ArcController, ArcGains, ThetaBounds
 from fosc_mj.controllers.reference import PointToPoint
 from fosc_mj.sim.simulation import Simulation
+from fosc_mj.study.estimates_study import DESIGN_EXACT_ARC, DESIGN_EXACT_BOUNDS, DESIGN_EXACT_WIDTH_M_PER_S
 
-WIDTH = 0.01  # m/s, the width of S_f in plant and controller alike
+WIDTH = DESIGN_EXACT_WIDTH_M_PER_S  # m/s, the width of S_f in plant and controller alike
 FF = 1.034126  # N, the default Coulomb level of both carts
 
 
@@ -43,12 +44,7 @@ def design_model_plant(timestep_s=1e-3, **kw) -> Plant:
 
 def test_theorem2_parametric_uncertainty_only_gives_asymptotic_tracking():
     """The paper's structure (measured-state compensation) with bounded tanh robust terms."""
-    gains = ArcGains(
-        k1=30, k2=40, k3=30, k4=20, w3=125.0, w4=125.0, gamma=(10, 300, 300, 10, 300, 300),
-        friction_sign_width_m_per_s=WIDTH, robust="tanh", compensation="state",
-        h2=2.0, h3=0.4, h4=3.0, eps2=0.01, eps3=0.07, eps4=3.9,
-    )  # fmt: skip
-    bounds = ThetaBounds(lower=(0, 0, -2, 0, 0, -2), upper=(6, 2, 2, 6, 2, 2))
+    gains, bounds = DESIGN_EXACT_ARC, DESIGN_EXACT_BOUNDS
     plant = design_model_plant(voltage_limit_v=100.0)
     result = Simulation(
         plant, ArcController(gains=gains, bounds=bounds), PointToPoint(), duration_s=20.0,

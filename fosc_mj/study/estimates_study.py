@@ -23,9 +23,20 @@ from pathlib import Path
 
 import numpy as np
 
-from fosc_mj.controllers.arc import THETA_NAMES
+from fosc_mj.controllers.arc import THETA_NAMES, ArcGains, ThetaBounds
 from fosc_mj.study.runner import Run, run_scenario
 from fosc_mj.study.scenario import SCENARIOS, Scenario, apply_settings
+
+# ARC on the plant where the design model is exact (Theorem 2's check in tests/test_theorems.py,
+# DIARC's in tests/test_diarc.py): measured-state compensation, bounded tanh robust terms, S_f of
+# width DESIGN_EXACT_WIDTH_M_PER_S in plant and controller alike.
+DESIGN_EXACT_WIDTH_M_PER_S = 0.01
+DESIGN_EXACT_ARC = ArcGains(
+    k1=30, k2=40, k3=30, k4=20, w3=125.0, w4=125.0, gamma=(10, 300, 300, 10, 300, 300),
+    friction_sign_width_m_per_s=DESIGN_EXACT_WIDTH_M_PER_S, robust="tanh", compensation="state",
+    h2=2.0, h3=0.4, h4=3.0, eps2=0.01, eps3=0.07, eps4=3.9,
+)  # fmt: skip
+DESIGN_EXACT_BOUNDS = ThetaBounds(lower=(0, 0, -2, 0, 0, -2), upper=(6, 2, 2, 6, 2, 2))
 
 SCALES = (1.0, 1e-2, 1e-4)  # factors on the cart-2 adaptation rates Gamma_4..6
 HOLD_SPEED_M_PER_S = 1e-9  # |v2 desired| below this: the reference holds still
@@ -109,18 +120,13 @@ def exact_plant_estimates(duration_s: float = 20.0) -> tuple[dict[str, float], d
     import math
 
     from fosc_mj import EngineOptions, Plant
-    from fosc_mj.controllers.arc import ArcController, ArcGains, ThetaBounds
+    from fosc_mj.controllers.arc import ArcController
     from fosc_mj.controllers.reference import PointToPoint
     from fosc_mj.plant.params import PlantParams
     from fosc_mj.sim.simulation import Simulation
 
-    p, width = PlantParams(), 0.01
-    gains = ArcGains(
-        k1=30, k2=40, k3=30, k4=20, w3=125.0, w4=125.0, gamma=(10, 300, 300, 10, 300, 300),
-        friction_sign_width_m_per_s=width, robust="tanh", compensation="state",
-        h2=2.0, h3=0.4, h4=3.0, eps2=0.01, eps3=0.07, eps4=3.9,
-    )  # fmt: skip
-    bounds = ThetaBounds(lower=(0, 0, -2, 0, 0, -2), upper=(6, 2, 2, 6, 2, 2))
+    p, width = PlantParams(), DESIGN_EXACT_WIDTH_M_PER_S
+    gains, bounds = DESIGN_EXACT_ARC, DESIGN_EXACT_BOUNDS
     disturbance = (0.3, -0.4)
     plant = Plant(
         engine=EngineOptions(timestep_s=1e-3), coulomb_cart1_n=0.0, coulomb_cart2_n=0.0, voltage_limit_v=100.0,
