@@ -218,18 +218,7 @@ def test_the_final_tracking_error_is_no_worse_than_arcs(paper_runs, case):
     assert diarc["e_final_max_m"] <= 1.1 * arc["e_final_max_m"], (diarc["e_final_max_m"], arc["e_final_max_m"])
 
 
-RMS_OUT_OF_REACH = pytest.mark.xfail(
-    strict=True,
-    reason="out of reach with the exact-sensing [diarc] defaults (their study found no feasible trial): the "
-    "whole-run RMS is dominated by the first moves, made while the estimates climb from zero on the first "
-    "sliding data (docs/diarc.md gives the measured ratios); the testbed's studied settings meet it",
-)
-
-
-@pytest.mark.parametrize(
-    "case",
-    ["paper/soft", pytest.param("paper/hard", marks=RMS_OUT_OF_REACH), "testbed"],
-)
+@pytest.mark.parametrize("case", ["paper/soft", "paper/hard", "testbed"])
 def test_the_rms_tracking_error_is_no_worse_than_arcs(paper_runs, case):
     arc, diarc = (paper_runs[case][c].metrics for c in ("arc", "diarc"))
     assert diarc["e_rms_m"] <= 1.1 * arc["e_rms_m"], (diarc["e_rms_m"], arc["e_rms_m"])

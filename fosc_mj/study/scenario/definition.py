@@ -23,7 +23,14 @@ from fosc_mj.plant.params import PlantParams
 from fosc_mj.plant.sensing import Sensing
 from fosc_mj.study.controller_registry import CONTROLLERS
 from fosc_mj.study.names import require_name
-from fosc_mj.study.scenario.tuned import EXPERIMENT_BOUNDS, IDEAL_LQR, IDEAL_PID, PAPER_ARC, PROJECT_ARC
+from fosc_mj.study.scenario.tuned import (
+    EXPERIMENT_BOUNDS,
+    IDEAL_LQR,
+    IDEAL_PID,
+    PAPER_ARC,
+    PAPER_DIARC,
+    PROJECT_ARC,
+)
 
 REFERENCES = {
     "point_to_point": PointToPoint,
@@ -46,7 +53,7 @@ class Scenario:
     arc_paper: ArcGains = PAPER_ARC
     theta_bounds: ThetaBounds = EXPERIMENT_BOUNDS
     # DIARC's estimator and dynamic compensation; its control law takes the [arc] gains
-    diarc: DiarcGains = field(default_factory=DiarcGains)
+    diarc: DiarcGains = PAPER_DIARC
     pid: PidGains = IDEAL_PID
     lqr: LqrWeights = IDEAL_LQR
     control_period_s: float = 1e-3

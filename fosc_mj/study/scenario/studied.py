@@ -3,11 +3,15 @@
 Each `studies/<controller>_<cases>.toml` is the best trial of one study, as `fosc-mj tune` wrote
 it, with the study's provenance in its header comments (study, controller, cases, objective,
 sampler and seed, trials, best trial, best value, versions). Every controller had the same
-budget: the same objective, constraints, cases, trial count and seed (docs/tuning.md):
+budget: the same objective, constraints, trial count and seed, on these cases (docs/tuning.md):
 
 - `ideal`: paper, sinusoid, multisine, filtered_step, p2p_slow, p2p_fast (exact sensing), soft and
   hard stiction; these gains are every ideal-sensing scenario's;
-- `testbed`: the testbed scenario (encoders, Kalman estimate), soft and hard stiction.
+- `testbed`: the testbed scenario (encoders, Kalman estimate), soft and hard stiction;
+- `paper`: the paper scenario alone, soft and hard stiction: DIARC's gains for every
+  ideal-sensing scenario, as ARC's own (hand-set) gains were tuned on `paper` and run on all of
+  them. DIARC's `ideal` study found no feasible trial: the saturation there comes from the [arc]
+  law gains it shares with ARC, whose own `ideal` study found none either.
 
 A fragment's gains table replaces the fields it names in the hand-set gains the study started
 from (its trial 0), so a fragment that holds the shipped values changes no number. Studies whose

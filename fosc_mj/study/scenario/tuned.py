@@ -101,5 +101,7 @@ TESTBED_PID = studied("pid_testbed", "pid", PidGains())
 IDEAL_LQR = studied("lqr_ideal", "lqr", LqrWeights())
 TESTBED_LQR = studied("lqr_testbed", "lqr", LqrWeights())
 TESTBED_DIARC = studied("diarc_testbed", "diarc", DiarcGains())
+# tuned on `paper` alone, like ARC's own gains, and run on every ideal-sensing scenario as those are
+PAPER_DIARC = studied("diarc_paper", "diarc", DiarcGains())
 WIE_BERNSTEIN_PID = studied("pid_wie_bernstein", "pid", _WIE_BERNSTEIN_PID_START)
 WIE_BERNSTEIN_LQR = studied("lqr_wie_bernstein", "lqr", _WIE_BERNSTEIN_LQR_START)
