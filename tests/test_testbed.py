@@ -59,14 +59,28 @@ def test_twice_the_encoder_count_at_most_doubles_arcs_final_error(metrics):
         assert m["e_final_max_m"] <= 2 * metrics[plant]["arc"]["e_final_max_m"]
 
 
-def test_the_search_scores_the_preset_below_one_and_reads_back_its_gains():
+def test_one_and_a_half_times_the_coulomb_friction_at_most_doubles_arcs_final_error(metrics):
+    # the engine's friction grows; the controllers and the Kalman filter keep the nominal levels
+    rough = {"coulomb_cart1_n": 1.5, "coulomb_cart2_n": 1.5}
+    for plant, s in plants(TESTBED.replace(mismatch=rough)).items():
+        m = run_scenario(s, "arc").metrics
+        assert m["outcome"] == "tracking"
+        assert m["e_final_max_m"] <= 2 * metrics[plant]["arc"]["e_final_max_m"], (plant, m["e_final_max_m"])
+
+
+def test_the_search_reads_back_the_preset_and_scores_it_below_one_with_every_target():
     point = point_of(TESTBED)
     back = scenario_at(TESTBED, point)
-    for name in ("k1", "k4", "h3", "w4"):
-        assert getattr(back.arc, name) == getattr(TESTBED.arc, name)
-    assert back.arc.eps3 == pytest.approx(TESTBED.arc.eps3, rel=1e-12)
-    score, _ = evaluate(TESTBED.replace(duration_s=10.0))  # the search's duration
+    # every searched quantity, the adaptation rates and S_f's width included; eps_i are recomputed
+    # from the small-signal gain, so they come back to rounding
+    eps = ("eps2", "eps3", "eps4")
+    assert back.replace(arc=dataclasses.replace(back.arc, **{e: getattr(TESTBED.arc, e) for e in eps})) == TESTBED
+    for e in eps:
+        assert getattr(back.arc, e) == pytest.approx(getattr(TESTBED.arc, e), rel=1e-12)
+    score, _ = evaluate(TESTBED, robust=True, coarse=True)  # as the search ran: 20 s, all six targets
     assert score < 1.0
+    one_off = scenario_at(TESTBED, {**point, "gamma_Delta1n": 2 * point["gamma_Delta1n"]})
+    assert one_off.arc.gamma[2] == 2 * TESTBED.arc.gamma[2] and one_off.arc.gamma[1] == TESTBED.arc.gamma[1]
 
 
 def test_the_sensing_table_round_trips_through_the_scenario_document():

@@ -26,6 +26,7 @@ import numpy as np
 from fosc_mj.controllers.arc import THETA_NAMES, ArcGains, ThetaBounds
 from fosc_mj.study.runner import Run, run_scenario
 from fosc_mj.study.scenario import SCENARIOS, Scenario, apply_settings
+from fosc_mj.study.testbed_search import plants
 
 # ARC on the plant where the design model is exact (Theorem 2's check in tests/test_theorems.py,
 # DIARC's in tests/test_diarc.py): measured-state compensation, bounded tanh robust terms, S_f of
@@ -61,11 +62,11 @@ class Cart2Evidence:
 
 
 def scaled(scenario: Scenario, gamma_scale: float, stiction: str = "soft") -> Scenario:
-    """`scenario` with ARC's cart-2 adaptation rates times `gamma_scale` (and hard stiction if asked)."""
+    """`scenario` with ARC's cart-2 adaptation rates times `gamma_scale`, under soft stiction (no
+    `hard_stiction` effect, even where the scenario has it built in) or hard."""
     gamma = list(scenario.arc.gamma)
     gamma[3:] = [g * gamma_scale for g in gamma[3:]]
-    s = apply_settings(scenario, [f"arc.gamma={gamma}"])
-    return s.replace(effects={"hard_stiction": {}}) if stiction == "hard" else s
+    return plants(apply_settings(scenario, [f"arc.gamma={gamma}"]))[stiction]
 
 
 def desired_cart2_velocity(run: Run) -> np.ndarray:

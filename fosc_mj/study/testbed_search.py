@@ -4,12 +4,17 @@ Objective: the worst, over soft and hard stiction, of the four targets as ratios
 e_F / 0.5 mm, c_u / 0.5, saturated share / 3 %), plus a tenth of their mean to break ties; below 1
 every target is met on both plants. A diverged run scores infinity.
 
-Search: from a start point (the project's ARC gains), each step multiplies a random subset of the
-searched quantities by exp(N(0, sigma^2)), keeps the candidate if it scores lower, and halves sigma
-after `patience` steps without gain. Seeded (`--seed`), so the same command finds the same gains.
-Candidates run a shortened scenario (`--duration-s`, default 10 s: 5 moves); the best is rerun on
-the full 20 s. Run: `python -m fosc_mj.study.testbed_search --steps 40` (a few minutes); it prints
-every improvement and the gains to put in `fosc_mj.study.scenario.presets.TESTBED_ARC`.
+`--robust` and `--coarse` add the friction and resolution targets (`evaluate`).
+
+Search: from a fixed start point (`presets.TESTBED_SEARCH_START`), each step multiplies a random
+subset of the searched quantities by exp(N(0, sigma^2)), keeps the candidate if it scores lower,
+and halves sigma after `patience` steps without gain. Seeded (`--seed`), so the same command finds
+the same gains. Candidates run `--duration-s` (default 10 s: 5 moves); the best is rerun on the
+full 20 s. The preset's command (docs/sensing.md, about two minutes):
+
+    python -m fosc_mj.study.testbed_search --steps 200 --robust --coarse --wide --duration-s 20 --seed 0
+
+It prints every improvement and the gains to put in `fosc_mj.study.scenario.presets.TESTBED_ARC`.
 """
 
 from __future__ import annotations
@@ -21,15 +26,21 @@ import math
 import numpy as np
 
 from fosc_mj.study.scenario import Scenario
-from fosc_mj.study.scenario.presets import TESTBED
+from fosc_mj.study.scenario.presets import TESTBED, TESTBED_SEARCH_START
 
 TARGETS = {"e_rms_m": 0.25e-3, "e_final_max_m": 0.5e-3, "c_u": 0.5, "saturation_fraction": 0.03}
 KAPPA = 0.2785  # the kappa of the kappa-tanh robust terms (scenario.tuned._tanh_robust)
 # the searched quantities: ARC gains, the robust terms' bounds h and small-signal gain, the
 # Kalman filter's acceleration noise
 SEARCHED = ("k1", "k2", "k3", "k4", "w3", "w4", "h2", "h3", "h4", "small_signal_gain", "accel_std", "force_std")
+# `--wide` also searches the cart-1 adaptation rates of Ff1 and Delta1n and S_f's width: the levers
+# on how fast the friction compensation builds when a stuck cart must break away
+WIDE = (*SEARCHED, "gamma_Ff1", "gamma_Delta1n", "friction_sign_width")
+GAMMA_INDEX = {"gamma_Ff1": 1, "gamma_Delta1n": 2}  # positions in theta's order
 # `--robust`: the score also holds e_F with this Coulomb factor on both carts to twice the nominal e_F
 FRICTION_FACTOR = 1.5
+# `--coarse`: and e_F at this encoder resolution (twice the testbed's count) to twice the nominal e_F
+COARSE_RESOLUTION_M = 45.5e-6
 
 
 def point_of(scenario: Scenario) -> dict[str, float]:
@@ -47,17 +58,24 @@ def point_of(scenario: Scenario) -> dict[str, float]:
         "small_signal_gain": KAPPA * a.h2**2 / a.eps2,
         "accel_std": scenario.sensing.kalman_accel_std_m_per_s2,
         "force_std": scenario.sensing.kalman_force_std_n_per_sqrt_s,
+        **{k: a.gamma[i] for k, i in GAMMA_INDEX.items()},
+        "friction_sign_width": a.friction_sign_width_m_per_s,
     }
 
 
 def scenario_at(base: Scenario, x: dict[str, float]) -> Scenario:
     g = x["small_signal_gain"]
+    gamma = list(base.arc.gamma)
+    for k, i in GAMMA_INDEX.items():
+        gamma[i] = x.get(k, gamma[i])
     arc = dataclasses.replace(
         base.arc,
         **{k: x[k] for k in ("k1", "k2", "k3", "k4", "w3", "w4", "h2", "h3", "h4")},
         eps2=KAPPA * x["h2"] ** 2 / g,
         eps3=KAPPA * x["h3"] ** 2 * x["w3"] / g,
         eps4=KAPPA * x["h4"] ** 2 * x["w4"] / g,
+        gamma=tuple(gamma),
+        friction_sign_width_m_per_s=x.get("friction_sign_width", base.arc.friction_sign_width_m_per_s),
     )
     sensing = dataclasses.replace(
         base.sensing, kalman_accel_std_m_per_s2=x["accel_std"], kalman_force_std_n_per_sqrt_s=x["force_std"]
@@ -71,9 +89,13 @@ def plants(scenario: Scenario) -> dict[str, Scenario]:
     return {"soft": scenario.replace(effects=soft), "hard": scenario.replace(effects={**soft, "hard_stiction": {}})}
 
 
-def evaluate(scenario: Scenario, controller: str = "arc", *, robust: bool = False) -> tuple[float, dict[str, dict]]:
+def evaluate(
+    scenario: Scenario, controller: str = "arc", *, robust: bool = False, coarse: bool = False
+) -> tuple[float, dict[str, dict]]:
     """(score, metrics per plant) of `controller` on `scenario` (module doc); `robust` adds, per
-    plant, e_F with FRICTION_FACTOR times the Coulomb friction over twice the nominal e_F."""
+    plant, e_F with FRICTION_FACTOR times the Coulomb friction over twice the nominal e_F, and
+    `coarse` e_F at COARSE_RESOLUTION_M over twice the nominal e_F."""
+    from fosc_mj.study import stress
     from fosc_mj.study.runner import run_scenario
 
     ratios, out = [], {}
@@ -90,6 +112,12 @@ def evaluate(scenario: Scenario, controller: str = "arc", *, robust: bool = Fals
             if rough["diverged"]:
                 return math.inf, out
             ratios.append(rough["e_final_max_m"] / (2 * m["e_final_max_m"]))
+        if coarse:
+            wide_counts = run_scenario(stress.scenario_at(s, {"sensing.resolution_m": COARSE_RESOLUTION_M}), controller)
+            out[f"{name} at {COARSE_RESOLUTION_M * 1e6:g} um"] = wide_counts.metrics
+            if wide_counts.metrics["diverged"]:
+                return math.inf, out
+            ratios.append(wide_counts.metrics["e_final_max_m"] / (2 * m["e_final_max_m"]))
     return max(ratios) + 0.1 * float(np.mean(ratios)), out
 
 
@@ -102,23 +130,25 @@ def search(
     patience: int = 6,
     duration_s: float = 10.0,
     robust: bool = False,
+    coarse: bool = False,
+    searched: tuple[str, ...] = SEARCHED,
 ) -> tuple[dict[str, float], float]:
     rng = np.random.default_rng(seed)
     short = base.replace(duration_s=duration_s)
-    best = point_of(base)
-    best_score, _ = evaluate(scenario_at(short, best), robust=robust)
+    best = {k: v for k, v in point_of(base).items() if k in searched}
+    best_score, _ = evaluate(scenario_at(short, best), robust=robust, coarse=coarse)
     print(f"start: score {best_score:.3f}")
     stale = 0
     for step in range(steps):
         candidate = dict(best)
-        chosen = rng.random(len(SEARCHED)) < 0.4
+        chosen = rng.random(len(searched)) < 0.4
         if not chosen.any():
-            chosen[rng.integers(len(SEARCHED))] = True
-        for key, pick in zip(SEARCHED, chosen, strict=True):
+            chosen[rng.integers(len(searched))] = True
+        for key, pick in zip(searched, chosen, strict=True):
             if pick:
                 candidate[key] = best[key] * math.exp(sigma * rng.standard_normal())
         try:
-            score, metrics = evaluate(scenario_at(short, candidate), robust=robust)
+            score, metrics = evaluate(scenario_at(short, candidate), robust=robust, coarse=coarse)
         except Exception as exc:  # a candidate outside a gain's allowed range: skip it
             print(f"step {step}: skipped ({exc})")
             continue
@@ -143,17 +173,28 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--duration-s", type=float, default=10.0)
     parser.add_argument("--robust", action="store_true", help="also hold e_F under 1.5x Coulomb friction to 2x")
+    parser.add_argument("--coarse", action="store_true", help="also hold e_F at 45.5 um per count to 2x")
+    parser.add_argument("--wide", action="store_true", help="also search gamma of Ff1, Delta1n and S_f's width")
     parser.add_argument("--friction", choices=("sign", "disturbance"), default=None, help="the Kalman friction mode")
     parser.add_argument("--force-std", type=float, default=None, help="start value of kalman_force_std_n_per_sqrt_s")
     args = parser.parse_args(argv)
-    base = TESTBED
+    start_arc, start_sensing = TESTBED_SEARCH_START
+    base = TESTBED.replace(arc=start_arc, sensing=start_sensing)
     if args.friction or args.force_std:
         changes = {"kalman_friction": args.friction or base.sensing.kalman_friction}
         if args.force_std:
             changes["kalman_force_std_n_per_sqrt_s"] = args.force_std
         base = base.replace(sensing=dataclasses.replace(base.sensing, **changes))
-    best, _ = search(base, steps=args.steps, seed=args.seed, duration_s=args.duration_s, robust=args.robust)
-    score, metrics = evaluate(scenario_at(base, best), robust=args.robust)
+    best, _ = search(
+        base,
+        steps=args.steps,
+        seed=args.seed,
+        duration_s=args.duration_s,
+        robust=args.robust,
+        coarse=args.coarse,
+        searched=WIDE if args.wide else SEARCHED,
+    )
+    score, metrics = evaluate(scenario_at(base, best), robust=args.robust, coarse=args.coarse)
     print(f"full {TESTBED.duration_s:g} s: score {score:.3f}")
     for p, m in metrics.items():
         print(
@@ -164,6 +205,7 @@ def main(argv: list[str] | None = None) -> None:
     s = scenario_at(base, best)
     print("arc:", {k: getattr(s.arc, k) for k in ("k1", "k2", "k3", "k4", "w3", "w4", "h2", "h3", "h4")})
     print("eps:", s.arc.eps2, s.arc.eps3, s.arc.eps4)
+    print("gamma:", s.arc.gamma, "friction_sign_width_m_per_s:", s.arc.friction_sign_width_m_per_s)
 
 
 if __name__ == "__main__":
