@@ -39,7 +39,7 @@ def test_every_shipped_study_had_the_same_budget_and_objective():
         assert provenance(name)["study"] == name
 
 
-SCENARIO_OF_SET = {"ideal": "paper", "testbed": "testbed", "wie_bernstein": "wie_bernstein"}
+SCENARIO_OF_SET = {"ideal": "paper", "paper": "paper", "testbed": "testbed", "wie_bernstein": "wie_bernstein"}
 
 
 @pytest.mark.parametrize("study", shipped_studies())

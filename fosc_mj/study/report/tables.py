@@ -11,11 +11,11 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 from fosc_mj.plant.effects import EFFECTS
-from fosc_mj.study import stress
+from fosc_mj.study import diarc_table, stress
 from fosc_mj.study.compare import meets_spec
 from fosc_mj.study.report.format import diverged, ef, mm, num, pct, rms_ef, stopped, table
 from fosc_mj.study.scenario import SCENARIOS, Scenario
-from fosc_mj.study.testbed_search import FRICTION_FACTOR, TARGETS, plants
+from fosc_mj.study.testbed_search import COARSE_RESOLUTION_M, FRICTION_FACTOR, TARGETS, plants
 from fosc_mj.study.tuning.objective import PENALTY_M
 
 Job = tuple[Scenario, str]  # a scenario and the controller to run on it
@@ -291,15 +291,64 @@ def _testbed(m: dict) -> str:
     return table(["scenario", "stiction", "controller", *SENSING_HEADER], rows)
 
 
-COARSE_RESOLUTION_M = 45.5e-6  # twice the testbed's count
-
-
 def _coarse(s: Scenario) -> Scenario:
     return stress.scenario_at(s, {"sensing.resolution_m": COARSE_RESOLUTION_M})
 
 
 def _rough(s: Scenario) -> Scenario:
     return s.replace(mismatch={"coulomb_cart1_n": FRICTION_FACTOR, "coulomb_cart2_n": FRICTION_FACTOR})
+
+
+def position_gain_v_per_m(scenario: Scenario, controller: str) -> float:
+    """du/dy1 (V/m) of `controller` linearised at rest on a resting reference, theta_hat at its
+    initial value: ARC's by a central difference of its kernel, LQR-I's its gain's y1 entry."""
+    from fosc_mj.study.controller_registry import build_controller
+
+    c = build_controller(scenario, controller)
+    if controller == "lqr":
+        return -c.gain[0]
+    h, rest = 1e-7, (0.0,) * 5  # m; the reference and its four derivatives
+    return (c.evaluate((h, 0.0, 0.0, 0.0), rest)["u"] - c.evaluate((-h, 0.0, 0.0, 0.0), rest)["u"]) / (2 * h)
+
+
+def _position_gain(_: dict) -> str:
+    from fosc_mj.plant.sensing import TESTBED_RESOLUTION_M
+
+    rows = []
+    for name in ("paper", "testbed"):
+        for c in ("arc", "lqr"):
+            gain = position_gain_v_per_m(SCENARIOS[name], c)
+            rows.append([name, c, f"{gain:.2g}", f"{abs(gain) * TESTBED_RESOLUTION_M:.2g}"])
+    header = ["scenario", "controller", "du/dy1 at rest (V/m)", f"one {TESTBED_RESOLUTION_M * 1e6:g} um count (V)"]
+    return table(header, rows)
+
+
+FRICTION_FACTORS = (1.0, 1.25, 1.5, 1.6, 1.75, 2.0)
+FRICTION_CONTROLLERS = ("arc", "diarc", "lqr")
+
+
+def _friction_runs() -> dict:
+    """Each controller on testbed with both carts' Coulomb friction times each factor."""
+    return {
+        (f, p, c): (s.replace(mismatch={"coulomb_cart1_n": f, "coulomb_cart2_n": f}), c)
+        for f in FRICTION_FACTORS
+        for p, s in plants(TESTBED).items()
+        for c in FRICTION_CONTROLLERS
+    }
+
+
+def _friction(m: dict) -> str:
+    rows = []
+    for f in FRICTION_FACTORS:
+        row = [f"{f:g}"]
+        for p in ("soft", "hard"):
+            for c in FRICTION_CONTROLLERS:
+                run, nominal = m[f, p, c], m[1.0, p, c]
+                ratio = "" if diverged(run) else f" ({run['e_final_max_m'] / nominal['e_final_max_m']:.2f}x)"
+                row.append(ef(run) + ratio)
+        rows.append(row)
+    header = ["Coulomb friction factor", *(f"{c} e_F, {p}" for p in ("soft", "hard") for c in FRICTION_CONTROLLERS)]
+    return table(header, rows)
 
 
 def _targets_runs() -> dict:
@@ -490,7 +539,15 @@ TABLES: dict[str, Table] = {
         Table("impedance", "e_F against how firmly stuck carts stick", _impedance_runs, _impedance),
         Table("testbed", "testbed (encoders, Kalman estimate) beside paper (exact sensing)", _testbed_runs, _testbed),
         Table("testbed_targets", "ARC's targets on testbed, met or not", _targets_runs, _targets),
+        Table("position_gain", "the voltage one encoder count moves, ARC and LQR-I", _no_runs, _position_gain),
+        Table("friction", "ARC, DIARC and LQR-I e_F on testbed against Coulomb friction", _friction_runs, _friction),
         Table("estimators", "ARC on testbed with each state estimator", _estimators_runs, _estimators),
+        Table(
+            "diarc",
+            "ARC's and DIARC's final estimates against the engine's, and their tracking",
+            diarc_table.runs,
+            diarc_table.markdown,
+        ),
         Table("resolution", "ARC on testbed against the encoder resolution", _resolution_runs, _resolution),
     )
 }
