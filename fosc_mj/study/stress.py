@@ -28,6 +28,7 @@ import csv
 import dataclasses
 import ipaddress
 import math
+import multiprocessing
 import os
 import secrets
 import socket
@@ -307,7 +308,10 @@ def run_jobs(jobs: list[tuple], *, workers: int | None, on_row=None, backend: st
         elif workers == 1:
             results = map(_one, jobs)
         else:
-            results = stack.enter_context(ProcessPoolExecutor(max_workers=workers)).map(_one, jobs, chunksize=1)
+            # workers start from a fresh interpreter, not a fork of this process: a fork copies the
+            # caller's threads' locks and loaded libraries (a viewer, a Ray client), which can kill them
+            pool = ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"))
+            results = stack.enter_context(pool).map(_one, jobs, chunksize=1)
         for row in results:
             rows.append(row)
             if on_row:

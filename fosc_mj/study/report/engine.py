@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import multiprocessing
 from collections.abc import Callable, Iterable
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
@@ -65,7 +66,8 @@ def generate(
     if workers == 1 or len(keys) < 2:
         mapped = map(_metrics, jobs.values())
     else:
-        pool = ProcessPoolExecutor(max_workers=workers)
+        # fresh interpreters, as the stress sweeps' workers (a fork copies the caller's threads' locks)
+        pool = ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"))
         mapped = pool.map(_metrics, jobs.values(), chunksize=1)
     try:
         for i, (key, metrics) in enumerate(zip(keys, mapped, strict=True), start=1):
