@@ -17,6 +17,9 @@ from __future__ import annotations
 
 from math import tanh  # printed as C's tanh: the same libm function
 
+# the encoder's counts and their difference, shared with the plant's encoder effect
+from fosc_mj.measurement import backward_difference, quantise
+
 
 def saturate(u: float, limit: float) -> float:
     """sat(u) of the amplifier: u clipped to [-limit, limit]."""
@@ -167,17 +170,6 @@ def arc_step(
 
 
 # The measurement stage (fosc_mj.sim.sensing): sensors and state estimators, per sample.
-
-
-def quantise(y: float, resolution: float) -> float:
-    """An encoder's reading: y in whole counts of `resolution` (m), rounded half to even by adding
-    and removing 1.5 * 2^52 (exact for |y / resolution| < 2^51); resolution 0: y itself."""
-    return resolution * (y / resolution + 6755399441055744.0 - 6755399441055744.0) if resolution > 0.0 else y
-
-
-def backward_difference(q: float, last: float, period_s: float, first: int) -> float:
-    """(q_k - q_{k-1}) / T; 0 at the first sample."""
-    return 0.0 if first else (q - last) / period_s
 
 
 def lowpass4(

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from fosc_mj import cache
-from fosc_mj.controllers import arc_derivation, formulas
+from fosc_mj.controllers import arc_derivation
 from fosc_mj.controllers.arc import ArcController, ArcGains
 from fosc_mj.controllers.arc_generated import load_kernel
 from fosc_mj.controllers.diarc import DiarcController
@@ -214,13 +214,61 @@ def test_ctrl_c_in_the_native_loop_keeps_every_finished_sample():
     assert np.all(result.t_s[1:] > 0)
 
 
-def test_loop_effects_take_the_python_path_and_forcing_native_says_why(monkeypatch):
-    scenario = SCENARIOS["paper"].replace(duration_s=0.2, effects={"sensor_noise": {"std_m": 1e-6}})
-    assert run_scenario(scenario, "arc").result.extras["controller_path"] == "python"
+LOOP_EFFECTS = {
+    "encoder": {"encoder": {}},
+    "sensor_noise": {"sensor_noise": {}},
+    "delay": {"delay": {"periods": 3}},
+    "all three": {"encoder": {"resolution_m": 1e-5}, "sensor_noise": {"std_m": 2e-6}, "delay": {"periods": 2}},
+}
+
+
+@pytest.mark.parametrize("base", ["paper", "testbed"])
+@pytest.mark.parametrize("controller", ["arc", "pid", "lqr", "diarc"])
+@pytest.mark.parametrize("effects", list(LOOP_EFFECTS))
+def test_the_measurement_and_actuation_effects_run_compiled_bit_for_bit(effects, controller, base, monkeypatch):
+    """encoder, sensor_noise and delay in the compiled loop: every buffer, the state the controller
+    received included, has the Python path's bits (testbed: before its encoders and Kalman filter,
+    under hard stiction and with the disturbance force)."""
+    scenario = SCENARIOS[base]
+    extra = {"disturbance": {}} if base == "testbed" else {}
+    scenario = scenario.replace(duration_s=3.0, effects={**scenario.effects, **LOOP_EFFECTS[effects], **extra})
+    python, compiled = both_paths(scenario, controller, monkeypatch)
+    measured = effects != "delay" or base == "testbed"  # something stands between the state and the controller
+    assert (python.x_estimated is not None) == (compiled.x_estimated is not None) == measured
+    for name in (*BUFFERS, "x_estimated"):
+        a, b = getattr(python, name), getattr(compiled, name)
+        assert a is None or a.tobytes() == b.tobytes(), name
+    assert compiled.stop_reason == python.stop_reason
+
+
+def test_the_noise_draws_taken_at_once_are_the_ones_taken_four_at_a_time():
+    from fosc_mj.plant.effects.loop import LoopEffects
+
+    effects = SCENARIOS["paper"].replace(effects={"sensor_noise": {}}).effects  # the defaults filled in
+    at_once = LoopEffects(effects, 1e-3, seed=5)
+    (stage,) = at_once.measurements
+    draws = stage.draws(500)
+    in_turn = LoopEffects(effects, 1e-3, seed=5)
+    (turn,) = in_turn.measurements
+    assert draws.tobytes() == np.array([turn.rng.standard_normal(4) for _ in range(500)]).tobytes()
+
+
+def test_a_loop_stage_without_a_compiled_form_takes_the_python_path_and_forcing_native_says_why(monkeypatch):
+    from fosc_mj.plant.effects.loop import LoopEffects
+
+    scenario = SCENARIOS["paper"].replace(duration_s=0.2, effects={"sensor_noise": {}})
+    loop = LoopEffects(scenario.effects, scenario.control_period_s)
+    del loop.measurements[0].native  # as a stage registered without one
     plant, ctrl = Plant(), build_controller(scenario, "arc")
-    sim = Simulation(plant, ctrl, scenario.reference, duration_s=0.2, plant_forces=lambda t, x: (0.0, 0.0), native=True)
-    with pytest.raises(ConfigError, match="the native loop cannot run this simulation: loop effects"):
+    sim = Simulation(plant, ctrl, scenario.reference, duration_s=0.2, loop=loop)
+    assert sim.run().extras["controller_path"] == "python"
+    sim = Simulation(Plant(), ctrl, scenario.reference, duration_s=0.2, loop=loop, native=True)
+    with pytest.raises(ConfigError, match="loop stages without a compiled form run in Python .NoiseMeasurement."):
         sim.run()
+    forced = Simulation(Plant(), ctrl, scenario.reference, duration_s=0.2, plant_forces=lambda t, x: (0.0, 0.0))
+    forced.native = True
+    with pytest.raises(ConfigError, match="plant forces other than the disturbance effect's run in Python"):
+        forced.run()
 
 
 def test_without_a_compiler_runs_fall_back_to_python(monkeypatch, tmp_path):
@@ -300,7 +348,7 @@ def test_the_compiled_struct_has_every_offset_and_size_ctypes_gives_it(kind):
 EDGES = (0.0, -0.0, 1.0, -1.0, 0.5, 6.0, -6.0, 1e-300, math.inf, -math.inf, math.nan)
 
 
-@pytest.mark.parametrize("formula", formulas.FORMULAS, ids=lambda f: f.__name__)
+@pytest.mark.parametrize("formula", formula_c.FUNCTIONS, ids=lambda f: f.__name__)
 def test_each_printed_formula_equals_its_python_definition_bit_for_bit(formula):
     """Random and edge inputs (bounds hit exactly, signed zeros, infinities, NaN): the C printed from
     a formula returns the very bits its Python definition does."""
@@ -322,6 +370,8 @@ def test_each_printed_formula_equals_its_python_definition_bit_for_bit(formula):
         try:
             expected = formula(*args)
         except ZeroDivisionError:  # C gives inf there; the design model's divisors are > 0
+            continue
+        except ValueError:  # sin(inf): Python raises where C gives NaN; a run's clock is finite
             continue
         c_formula(native.pointer(np.array(args, dtype=float)), native.pointer(out))
         expected = expected if isinstance(expected, tuple) else (expected,)

@@ -20,6 +20,7 @@ from dataclasses import dataclass
 
 from fosc_mj.controllers import formulas
 from fosc_mj.plant.effects.disturbance import disturbance_force
+from fosc_mj.plant.effects.sensor_noise import noisy
 
 _BINARY = {ast.Add: "+", ast.Sub: "-", ast.Mult: "*", ast.Div: "/"}
 _COMPARE = {ast.Lt: "<", ast.Gt: ">", ast.LtE: "<=", ast.GtE: ">=", ast.Eq: "==", ast.NotEq: "!="}
@@ -27,8 +28,8 @@ _BOOL = {ast.And: "&&", ast.Or: "||"}
 # math functions a formula may call (imported from Python's math, which wraps the same C library)
 LIBM = ("sin", "tanh")
 # what the compiled loop is given: the controllers' and the measurement stage's formulas, then the
-# plant's (the disturbance effect's force)
-FUNCTIONS = (*formulas.FORMULAS, disturbance_force)
+# effects' (the disturbance effect's force, the sensor_noise effect's noise)
+FUNCTIONS = (*formulas.FORMULAS, disturbance_force, noisy)
 
 
 class FormulaSyntaxError(ValueError):

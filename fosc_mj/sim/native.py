@@ -15,10 +15,11 @@ in the verified cache (`fosc_mj.cache`): it is loaded from the bytes whose diges
 a damaged entry is rebuilt and a planted or swapped file is never run. Where no compiler works,
 `build` raises `NativeUnavailable` and the simulation falls back to the Python reference path
 (`Simulation(native=None)` does so silently; `FOSC_MJ_NATIVE=0` forces Python). The Python path
-also serves what C does not: the effects' measurement and actuation stages (encoder, sensor_noise,
-delay), plant forces other than the disturbance effect's, and any controller other than ARC/DRC,
-PID and LQR-I. The measurement stage (`Scenario.sensing`: sensors, noise, delay, estimators) and
-the disturbance force run in C from the same formulas.
+also serves what C does not: a measurement or actuation stage without a compiled form (`native`;
+every built-in one has it), plant forces other than the disturbance effect's, and any controller
+other than ARC/DRC, PID and LQR-I. The measurement stage (`Scenario.sensing`: sensors, noise,
+delay, estimators), the encoder, sensor_noise and delay effects and the disturbance force run in C
+from the same formulas (the noise effect's standard normals drawn ahead by its own generator).
 """
 
 from __future__ import annotations
@@ -48,11 +49,14 @@ from fosc_mj.sim import formula_c, native_layout
 from fosc_mj.sim.native_layout import (
     DIARC_CART_CONSTS,
     KALMAN_STATES,
+    MAX_ACTUATION_DELAY,
     MAX_CONSTS,
     MAX_DELAY,
+    MAX_LOOP_STAGES,
     Context,
     Estimator,
     Kind,
+    LoopStage,
 )
 
 SOURCE = Path(__file__).with_name("native_loop.c")
@@ -354,13 +358,92 @@ def _sensing_c(formulas: dict[str, formula_c.Formula]) -> str:
     lines += ["      out[2 * i] = q[i];", "      out[2 * i + 1] = s[lowpass4__y];", "    }", "    return;", "  }"]
     lines += ["  out[0] = q[0], out[1] = x[1], out[2] = q[1], out[3] = x[3];", "}", ""]
     lines += [
-        "static void sensing_after(fosc_ctx *c, int64_t row, const double *xs, double applied) {",
+        "static void sensing_after(fosc_ctx *c, int64_t row, double applied) {",
         "  c->kf_u = applied;",
-        "  for (int i = 0; i < 4; i++) c->xest_out[4 * row + i] = xs[i];",
         "  for (int i = 0; i < 2; i++) c->ymeas_out[2 * row + i] = c->measured_m[i];",
         "}",
     ]
     return "\n".join(lines) + "\n"
+
+
+def _loop_c(formulas: dict[str, formula_c.Formula]) -> str:
+    """`loop_measure` (LoopEffects.measure: the measurement effects in registry order) and
+    `loop_actuate` (LoopEffects.actuate: the delay effect's FIFO), the formulas bound by name."""
+
+    def call(name: str, **bind: str) -> str:
+        return formula_c.call(formulas[name], bind.__getitem__)
+
+    quantise = {i: call("quantise", y=f"s[{i}]", resolution="p[0]") for i in (0, 2)}
+    lines = [
+        "static void loop_measure(fosc_ctx *c, int64_t row, const double *x, double *s) {",
+        "  for (int i = 0; i < 4; i++) s[i] = x[i];",
+        "  const int64_t first = c->loop_first;",
+        "  c->loop_first = 0;",
+        "  for (int64_t k = 0; k < c->loop_stages; k++) {",
+        "    const double *p = c->loop_param + 2 * k;",
+        "    if (c->loop_kind[k] == LOOPSTAGE_ENCODER) {",
+        "      double *last = c->loop_last + 2 * k;",
+        f"      const double q1 = {quantise[0]};",
+        f"      const double q2 = {quantise[2]};",
+        "      if (first) last[0] = q1, last[1] = q2;",
+        f"      s[1] = {call('backward_difference', q='q1', last='last[0]', period_s='p[1]', first='first')};",
+        f"      s[3] = {call('backward_difference', q='q2', last='last[1]', period_s='p[1]', first='first')};",
+        "      s[0] = q1, s[2] = q2;",
+        "      last[0] = q1, last[1] = q2;",
+        "    } else if (c->loop_kind[k] == LOOPSTAGE_NOISE) {",
+        "      const double *e = c->loop_draws + 4 * row;",
+        f"      s[0] = {call('noisy', value='s[0]', std='p[0]', draw='e[0]')};",
+        f"      s[2] = {call('noisy', value='s[2]', std='p[0]', draw='e[1]')};",
+        f"      s[1] = {call('noisy', value='s[1]', std='p[1]', draw='e[2]')};",
+        f"      s[3] = {call('noisy', value='s[3]', std='p[1]', draw='e[3]')};",
+        "    }",
+        "  }",
+        "}",
+        "",
+        "static double loop_actuate(fosc_ctx *c, double u) {",
+        "  const int64_t h = c->act_head;",
+        "  const double out = c->act_buffer[h];",
+        "  c->act_buffer[h] = u;",
+        "  c->act_head = (h + 1) % c->act_delay;",
+        "  return out;",
+        "}",
+    ]
+    return "\n".join(lines) + "\n"
+
+
+def loop_blocker(loop) -> str:
+    """Why the compiled loop cannot run `loop`'s measurement and actuation effects ("" if it can):
+    every stage must declare its compiled form (`native`), with at most one actuation stage."""
+    stages = (*loop.measurements, *loop.actuations)
+    missing = sorted({type(s).__name__ for s in stages if getattr(s, "native", None) is None})
+    if missing:
+        return f"loop stages without a compiled form run in Python ({', '.join(missing)})"
+    if len(loop.measurements) > MAX_LOOP_STAGES or len(loop.actuations) > 1:
+        return "more loop stages than the compiled loop holds run in Python"
+    return ""
+
+
+def configure_loop(ctx: Context, loop, samples: int) -> np.ndarray | None:
+    """Copy `loop`'s (just reset) measurement and actuation effects into the context. Returns the
+    noise draws the context points at (the caller keeps them alive for the run), or None."""
+    draws = None
+    ctx.loop_stages, ctx.loop_first = len(loop.measurements), 1
+    for k, stage in enumerate(loop.measurements):
+        kind, params = stage.native
+        ctx.loop_kind[k] = int(LoopStage[kind.upper()])
+        ctx.loop_param[2 * k : 2 * k + 2] = params
+        ctx.loop_last[2 * k : 2 * k + 2] = (0.0, 0.0)
+        if kind == "noise":
+            draws = np.ascontiguousarray(stage.draws(samples), dtype=float)
+            ctx.loop_draws = pointer(draws)
+    ctx.act_delay, ctx.act_head = 0, 0
+    for stage in loop.actuations:
+        (periods,) = stage.native[1]
+        if not 1 <= periods <= MAX_ACTUATION_DELAY:
+            raise FoscError(f"a delay of {periods} periods: the compiled loop holds 1 to {MAX_ACTUATION_DELAY}")
+        ctx.act_delay = periods
+        ctx.act_buffer[:MAX_ACTUATION_DELAY] = [0.0] * MAX_ACTUATION_DELAY
+    return draws
 
 
 def _force_c(formulas: dict[str, formula_c.Formula]) -> str:
@@ -426,7 +509,7 @@ def _generated(kind: tuple[str, ...], kernel: str) -> str:
     """The generated part of one library; `kernel` stands in for the sympy kernel's C."""
     formulas = formula_c.parse()
     parts = [native_layout.c_declarations(), formula_c.c_source(), formula_c.c_exports()]
-    parts += [_sensing_c(formulas), _force_c(formulas)]
+    parts += [_sensing_c(formulas), _loop_c(formulas), _force_c(formulas)]
     if kind[0] == "arc":
         enums = "".join(
             "enum { " + ", ".join(f"{p}_{n} = {i}" for i, n in enumerate(names)) + f", {p}_COUNT = {len(names)} }};\n"

@@ -2,8 +2,10 @@
  *
  * It does what Simulation._callback does in Python, so that both paths give the same numbers:
  * take one sample per control period (the clock and RK4-stage logic below), read x from
- * qpos/qvel, pass it through the measurement stage where there is one (sensing_sample), evaluate
- * the controller, saturate, write ctrl (held until the next sample), and fill the result buffers. The reference comes as a table at the sample instants.
+ * qpos/qvel, pass it through the measurement effects and the measurement stage where there are
+ * any (loop_measure, sensing_sample), evaluate the controller, delay the voltage where the delay
+ * effect asks (loop_actuate), saturate, write ctrl (held until the next sample), and fill the
+ * result buffers. The reference comes as a table at the sample instants.
  *
  * Everything the controller computes is generated and put where GENERATED stands: the context
  * struct and codes (fosc_mj.sim.native_layout), the formulas (fosc_mj.controllers.formulas, printed
@@ -70,14 +72,21 @@ void fosc_control(const mjModel *m, mjData *d) {
   const int64_t row = c->row;
   const double *r = c->ref + 5 * row;
   double *sig = c->sig_out + c->nsig * row;
-  double xs[4];
-  if (c->sense) sensing_sample(c, x, xs);
-  const double u = fosc_sample(c, c->sense ? xs : x, r, sig);
+  /* what the controller receives: the measurement effects (loop_measure), then the sensors and the
+   * estimator (sensing_sample), each on what the one before gave */
+  double xm[4], xs[4];
+  const double *seen = x;
+  if (c->loop_stages) loop_measure(c, row, seen, xm), seen = xm;
+  if (c->sense) sensing_sample(c, seen, xs), seen = xs;
+  const double u = fosc_sample(c, seen, r, sig);
+  const double arriving = c->act_delay ? loop_actuate(c, u) : u; /* the delay effect */
   const double limit = c->limit_v;
-  double applied = u > limit ? limit : u < -limit ? -limit : u;
-  if (!isfinite(u)) applied = 0.0;
+  double applied = arriving > limit ? limit : arriving < -limit ? -limit : arriving;
+  if (!isfinite(arriving)) applied = 0.0;
   d->ctrl[c->motor] = applied;
-  if (c->sense) sensing_after(c, row, xs, applied);
+  if (c->sense) sensing_after(c, row, applied);
+  if (c->xest_out)
+    for (int i = 0; i < 4; i++) c->xest_out[4 * row + i] = seen[i];
   c->t_out[row] = t;
   for (int i = 0; i < 4; i++) c->x_out[4 * row + i] = x[i];
   c->ucmd_out[row] = u;

@@ -161,8 +161,9 @@ class Simulation:
         self._armed = False
         self._row = 0
         # native: True = the compiled loop (fosc_mj.sim.native) or an error; False = the Python path;
-        # None = compiled where it can serve this run (no loop effects or plant forces, a
-        # controller it knows, a working compiler), else Python. `path` says which ran.
+        # None = compiled where it can serve this run (loop effects with a compiled form, no plant
+        # force but the disturbance effect's, a controller it knows, a working compiler), else
+        # Python. `path` says which ran.
         self.native = native
         self.path = ""
 
@@ -268,8 +269,10 @@ class Simulation:
         if wanted is False or (wanted is None and not native.enabled()):
             return None
         blockers = []
-        if self.loop is not None or (self.plant_forces is not None and self._native_force is None):
-            blockers.append("loop effects and plant forces run in Python")
+        if self.loop is not None and native.loop_blocker(self.loop):
+            blockers.append(native.loop_blocker(self.loop))
+        if self.plant_forces is not None and self._native_force is None:
+            blockers.append("plant forces other than the disturbance effect's run in Python")
         kind = native.variant(self.controller)
         if kind is None:
             blockers.append(f"no native version of {type(self.controller).__name__}")
@@ -345,9 +348,13 @@ class Simulation:
         if self._native_force is not None:
             p = self.plant.params
             native.configure_force(ctx, self._native_force, (p.disturbance_cart1_n, p.disturbance_cart2_n))
+        # the noise draws the context points at stay referenced until the run ends
+        self._loop_draws = native.configure_loop(ctx, self.loop, n) if self.loop is not None else None
         if self.sensing is not None:
             native.configure_sensing(ctx, self.sensing)
-            ctx.xest_out, ctx.ymeas_out = native.pointer(result.x_estimated), native.pointer(result.y_measured)
+            ctx.ymeas_out = native.pointer(result.y_measured)
+        if result.x_estimated is not None:
+            ctx.xest_out = native.pointer(result.x_estimated)
         chunk = self.progress_every if self.progress is not None else max(1, round(1.0 / self.control_period_s))
         outer = lib.fosc_set_context(ctypes.addressof(ctx))
         done = issued = 0  # periods sampled by the callback, periods stepped
@@ -370,6 +377,7 @@ class Simulation:
         finally:
             lib.fosc_set_context(outer)
             native.write_back(ctx, self.controller)
+            self._loop_draws = None
             result.wall_time_s = time.perf_counter() - start - self._reporting_s
         if ctx.stop != Stop.NONE:
             state = tuple(ctx.stop_x)

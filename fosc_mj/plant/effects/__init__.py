@@ -107,16 +107,6 @@ def engine_plant(params: PlantParams, effects: Mapping[str, Params]) -> PlantPar
     return params
 
 
-def _loop_path(effect: Effect) -> str:
-    """Where a loop effect runs: measurement and actuation stages only on the Python reference loop."""
-    if effect.measurement is None and effect.actuation is None:
-        return ""
-    return (
-        "; runs on the Python reference loop only, which is slower: the [sensing] table's encoders, noise and"
-        " delay run in the compiled loop"
-    )
-
-
 def describe() -> str:
     lines = []
     for e in EFFECTS.values():
@@ -126,7 +116,7 @@ def describe() -> str:
         )
         lines.append(f"{e.name:14s} {params}\n{'':14s} breaks: {e.breaks}")
         env = "honoured" if e.in_environment else "refused (a force applied inside the control loop)"
-        lines.append(f"{'':14s} hooks: {', '.join(e.hooks)}; environment: {env}{_loop_path(e)}")
+        lines.append(f"{'':14s} hooks: {', '.join(e.hooks)}; environment: {env}")
     lines.append(
         "\nBeside the effects, `fosc-mj stress` sweeps (and `--set` changes) the engine and the loop:\n"
         "  engine.timestep_s (0, 0.01] s, engine.integrator = euler, implicit, implicitfast, rk4,\n"

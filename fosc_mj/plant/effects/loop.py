@@ -34,6 +34,16 @@ class LoopEffects:
             stage.reset(self.rng)
 
     @property
+    def measurements(self) -> tuple:
+        """The measurement stages, in registry order (the compiled loop copies them)."""
+        return tuple(self._measurements)
+
+    @property
+    def actuations(self) -> tuple:
+        """The actuation stages, in registry order."""
+        return tuple(self._actuations)
+
+    @property
     def measuring(self) -> bool:
         """Whether a measurement stage changes what the controller receives."""
         return bool(self._measurements)

@@ -7,19 +7,32 @@ import numpy as np
 from fosc_mj.plant.effects.base import Effect, Parameter, Params, State
 
 
+# A formula (fosc_mj.sim.formula_c prints it into the compiled loop, operation for operation).
+def noisy(value: float, std: float, draw: float) -> float:
+    """A measured value with Gaussian noise of standard deviation `std`; `draw` is standard normal."""
+    return value + std * draw
+
+
 class NoiseMeasurement:
     def __init__(self, p: Params, control_period_s: float):
         self.std_m, self.std_m_per_s = p["std_m"], p["std_m_per_s"]
         self.rng: np.random.Generator | None = None
+        # the compiled loop applies `noisy` with these constants to the numbers `draws` gives
+        self.native = ("noise", (self.std_m, self.std_m_per_s))
 
     def reset(self, rng: np.random.Generator) -> None:
         self.rng = rng  # the run's one generator: draws follow the scenario seed
 
+    def draws(self, samples: int) -> np.ndarray:
+        """(samples, 4) the standard normals `measure` would draw over that many samples, in order
+        (the generator's stream is the same drawn at once or four at a time)."""
+        return self.rng.standard_normal((samples, 4))
+
     def measure(self, x: State) -> State:
         y1, v1, y2, v2 = x
         e = self.rng.standard_normal(4)
-        y1, y2 = y1 + self.std_m * e[0], y2 + self.std_m * e[1]
-        v1, v2 = v1 + self.std_m_per_s * e[2], v2 + self.std_m_per_s * e[3]
+        y1, y2 = noisy(y1, self.std_m, e[0]), noisy(y2, self.std_m, e[1])
+        v1, v2 = noisy(v1, self.std_m_per_s, e[2]), noisy(v2, self.std_m_per_s, e[3])
         return (y1, v1, y2, v2)
 
 
