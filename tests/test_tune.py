@@ -274,6 +274,58 @@ def test_ctrl_c_keeps_the_study_exits_130_and_prints_the_command_that_resumes_it
     assert len(after) == len(complete) + 2
 
 
+def test_a_signal_while_optuna_stores_a_trial_waits_for_the_write_then_stops_the_study(tmp_path, monkeypatch):
+    """Ctrl-C that lands in Optuna's own bookkeeping (here: while it writes a finished trial's state
+    to the storage) must not interrupt it: the write completes, the study stops after that trial,
+    every trial is stored whole and the interrupt reaches the caller as before."""
+    import os
+    import signal
+
+    from fosc_mj.study.tuning import study as tuning
+
+    config = TuneConfig("lqr", (_paper(1.0),))
+    storage = f"sqlite:///{tmp_path / 't.db'}"
+    study, seed, sampler = tuning.prepare(config, storage, "d", resume=False, sampler="tpe", seed=0)
+    real, writes = study._storage.set_trial_state_values, []
+
+    def set_trial_state_values(trial_id, state, values=None):
+        writes.append(state)
+        if writes.count(optuna.trial.TrialState.COMPLETE) == 2 and state == optuna.trial.TrialState.COMPLETE:
+            os.kill(os.getpid(), signal.SIGINT)  # delivered in the middle of the second trial's write
+        return real(trial_id, state, values)
+
+    monkeypatch.setattr(study._storage, "set_trial_state_values", set_trial_state_values)
+    with pytest.raises(KeyboardInterrupt):
+        tuning.optimize(study, config, 10, storage_url=storage, sampler=sampler, seed=seed)
+    trials = optuna.load_study(study_name="d", storage=storage).trials
+    assert [t.state for t in trials] == [optuna.trial.TrialState.COMPLETE] * 2
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # the caller's handler is back
+
+
+def test_a_signal_while_the_simulations_run_fails_that_trial_at_once(tmp_path, monkeypatch):
+    import os
+    import signal
+
+    from fosc_mj.study.tuning import study as tuning
+
+    config = TuneConfig("lqr", (_paper(1.0),))
+    storage = f"sqlite:///{tmp_path / 't.db'}"
+    study, seed, sampler = tuning.prepare(config, storage, "r", resume=False, sampler="tpe", seed=0)
+    real, calls = tuning.evaluate, []
+
+    def evaluate(config, gains):
+        calls.append(1)
+        if len(calls) == 2:
+            os.kill(os.getpid(), signal.SIGINT)  # delivered here, while this trial's runs are under way
+        return real(config, gains)
+
+    monkeypatch.setattr(tuning, "evaluate", evaluate)
+    with pytest.raises(KeyboardInterrupt):
+        tuning.optimize(study, config, 10, storage_url=storage, sampler=sampler, seed=seed)
+    states = [t.state for t in optuna.load_study(study_name="r", storage=storage).trials]
+    assert states == [optuna.trial.TrialState.COMPLETE, optuna.trial.TrialState.FAIL]
+
+
 def test_the_default_study_name_tells_setups_apart_and_stays_a_safe_name():
     from fosc_mj.study.names import is_safe_name
 

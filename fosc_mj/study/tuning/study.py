@@ -15,12 +15,14 @@ shipped gains, is run by the parent before any worker starts.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import hashlib
 import json
 import math
 import multiprocessing
 import signal
+import threading
 import time
 import warnings
 from collections.abc import Callable
@@ -138,8 +140,9 @@ def evaluate(config: TuneConfig, gains: object) -> dict[str, dict | None]:
     return out
 
 
-def objective_function(config: TuneConfig) -> Callable:
-    """The Optuna objective: suggest the space's values, run every case, score them."""
+def objective_function(config: TuneConfig, running: Callable = contextlib.nullcontext) -> Callable:
+    """The Optuna objective: suggest the space's values, run every case, score them; the runs
+    happen inside the context `running()` gives (what may interrupt them, `_optimize_here`)."""
     space, shipped = config.space, config.shipped
 
     def objective(trial) -> float:
@@ -149,7 +152,8 @@ def objective_function(config: TuneConfig) -> Callable:
         except FoscError:  # values the gains' own validation refuses (e.g. P(0) above its trace limit)
             cases = dict.fromkeys((label for label, _ in config.cases()))
         else:
-            cases = evaluate(config, gains)
+            with running():
+                cases = evaluate(config, gains)
         value, violation = config.objective.score(list(cases.values()))
         trial.set_user_attr("violation", violation)
         trial.set_user_attr("feasible", violation == 0)
@@ -323,7 +327,6 @@ def optimize(
         raise ConfigError(f"--trials {trials!r} is invalid; allowed: an integer > 0")
     if not (isinstance(workers, int) and workers > 0):
         raise ConfigError(f"--workers {workers!r} is invalid; allowed: an integer > 0")
-    objective = objective_function(config)
     done = [0]
 
     def callback(study, trial) -> None:
@@ -333,10 +336,10 @@ def optimize(
 
     pending = _waiting(study)
     if workers == 1 or trials <= pending:
-        study.optimize(objective, n_trials=trials, callbacks=[callback])
+        _optimize_here(study, config, trials, callback)
         return
     if pending:  # the enqueued trial 0, here first (see the module doc)
-        study.optimize(objective, n_trials=pending, callbacks=[callback])
+        _optimize_here(study, config, pending, callback)
     left = trials - pending
     shares = [left // workers + (1 if i < left % workers else 0) for i in range(workers)]
     start = len(finished_trials(study))
@@ -365,6 +368,57 @@ def optimize(
         raise ConfigError(
             f"{len(failed)} tuning worker(s) stopped with exit codes {failed}; allowed: rerun with --resume"
         )
+
+
+def _optimize_here(study, config: TuneConfig, trials: int, callback: Callable) -> None:
+    """`study.optimize` in this process, with Ctrl-C and SIGTERM acting at once only while a trial's
+    simulations run (they stop short and fail that trial). A signal that arrives while Optuna
+    suggests values or writes a trial to its storage waits until that is done, then stops the study
+    and acts as it would have: interrupted there, Optuna's own bookkeeping breaks and the storage
+    could keep a trial half-written."""
+    if threading.current_thread() is not threading.main_thread():  # handlers are the main thread's
+        study.optimize(objective_function(config), n_trials=trials, callbacks=[callback])
+        return
+    inside, deferred = [False], []
+    previous = {signum: signal.getsignal(signum) for signum in (signal.SIGINT, signal.SIGTERM)}
+
+    def act(signum: int, frame) -> None:  # what the caller's handler does with the signal
+        handler = previous[signum]
+        if callable(handler):
+            handler(signum, frame)
+        elif handler != signal.SIG_IGN:
+            raise KeyboardInterrupt
+
+    def on_signal(signum: int, frame) -> None:
+        if inside[0]:
+            act(signum, frame)
+        else:
+            deferred.append(signum)
+
+    @contextlib.contextmanager
+    def running():
+        if deferred:  # a signal came while Optuna suggested this trial's values
+            act(deferred.pop(0), None)
+        inside[0] = True
+        try:
+            yield
+        finally:
+            inside[0] = False
+
+    def after_trial(study, trial) -> None:
+        callback(study, trial)
+        if deferred:
+            study.stop()
+
+    for signum in previous:
+        signal.signal(signum, on_signal)
+    try:
+        study.optimize(objective_function(config, running), n_trials=trials, callbacks=[after_trial])
+    finally:
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
+    if deferred:
+        act(deferred[0], None)
 
 
 def _waiting(study) -> int:
