@@ -31,7 +31,9 @@ from fosc_mj.study.scenario.presets import TESTBED, TESTBED_SEARCH_START
 TARGETS = {"e_rms_m": 0.25e-3, "e_final_max_m": 0.5e-3, "c_u": 0.5, "saturation_fraction": 0.03}
 KAPPA = 0.2785  # the kappa of the kappa-tanh robust terms (scenario.tuned._tanh_robust)
 # the searched quantities: ARC gains, the robust terms' bounds h and small-signal gain, the
-# Kalman filter's acceleration noise
+# Kalman filter's acceleration noise and the random walk of its disturbance states (which acts only
+# with kalman_friction = "disturbance": with the sign term a step on it changes no run, and the
+# scenario keeps its own value)
 SEARCHED = ("k1", "k2", "k3", "k4", "w3", "w4", "h2", "h3", "h4", "small_signal_gain", "accel_std", "force_std")
 # `--wide` also searches the cart-1 adaptation rates of Ff1 and Delta1n and S_f's width: the levers
 # on how fast the friction compensation builds when a stuck cart must break away
@@ -77,9 +79,10 @@ def scenario_at(base: Scenario, x: dict[str, float]) -> Scenario:
         gamma=tuple(gamma),
         friction_sign_width_m_per_s=x.get("friction_sign_width", base.arc.friction_sign_width_m_per_s),
     )
-    sensing = dataclasses.replace(
-        base.sensing, kalman_accel_std_m_per_s2=x["accel_std"], kalman_force_std_n_per_sqrt_s=x["force_std"]
-    )
+    noises = {"kalman_accel_std_m_per_s2": x["accel_std"]}
+    if base.sensing.kalman_friction == "disturbance":  # the only filter with disturbance states
+        noises["kalman_force_std_n_per_sqrt_s"] = x["force_std"]
+    sensing = dataclasses.replace(base.sensing, **noises)
     return base.replace(arc=arc, sensing=sensing)
 
 

@@ -52,7 +52,6 @@ TESTBED_SENSING = Sensing(
     estimator="kalman",
     kalman_friction="sign",
     kalman_accel_std_m_per_s2=0.0885,
-    kalman_force_std_n_per_sqrt_s=4.356,
 )
 # ARC for the testbed's sensing: the project's structure (weighted V4, tanh robust terms, desired
 # compensation, anti-windup) with gains from the search (`--steps 200 --robust --coarse --wide
