@@ -302,28 +302,35 @@ def test_a_signal_while_optuna_stores_a_trial_waits_for_the_write_then_stops_the
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # the caller's handler is back
 
 
-def test_a_signal_while_the_simulations_run_fails_that_trial_at_once(tmp_path, monkeypatch):
+def test_a_signal_while_the_simulations_run_stops_them_and_fails_that_trial_at_once(tmp_path, monkeypatch):
     import os
     import signal
 
+    from fosc_mj.study import runner
     from fosc_mj.study.tuning import study as tuning
 
-    config = TuneConfig("lqr", (_paper(1.0),))
+    config = TuneConfig("lqr", (_paper(3.0),))
     storage = f"sqlite:///{tmp_path / 't.db'}"
     study, seed, sampler = tuning.prepare(config, storage, "r", resume=False, sampler="tpe", seed=0)
-    real, calls = tuning.evaluate, []
+    real_run, runs = runner.run_scenario, []
 
-    def evaluate(config, gains):
-        calls.append(1)
-        if len(calls) == 2:
-            os.kill(os.getpid(), signal.SIGINT)  # delivered here, while this trial's runs are under way
-        return real(config, gains)
+    def run_scenario(scenario, controller=None, **kwargs):
+        runs.append(None)
 
-    monkeypatch.setattr(tuning, "evaluate", evaluate)
+        def progress(result, rows):  # between two chunks of the second trial's first simulation
+            if len(runs) == 3 and rows >= 1000:
+                os.kill(os.getpid(), signal.SIGINT)
+
+        run = real_run(scenario, controller, progress=progress, **kwargs)
+        runs[-1] = run.result.interrupted
+        return run
+
+    monkeypatch.setattr(runner, "run_scenario", run_scenario)
     with pytest.raises(KeyboardInterrupt):
         tuning.optimize(study, config, 10, storage_url=storage, sampler=sampler, seed=seed)
     states = [t.state for t in optuna.load_study(study_name="r", storage=storage).trials]
     assert states == [optuna.trial.TrialState.COMPLETE, optuna.trial.TrialState.FAIL]
+    assert runs == [False, False, True]  # trial 0's two runs, then the run the signal stopped short
 
 
 def test_the_default_study_name_tells_setups_apart_and_stays_a_safe_name():

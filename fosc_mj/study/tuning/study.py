@@ -375,22 +375,25 @@ def _optimize_here(study, config: TuneConfig, trials: int, callback: Callable) -
     simulations run (they stop short and fail that trial). A signal that arrives while Optuna
     suggests values or writes a trial to its storage waits until that is done, then stops the study
     and acts as it would have: interrupted there, Optuna's own bookkeeping breaks and the storage
-    could keep a trial half-written."""
+    could keep a trial half-written. A second signal acts at once (a storage that hangs); a signal
+    the caller ignores stays ignored."""
     if threading.current_thread() is not threading.main_thread():  # handlers are the main thread's
         study.optimize(objective_function(config), n_trials=trials, callbacks=[callback])
         return
     inside, deferred = [False], []
     previous = {signum: signal.getsignal(signum) for signum in (signal.SIGINT, signal.SIGTERM)}
+    previous = {k: v for k, v in previous.items() if v not in (signal.SIG_IGN, None)}  # ignored stays so
 
     def act(signum: int, frame) -> None:  # what the caller's handler does with the signal
         handler = previous[signum]
         if callable(handler):
             handler(signum, frame)
-        elif handler != signal.SIG_IGN:
-            raise KeyboardInterrupt
+        else:  # SIG_DFL: the signal's own default, as if no handler had been here
+            signal.signal(signum, handler)
+            signal.raise_signal(signum)
 
     def on_signal(signum: int, frame) -> None:
-        if inside[0]:
+        if inside[0] or deferred:  # during the runs, or a second signal: act at once
             act(signum, frame)
         else:
             deferred.append(signum)
