@@ -1,7 +1,7 @@
-"""The formulas of a sampled position measurement: an encoder's counts and their backward
-difference. One definition for the plant's `encoder` effect, the measurement stage
-(`fosc_mj.sim.sensing`) and the estimators; `fosc_mj.controllers.formulas.FORMULAS` lists them,
-so the compiled loop prints the same arithmetic (`fosc_mj.sim.formula_c`).
+"""The formulas of a sampled measurement: an encoder's counts, their backward difference and
+additive Gaussian noise. One definition for the plant's `encoder` and `sensor_noise` effects, the
+measurement stage (`fosc_mj.sim.sensing`) and the estimators; the compiled loop prints the same
+arithmetic from them (`fosc_mj.sim.formula_c`).
 """
 
 from __future__ import annotations
@@ -16,3 +16,8 @@ def quantise(y: float, resolution: float) -> float:
 def backward_difference(q: float, last: float, period_s: float, first: int) -> float:
     """(q_k - q_{k-1}) / T; 0 at the first sample."""
     return 0.0 if first else (q - last) / period_s
+
+
+def noisy(value: float, std: float, draw: float) -> float:
+    """A measured value with Gaussian noise of standard deviation `std`; `draw` is standard normal."""
+    return value + std * draw

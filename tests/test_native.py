@@ -235,10 +235,20 @@ def test_the_measurement_and_actuation_effects_run_compiled_bit_for_bit(effects,
     python, compiled = both_paths(scenario, controller, monkeypatch)
     measured = effects != "delay" or base == "testbed"  # something stands between the state and the controller
     assert (python.x_estimated is not None) == (compiled.x_estimated is not None) == measured
-    for name in (*BUFFERS, "x_estimated"):
+    for name in (*BUFFERS, "x_estimated", "y_measured"):
         a, b = getattr(python, name), getattr(compiled, name)
         assert a is None or a.tobytes() == b.tobytes(), name
     assert compiled.stop_reason == python.stop_reason
+
+
+def test_a_run_with_the_loop_effects_that_stops_early_stops_at_the_same_sample_on_both_paths(monkeypatch):
+    # a 20 mm divergence bound: the 40 mm move crosses it, so both loops must stop at one sample
+    scenario = SCENARIOS["paper"].replace(duration_s=3.0, divergence_limit_m=0.02, effects=LOOP_EFFECTS["all three"])
+    python, compiled = both_paths(scenario, "arc", monkeypatch)
+    assert python.diverged and python.samples < 3000
+    assert (compiled.diverged, compiled.stop_reason, compiled.samples) == (True, python.stop_reason, python.samples)
+    for name in (*BUFFERS, "x_estimated"):
+        assert getattr(python, name).tobytes() == getattr(compiled, name).tobytes(), name
 
 
 def test_the_noise_draws_taken_at_once_are_the_ones_taken_four_at_a_time():
@@ -372,6 +382,8 @@ def test_each_printed_formula_equals_its_python_definition_bit_for_bit(formula):
         except ZeroDivisionError:  # C gives inf there; the design model's divisors are > 0
             continue
         except ValueError:  # sin(inf): Python raises where C gives NaN; a run's clock is finite
+            if formula.__name__ != "disturbance_force":
+                raise
             continue
         c_formula(native.pointer(np.array(args, dtype=float)), native.pointer(out))
         expected = expected if isinstance(expected, tuple) else (expected,)

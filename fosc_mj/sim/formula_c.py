@@ -19,8 +19,8 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 from fosc_mj.controllers import formulas
+from fosc_mj.measurement import noisy
 from fosc_mj.plant.effects.disturbance import disturbance_force
-from fosc_mj.plant.effects.sensor_noise import noisy
 
 _BINARY = {ast.Add: "+", ast.Sub: "-", ast.Mult: "*", ast.Div: "/"}
 _COMPARE = {ast.Lt: "<", ast.Gt: ">", ast.LtE: "<=", ast.GtE: ">=", ast.Eq: "==", ast.NotEq: "!="}
@@ -28,7 +28,7 @@ _BOOL = {ast.And: "&&", ast.Or: "||"}
 # math functions a formula may call (imported from Python's math, which wraps the same C library)
 LIBM = ("sin", "tanh")
 # what the compiled loop is given: the controllers' and the measurement stage's formulas, then the
-# effects' (the disturbance effect's force, the sensor_noise effect's noise)
+# plant's (the disturbance effect's force) and the noise of the sensors and the sensor_noise effect
 FUNCTIONS = (*formulas.FORMULAS, disturbance_force, noisy)
 
 

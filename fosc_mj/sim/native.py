@@ -291,7 +291,11 @@ def _sensing_c(formulas: dict[str, formula_c.Formula]) -> str:
         "  double q = "
         + formula_c.call(formulas["quantise"], {"y": "y", "resolution": "c->resolution_m[cart]"}.__getitem__)
         + ";",
-        "  if (c->noise_std_m[cart] > 0.0) q = q + c->noise_std_m[cart] * sensing_gaussian(c);",
+        "  if (c->noise_std_m[cart] > 0.0) q = "
+        + formula_c.call(
+            formulas["noisy"], {"value": "q", "std": "c->noise_std_m[cart]", "draw": "sensing_gaussian(c)"}.__getitem__
+        )
+        + ";",
         "  const int64_t d = c->delay_periods[cart];",
         "  if (d == 0) return q;",
         "  double *buf = c->delay_buffer + SENSING_MAX_DELAY * cart;",
@@ -411,14 +415,24 @@ def _loop_c(formulas: dict[str, formula_c.Formula]) -> str:
     return "\n".join(lines) + "\n"
 
 
+MEASUREMENT_KINDS = {"encoder": LoopStage.ENCODER, "noise": LoopStage.NOISE}  # what loop_measure runs
+ACTUATION_KINDS = ("delay",)  # what loop_actuate runs
+
+
 def loop_blocker(loop) -> str:
     """Why the compiled loop cannot run `loop`'s measurement and actuation effects ("" if it can):
-    every stage must declare its compiled form (`native`), with at most one actuation stage."""
+    every stage declares a compiled form (`native`) of a kind the loop knows, at most one draws
+    from the run's generator (its draws are taken ahead), and one actuation stage at most."""
     stages = (*loop.measurements, *loop.actuations)
     missing = sorted({type(s).__name__ for s in stages if getattr(s, "native", None) is None})
     if missing:
         return f"loop stages without a compiled form run in Python ({', '.join(missing)})"
-    if len(loop.measurements) > MAX_LOOP_STAGES or len(loop.actuations) > 1:
+    kinds = [s.native[0] for s in loop.measurements]
+    unknown = [k for k in kinds if k not in MEASUREMENT_KINDS]
+    unknown += [s.native[0] for s in loop.actuations if s.native[0] not in ACTUATION_KINDS]
+    if unknown:
+        return f"loop stages of kinds the compiled loop does not know run in Python ({', '.join(unknown)})"
+    if len(loop.measurements) > MAX_LOOP_STAGES or len(loop.actuations) > 1 or kinds.count("noise") > 1:
         return "more loop stages than the compiled loop holds run in Python"
     return ""
 
@@ -430,7 +444,7 @@ def configure_loop(ctx: Context, loop, samples: int) -> np.ndarray | None:
     ctx.loop_stages, ctx.loop_first = len(loop.measurements), 1
     for k, stage in enumerate(loop.measurements):
         kind, params = stage.native
-        ctx.loop_kind[k] = int(LoopStage[kind.upper()])
+        ctx.loop_kind[k] = int(MEASUREMENT_KINDS[kind])
         ctx.loop_param[2 * k : 2 * k + 2] = params
         ctx.loop_last[2 * k : 2 * k + 2] = (0.0, 0.0)
         if kind == "noise":

@@ -7,7 +7,7 @@ import math
 from collections import deque
 
 from fosc_mj.controllers.estimators import DifferenceFilter, KalmanEstimator, NominalModel, kalman_design
-from fosc_mj.controllers.formulas import quantise
+from fosc_mj.measurement import noisy, quantise
 from fosc_mj.plant.params import PlantParams
 from fosc_mj.plant.sensing import MIN_MEASUREMENT_STD_M, Gaussian, Sensing
 
@@ -74,7 +74,7 @@ class SensingStage:
         res, std, delay = self.resolution_m[cart], self.noise_std_m[cart], self.delays[cart]
         q = quantise(y_m, res)
         if std > 0:
-            q = q + std * self.noise.draw()
+            q = noisy(q, std, self.noise.draw())
         if delay == 0:
             return q
         queue = self._queues[cart]

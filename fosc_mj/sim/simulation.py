@@ -269,8 +269,9 @@ class Simulation:
         if wanted is False or (wanted is None and not native.enabled()):
             return None
         blockers = []
-        if self.loop is not None and native.loop_blocker(self.loop):
-            blockers.append(native.loop_blocker(self.loop))
+        loop_blocker = native.loop_blocker(self.loop) if self.loop is not None else ""
+        if loop_blocker:
+            blockers.append(loop_blocker)
         if self.plant_forces is not None and self._native_force is None:
             blockers.append("plant forces other than the disturbance effect's run in Python")
         kind = native.variant(self.controller)

@@ -14,6 +14,7 @@ class DelayActuation:
         self.periods = int(p["periods"])
         self._queue: deque[float] = deque()
         self.native = ("delay", (self.periods,))  # the compiled loop keeps the same FIFO
+
     def reset(self, rng: np.random.Generator) -> None:
         self._queue = deque([0.0] * self.periods)
 

@@ -4,13 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from fosc_mj.measurement import noisy
 from fosc_mj.plant.effects.base import Effect, Parameter, Params, State
-
-
-# A formula (fosc_mj.sim.formula_c prints it into the compiled loop, operation for operation).
-def noisy(value: float, std: float, draw: float) -> float:
-    """A measured value with Gaussian noise of standard deviation `std`; `draw` is standard normal."""
-    return value + std * draw
 
 
 class NoiseMeasurement:
