@@ -213,6 +213,25 @@ def test_sigint_during_a_sweep_keeps_the_finished_rows_and_resume_completes_it(t
     assert len(list(csv.DictReader((tmp_path / "out" / "stress_results.csv").open()))) == 12
 
 
+def test_workers_fork_from_a_plain_process_and_start_fresh_once_rerun_or_threads_run_here():
+    code = (
+        "from fosc_mj.study.stress import pool_context\n"
+        "print(pool_context().get_start_method())\n"
+        "import rerun\n"
+        "print(pool_context().get_start_method())\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split()
+    assert out == ["fork", "spawn"]
+    threaded = (
+        "import threading, time\n"
+        "from fosc_mj.study.stress import pool_context\n"
+        "threading.Thread(target=time.sleep, args=(1,), daemon=True).start()\n"
+        "print(pool_context().get_start_method())\n"
+    )
+    started = subprocess.run([sys.executable, "-c", threaded], capture_output=True, text=True, check=True)
+    assert started.stdout.split() == ["spawn"]
+
+
 def test_the_soft_versus_hard_stiction_verdict_flips_for_lqr_and_not_for_arc():
     """A 1 mm e_F specification on the paper's experiment: LQR-I with its hand-set weights (tuned on
     the paper's experiment alone) meets it on MuJoCo's default soft frictionloss (impedance 0.9) and

@@ -33,6 +33,7 @@ import os
 import secrets
 import socket
 import sys
+import threading
 import time
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
@@ -289,6 +290,17 @@ def sweep(
     return run_jobs(jobs, workers=workers, on_row=on_row, backend=backend, address=address)
 
 
+def pool_context():
+    """How the worker processes start. A fork is fast (no imports) and needs no `if __name__ ==
+    "__main__":` guard in a calling script, but it copies this process's threads' state: once
+    rerun-sdk or Ray run their threads here (a recording written earlier in a notebook or a test
+    session), a forked worker can die at start and break the pool. So: fork while neither is loaded
+    and Python runs one thread, else a fresh interpreter (spawn; a script then needs the guard)."""
+    threads = threading.active_count() > 1 or any(name in sys.modules for name in ("rerun", "ray"))
+    method = "fork" if not threads and "fork" in multiprocessing.get_all_start_methods() else "spawn"
+    return multiprocessing.get_context(method)
+
+
 def run_jobs(jobs: list[tuple], *, workers: int | None, on_row=None, backend: str = "process", address=None):
     """`_one` over `jobs` (index, scenario, point, controller) on the backend; rows in job order."""
     if backend not in BACKENDS:
@@ -308,9 +320,7 @@ def run_jobs(jobs: list[tuple], *, workers: int | None, on_row=None, backend: st
         elif workers == 1:
             results = map(_one, jobs)
         else:
-            # workers start from a fresh interpreter, not a fork of this process: a fork copies the
-            # caller's threads' locks and loaded libraries (a viewer, a Ray client), which can kill them
-            pool = ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"))
+            pool = ProcessPoolExecutor(max_workers=workers, mp_context=pool_context())
             results = stack.enter_context(pool).map(_one, jobs, chunksize=1)
         for row in results:
             rows.append(row)

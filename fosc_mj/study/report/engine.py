@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import multiprocessing
 from collections.abc import Callable, Iterable
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
@@ -66,8 +65,9 @@ def generate(
     if workers == 1 or len(keys) < 2:
         mapped = map(_metrics, jobs.values())
     else:
-        # fresh interpreters, as the stress sweeps' workers (a fork copies the caller's threads' locks)
-        pool = ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"))
+        from fosc_mj.study.stress import pool_context  # fork or spawn, as the sweeps decide
+
+        pool = ProcessPoolExecutor(max_workers=workers, mp_context=pool_context())
         mapped = pool.map(_metrics, jobs.values(), chunksize=1)
     try:
         for i, (key, metrics) in enumerate(zip(keys, mapped, strict=True), start=1):
