@@ -7,10 +7,17 @@ import json
 from fosc_mj.study import bench
 
 
-def test_bench_smoke_produces_every_figure(tmp_path):
+def test_bench_smoke_produces_every_figure_and_rewrites_only_the_docs_block(tmp_path):
     out = tmp_path / "bench.json"
-    assert bench.main(["--smoke", "--json", str(out)]) == 0
+    page = tmp_path / "performance.md"
+    start, end = bench.DOCS_BLOCK
+    page.write_text(f"# before\n\n{start}\nold table\n{end}\n\nafter\n", encoding="utf-8")
+    assert bench.main(["--smoke", "--json", str(out), "--docs", str(page)]) == 0
     figures = json.loads(out.read_text())
+    text = page.read_text(encoding="utf-8")
+    assert text.startswith(f"# before\n\n{start}\n") and text.endswith(f"\n{end}\n\nafter\n")
+    assert "old table" not in text and bench.docs_table(figures) in text
+    assert f"{figures['closed_loop_over_bare_step']:.2f}x" in text and f"{figures['cpu_count']} cores" in text
     keys = (
         "closed_loop_over_bare_step",
         "python_loop_over_bare_step",
@@ -32,6 +39,18 @@ def test_bench_smoke_produces_every_figure(tmp_path):
         assert figures[key] > 0, key
     extra = figures["recording_extra_over_floor"]  # the short and the long run, both recorded paths
     assert len(extra) == 2 and all(set(v) == {"streamed_save", "write_at_end"} for v in extra.values())
+
+
+def test_a_docs_page_without_the_figures_block_is_refused_before_anything_runs(tmp_path):
+    import pytest
+
+    from fosc_mj.errors import FoscError
+
+    page = tmp_path / "page.md"
+    page.write_text("no block here\n", encoding="utf-8")
+    with pytest.raises(FoscError, match="has no <!-- make bench: figures --> ... <!-- end --> block"):
+        bench.main(["--smoke", "--json", str(tmp_path / "b.json"), "--docs", str(page)])
+    assert not (tmp_path / "b.json").exists()
 
 
 def test_the_scipy_peer_is_the_same_closed_loop_to_its_accuracy():

@@ -1,8 +1,10 @@
 """`make bench`: costs measured side by side in one process, printed as ratios and saved as JSON.
 
-    python -m fosc_mj.study.bench [--smoke] [--json PATH]
+    python -m fosc_mj.study.bench [--smoke] [--json PATH] [--docs PAGE.md]
 
 --smoke runs tiny sizes (the test suite uses it so the script cannot rot); its numbers mean nothing.
+--docs also rewrites the figures table of PAGE.md (docs/performance.md: the block between
+`<!-- make bench: figures -->` and `<!-- end -->`) from this run.
 """
 
 from __future__ import annotations
@@ -20,6 +22,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from fosc_mj.errors import FoscError
 from fosc_mj.plant.builder import build_plant
 from fosc_mj.sim.simulation import Simulation
 from fosc_mj.study.controller_registry import build_controller
@@ -28,6 +31,7 @@ from fosc_mj.study.scenario import Scenario
 
 LONG_RUN_S = 600.0  # the long recording measured beside the 20 s one
 LONG_REPEATS = 3  # rounds of the long run (each: unrecorded, written at the end, streamed, floor)
+DOCS_BLOCK = ("<!-- make bench: figures -->", "<!-- end -->")  # where --docs writes the table
 
 
 def _median_time(fn, repeats: int) -> float:
@@ -40,10 +44,24 @@ def _median_time(fn, repeats: int) -> float:
 
 
 def measure(duration_s: float, repeats: int, long_s: float, long_repeats: int) -> dict[str, object]:
+    load_start = os.getloadavg()[0]  # the 1-minute load: how shared the machine was
     scenario = Scenario().replace(duration_s=duration_s)
     workdir = Path(tempfile.mkdtemp(prefix="fosc-mj-bench-"))
     rrd = workdir / "bench.rrd"
     baseline = run_scenario(scenario)  # warm-up: kernel and native caches; the run the floors write
+
+    # the sweep first, from a process that has written no recording yet, as `fosc-mj stress` runs
+    # it (its workers fork; after rerun-sdk has run here they would start fresh: stress.pool_context)
+    from fosc_mj.study import stress
+
+    axes = [stress.parse_axis("mismatch.coulomb_cart1_n=0.8:1.2")]
+    n_runs = 8 * max(2, repeats)
+    serial_s = _median_time(lambda: stress.sweep(scenario, axes, ("arc",), samples=n_runs, seed=0, workers=1), 1)
+    workers = os.cpu_count() or 1
+    parallel_s = _median_time(
+        lambda: stress.sweep(scenario, axes, ("arc",), samples=n_runs, seed=0, workers=workers), 1
+    )
+
     baseline.save_recording(rrd)  # and rerun's first use
     costs = {
         length: recording_costs(length, n, workdir) for length, n in ((duration_s, repeats), (long_s, long_repeats))
@@ -89,15 +107,6 @@ def measure(duration_s: float, repeats: int, long_s: float, long_repeats: int) -
     peer = peers[-1]
     ours = baseline.metrics
 
-    from fosc_mj.study import stress
-
-    axes = [stress.parse_axis("mismatch.coulomb_cart1_n=0.8:1.2")]
-    n_runs = 8 * max(2, repeats)
-    serial_s = _median_time(lambda: stress.sweep(scenario, axes, ("arc",), samples=n_runs, seed=0, workers=1), 1)
-    workers = os.cpu_count() or 1
-    parallel_s = _median_time(
-        lambda: stress.sweep(scenario, axes, ("arc",), samples=n_runs, seed=0, workers=workers), 1
-    )
     cold_repeats = 1 if duration_s < 1 else 3
     cold_s = _median_time(lambda: _cold_run(workdir, duration_s), cold_repeats)
     save = ("--save", str(workdir / "cold.rrd"))
@@ -105,6 +114,8 @@ def measure(duration_s: float, repeats: int, long_s: float, long_repeats: int) -
     return {
         "duration_s": duration_s,
         "repeats": repeats,
+        "cpu_count": os.cpu_count() or 1,
+        "load_average_start": load_start,
         "recording_extra_over_floor": extra_over_floor,
         "recording_costs": {f"{length:g}s": c for length, c in costs.items()},
         "long_run_extra_over_scaled_short_floor": {
@@ -286,7 +297,11 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m fosc_mj.study.bench", description=__doc__.splitlines()[0])
     parser.add_argument("--smoke", action="store_true", help="tiny sizes, to check the script runs")
     parser.add_argument("--json", metavar="PATH", default="runs/bench.json", help="where to write the figures")
+    parser.add_argument("--docs", metavar="PAGE.md", help="also rewrite the figures table of this page")
     args = parser.parse_args(argv)
+    page = Path(args.docs) if args.docs else None
+    if page is not None:  # refused before anything runs: a page without the block
+        _replace_block(page.read_text(encoding="utf-8"), "", str(page))
     figures = measure(0.2, 1, 0.4, 1) if args.smoke else measure(20.0, 5, LONG_RUN_S, LONG_REPEATS)
     width = max(map(len, figures))
     for key, value in _flat(figures):
@@ -295,7 +310,106 @@ def main(argv: list[str] | None = None) -> int:
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(figures, indent=2) + "\n")
     print(f"written to {path}")
+    if page is not None:
+        page.write_text(_replace_block(page.read_text(encoding="utf-8"), docs_table(figures), str(page)), "utf-8")
+        print(f"figures table rewritten in {page}")
     return 0
+
+
+def _replace_block(text: str, body: str, where: str) -> str:
+    start, end = DOCS_BLOCK
+    lines = text.split("\n")
+    try:
+        i = lines.index(start)
+        j = lines.index(end, i + 1)
+    except ValueError:
+        raise FoscError(f"{where} has no {start} ... {end} block; allowed: a page holding one") from None
+    return "\n".join([*lines[: i + 1], *body.split("\n"), *lines[j:]]) if body else text
+
+
+def docs_table(f: dict) -> str:
+    """The figures table of docs/performance.md from `measure`'s figures."""
+    long_key = max(f["recording_extra_over_floor"], key=lambda k: float(k.removesuffix("s")))  # "600s"
+    long = f["recording_extra_over_floor"][long_key]
+    rows = [
+        (
+            "closed-loop ARC per 1 ms step (compiled) / bare `mj_step` of the same model",
+            f"{f['closed_loop_us_per_step']:.2f} / {f['bare_mj_step_us_per_step']:.2f} us = "
+            f"**{f['closed_loop_over_bare_step']:.2f}x**",
+            "<= 1.5x",
+        ),
+        (
+            "the Python reference path per step / bare step",
+            f"{f['python_loop_us_per_step']:.1f} us = {f['python_loop_over_bare_step']:.1f}x",
+            "",
+        ),
+        (
+            "`testbed` with its encoders and Kalman filter / the same with exact sensing (compiled)",
+            f"**{f['encoder_kalman_over_exact_sensing']:.2f}x**",
+            "<= 1.3x",
+        ),
+        (
+            "`scipy.integrate.solve_ivp` (RK45, rtol 1e-3, tanh friction, the same ArcController continuous)"
+            " / `fosc-mj` run",
+            f"{f['scipy_solve_ivp_run_s']:.2f} s / {f['unrecorded_run_s']:.3f} s = "
+            f"**{f['scipy_solve_ivp_over_fosc_mj_run']:.0f}x** (RMS z1 {f['scipy_e_rms_m'] * 1e3:.3f} / "
+            f"{f['fosc_mj_e_rms_m'] * 1e3:.3f} mm)",
+            ">= 3x",
+        ),
+        (
+            f"sweep of 20 s ARC runs, serial / {f['sweep_workers']} workers",
+            f"{f['sweep_serial_runs_per_s']:.1f} / **{f['sweep_parallel_runs_per_s']:.1f} runs/s** "
+            f"(scaling {f['sweep_scaling']:.2f})",
+            ">= 10 runs/s, >= 1.7x",
+        ),
+        (
+            "a cold `fosc-mj run` of the default scenario, imports included (caches warm)",
+            f"**{f['cold_fosc_mj_run_s']:.2f} s**",
+            "< 3 s",
+        ),
+        (
+            "recorded run / unrecorded run (whole run written at the end)",
+            f"{f['recorded_over_unrecorded']:.2f} (the .rrd: {f['recording_size_bytes'] / 1e6:.1f} MB)",
+            "<= 1.10x",
+        ),
+        (
+            "`fosc-mj run --save` / unrecorded run (written in 10 s chunks while running)",
+            f"{f['streamed_save_over_unrecorded']:.2f}",
+            "",
+        ),
+        (
+            "the same recorded / unrecorded, on the Python reference loop",
+            f"{f['python_path_recorded_over_unrecorded']:.3f}",
+            "",
+        ),
+        (
+            "floor: the raw buffers alone through rerun-sdk's most direct writer / unrecorded run",
+            f"{f['rerun_floor_buffers_over_unrecorded']:.2f}",
+            "",
+        ),
+        (
+            "floor: an empty recording carrying only the blueprint / unrecorded run",
+            f"{f['rerun_floor_blueprint_over_unrecorded']:.2f}",
+            "",
+        ),
+        (
+            f"a {long_key.removesuffix('s')} s run's recording: its extra time over the floor's, written at the end"
+            " / streamed",
+            f"{long['write_at_end']:.2f} / {long['streamed_save']:.2f}",
+            "<= 1.5x",
+        ),
+        (
+            "cold `fosc-mj run --save` / cold `fosc-mj run`",
+            f"{f['cli_run_save_over_cli_run']:.1f} "
+            f"({f['cold_fosc_mj_run_save_s']:.2f} / {f['cold_fosc_mj_run_s']:.2f} s)",
+            "",
+        ),
+    ]
+    machine = f"{f['cpu_count']} cores, load average {f['load_average_start']:.1f} at the start"
+    lines = [f"{f['duration_s']:g} s runs, median of {f['repeats']}; {machine}:", "", "| figure | value | target |"]
+    lines.append("|---|---|---|")
+    lines += [f"| {a} | {b} | {c} |" for a, b, c in rows]
+    return "\n".join(lines)
 
 
 if __name__ == "__main__":
