@@ -175,6 +175,8 @@ NO_SPACE = ControllerSpec(
         (["lqr", "nosuch"], "unknown scenario 'nosuch'"),
         (["lqr", "--set", "plant.mass_cart1_kg=-1"], "mass_cart1_kg = -1"),
         (["toy_untunable"], "controller 'toy_untunable' declares no search space; allowed: arc, drc, pid, lqr"),
+        (["lqr", "--from-start", "--study", "mine"], "--from-start with --study 'mine' is invalid; allowed: a shipped"),
+        (["lqr", "--from-start", "--study", "pid_ideal"], "--from-start: study 'pid_ideal' tuned pid"),
     ],
 )
 def test_bad_input_is_one_line_exit_2(tmp_path, monkeypatch, capsys, args, message):
@@ -331,6 +333,20 @@ def test_a_signal_while_the_simulations_run_stops_them_and_fails_that_trial_at_o
     states = [t.state for t in optuna.load_study(study_name="r", storage=storage).trials]
     assert states == [optuna.trial.TrialState.COMPLETE, optuna.trial.TrialState.FAIL]
     assert runs == [False, False, True]  # trial 0's two runs, then the run the signal stopped short
+
+
+def test_from_start_begins_a_shipped_study_where_it_began_not_at_the_gains_it_shipped(tmp_path, monkeypatch):
+    from fosc_mj.study.scenario.tuned import IDEAL_PID
+
+    monkeypatch.chdir(tmp_path)
+    storage = f"sqlite:///{tmp_path / 't.db'}"
+    base = ["tune", "pid", "--duration-s", "0.5", "--storage", storage, "--quiet", "--trials", "1"]
+    assert cli.main([*base, "--study", "pid_ideal", "--from-start", "--output", "a.toml", "--plot", "a.png"]) == 0
+    assert cli.main([*base, "--study", "shipped", "--output", "b.toml", "--plot", "b.png"]) == 0
+    started = optuna.load_study(study_name="pid_ideal", storage=storage).trials[0].params
+    shipped = optuna.load_study(study_name="shipped", storage=storage).trials[0].params
+    assert started == {k: getattr(PidGains(), k) for k in started}  # where pid_ideal began: the defaults
+    assert shipped == {k: getattr(IDEAL_PID, k) for k in shipped} and shipped != started
 
 
 def test_the_default_study_name_tells_setups_apart_and_stays_a_safe_name():

@@ -64,6 +64,12 @@ def add_parser(sub: argparse._SubParsersAction, raw: type[argparse.HelpFormatter
     )
     p.add_argument("--resume", action="store_true", help="continue the stored study instead of starting one")
     p.add_argument(
+        "--from-start",
+        action="store_true",
+        help="trial 0 and the search's centre: the gains the shipped study named by --study started from, not the"
+        " ones it shipped (its fragment's # rerun line uses this)",
+    )
+    p.add_argument(
         "--objective",
         metavar="NAME",
         default="worst",
@@ -137,7 +143,11 @@ def config_from_args(args: argparse.Namespace):
         scenarios.append(scenario.replace(controller=args.controller))
     if len({s.name for s in scenarios}) != len(scenarios):
         raise ConfigError("a scenario given twice is invalid; allowed: each scenario once")
+    if args.from_start:
+        scenarios = _from_start(scenarios, args.controller, args.study)
     settings = [*(f"--set {s}" for s in args.set), *(f"--effect {e}" for e in args.effect)]
+    if args.from_start:
+        settings.append("--from-start")
     if args.duration_s is not None:
         settings.append(f"--duration-s {args.duration_s!r}")
     return TuneConfig(
@@ -147,6 +157,26 @@ def config_from_args(args: argparse.Namespace):
         stiction=tuple(k.strip() for k in args.stiction.split(",") if k.strip()),
         settings=tuple(settings),
     )
+
+
+def _from_start(scenarios: list, controller: str, study: str | None) -> list:
+    """`scenarios` with the tuned controller's gains where the shipped study `study` started."""
+    from fosc_mj.study.controller_registry import CONTROLLERS
+    from fosc_mj.study.scenario.studied import provenance, shipped_studies, start_of, unapplied_studies
+
+    known = [*shipped_studies(), *unapplied_studies()]
+    if study not in known:
+        allowed = ", ".join(known)
+        raise ConfigError(f"--from-start with --study {study!r} is invalid; allowed: a shipped study ({allowed})")
+    if provenance(study).get("controller") != controller:
+        raise ConfigError(
+            f"--from-start: study {study!r} tuned {provenance(study).get('controller')}; allowed: that controller"
+        )
+    start = start_of(study)
+    if start is None:  # not applied: the scenarios hold where it started
+        return scenarios
+    field = CONTROLLERS[controller].gains_field
+    return [s.replace(**{field: start}) for s in scenarios]
 
 
 class TrialProgress:
