@@ -349,6 +349,13 @@ def test_from_start_begins_a_shipped_study_where_it_began_not_at_the_gains_it_sh
     assert shipped == {k: getattr(IDEAL_PID, k) for k in shipped} and shipped != started
 
 
+def test_every_applied_study_names_where_it_started():
+    from fosc_mj.study.scenario.studied import shipped_studies
+    from fosc_mj.study.scenario.tuned import STUDY_STARTS
+
+    assert set(STUDY_STARTS) == set(shipped_studies())
+
+
 def test_the_default_study_name_tells_setups_apart_and_stays_a_safe_name():
     from fosc_mj.study.names import is_safe_name
 

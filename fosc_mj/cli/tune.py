@@ -162,7 +162,8 @@ def config_from_args(args: argparse.Namespace):
 def _from_start(scenarios: list, controller: str, study: str | None) -> list:
     """`scenarios` with the tuned controller's gains where the shipped study `study` started."""
     from fosc_mj.study.controller_registry import CONTROLLERS
-    from fosc_mj.study.scenario.studied import provenance, shipped_studies, start_of, unapplied_studies
+    from fosc_mj.study.scenario.studied import provenance, shipped_studies, unapplied_studies
+    from fosc_mj.study.scenario.tuned import STUDY_STARTS
 
     known = [*shipped_studies(), *unapplied_studies()]
     if study not in known:
@@ -172,7 +173,7 @@ def _from_start(scenarios: list, controller: str, study: str | None) -> list:
         raise ConfigError(
             f"--from-start: study {study!r} tuned {provenance(study).get('controller')}; allowed: that controller"
         )
-    start = start_of(study)
+    start = STUDY_STARTS.get(study)
     if start is None:  # not applied: the scenarios hold where it started
         return scenarios
     field = CONTROLLERS[controller].gains_field

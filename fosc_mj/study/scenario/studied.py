@@ -30,7 +30,6 @@ UNAPPLIED_DIR = STUDIES_DIR / "unapplied"
 PROVENANCE_KEYS = ("study", "controller", "cases", "objective", "sampler", "trials", "best trial", "best value")
 
 G = TypeVar("G")
-_STARTS: dict[str, object] = {}  # applied study -> the gains it started from (its trial 0)
 
 
 def fragment_path(study: str) -> Path:
@@ -57,14 +56,7 @@ def studied(study: str, section: str, start: G) -> G:
     unknown = sorted(set(table) - names)
     if unknown:  # a fragment of another version of the gains: fail loudly at import, not later
         raise ValueError(f"{fragment_path(study)}: [{section}] has unknown fields {unknown}")
-    _STARTS[study] = start
     return dataclasses.replace(start, **{k: tuple(v) if isinstance(v, list) else v for k, v in table.items()})
-
-
-def start_of(study: str) -> object | None:
-    """The gains the applied study `study` started from (trial 0 and the centre of its search), or
-    None for a study whose gains are not applied: the presets still hold where it started."""
-    return _STARTS.get(study)
 
 
 def shipped_studies() -> list[str]:

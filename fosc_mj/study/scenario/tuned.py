@@ -94,14 +94,34 @@ _WIE_BERNSTEIN_PID_START = PidGains(kp_v_per_m=0.1, ki_v_per_m_s=0.02, kd_v_s_pe
 _WIE_BERNSTEIN_LQR_START = LqrWeights(q_state=(10.0, 1.0, 1.0, 1.0), q_integral=0.01, r=1.0)
 
 # --- the shipped studies' gains (fosc_mj/study/scenario/studies/*.toml) ------------------------------
-PAPER_ARC = studied("arc_paper_ideal", "arc_paper", PAPER_ARC_UNTUNED)
-TESTBED_PAPER_ARC = studied("arc_paper_testbed", "arc_paper", PAPER_ARC_UNTUNED)
-IDEAL_PID = studied("pid_ideal", "pid", PidGains())
-TESTBED_PID = studied("pid_testbed", "pid", PidGains())
-IDEAL_LQR = studied("lqr_ideal", "lqr", LqrWeights())
-TESTBED_LQR = studied("lqr_testbed", "lqr", LqrWeights())
-TESTBED_DIARC = studied("diarc_testbed", "diarc", DiarcGains())
+# where each applied study started (its trial 0 and the centre of its search): `fosc-mj tune
+# --from-start` puts these back, so that a fragment's `# rerun:` line repeats its study
+STUDY_STARTS = {
+    "arc_paper_ideal": PAPER_ARC_UNTUNED,
+    "arc_paper_testbed": PAPER_ARC_UNTUNED,
+    "pid_ideal": PidGains(),
+    "pid_testbed": PidGains(),
+    "lqr_ideal": LqrWeights(),
+    "lqr_testbed": LqrWeights(),
+    "diarc_testbed": DiarcGains(),
+    "diarc_paper": DiarcGains(),
+    "pid_wie_bernstein": _WIE_BERNSTEIN_PID_START,
+    "lqr_wie_bernstein": _WIE_BERNSTEIN_LQR_START,
+}
+
+
+def _shipped(study: str, section: str):
+    return studied(study, section, STUDY_STARTS[study])
+
+
+PAPER_ARC = _shipped("arc_paper_ideal", "arc_paper")
+TESTBED_PAPER_ARC = _shipped("arc_paper_testbed", "arc_paper")
+IDEAL_PID = _shipped("pid_ideal", "pid")
+TESTBED_PID = _shipped("pid_testbed", "pid")
+IDEAL_LQR = _shipped("lqr_ideal", "lqr")
+TESTBED_LQR = _shipped("lqr_testbed", "lqr")
+TESTBED_DIARC = _shipped("diarc_testbed", "diarc")
 # tuned on `paper` alone, like ARC's own gains, and run on every ideal-sensing scenario as those are
-PAPER_DIARC = studied("diarc_paper", "diarc", DiarcGains())
-WIE_BERNSTEIN_PID = studied("pid_wie_bernstein", "pid", _WIE_BERNSTEIN_PID_START)
-WIE_BERNSTEIN_LQR = studied("lqr_wie_bernstein", "lqr", _WIE_BERNSTEIN_LQR_START)
+PAPER_DIARC = _shipped("diarc_paper", "diarc")
+WIE_BERNSTEIN_PID = _shipped("pid_wie_bernstein", "pid")
+WIE_BERNSTEIN_LQR = _shipped("lqr_wie_bernstein", "lqr")
