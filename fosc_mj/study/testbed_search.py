@@ -92,13 +92,25 @@ def plants(scenario: Scenario) -> dict[str, Scenario]:
     return {"soft": scenario.replace(effects=soft), "hard": scenario.replace(effects={**soft, "hard_stiction": {}})}
 
 
+def rougher(scenario: Scenario, factor: float = FRICTION_FACTOR) -> Scenario:
+    """`scenario` with both carts' Coulomb friction times `factor` in the engine; the controllers and
+    the Kalman filter keep the nominal levels."""
+    return scenario.replace(mismatch={**scenario.mismatch, "coulomb_cart1_n": factor, "coulomb_cart2_n": factor})
+
+
+def coarser(scenario: Scenario, resolution_m: float = COARSE_RESOLUTION_M) -> Scenario:
+    """`scenario` with both encoders at `resolution_m` per count."""
+    from fosc_mj.study import stress
+
+    return stress.scenario_at(scenario, {"sensing.resolution_m": resolution_m})
+
+
 def evaluate(
     scenario: Scenario, controller: str = "arc", *, robust: bool = False, coarse: bool = False
 ) -> tuple[float, dict[str, dict]]:
     """(score, metrics per plant) of `controller` on `scenario` (module doc); `robust` adds, per
     plant, e_F with FRICTION_FACTOR times the Coulomb friction over twice the nominal e_F, and
     `coarse` e_F at COARSE_RESOLUTION_M over twice the nominal e_F."""
-    from fosc_mj.study import stress
     from fosc_mj.study.runner import run_scenario
 
     ratios, out = [], {}
@@ -108,19 +120,16 @@ def evaluate(
         if m["diverged"]:
             return math.inf, out
         ratios += [m[k] / v for k, v in TARGETS.items()]
+        variants = {}  # the e_F-at-most-doubles targets, each against this plant's nominal e_F
         if robust:
-            factor = {"coulomb_cart1_n": FRICTION_FACTOR, "coulomb_cart2_n": FRICTION_FACTOR}
-            rough = run_scenario(s.replace(mismatch={**s.mismatch, **factor}), controller).metrics
-            out[f"{name} x{FRICTION_FACTOR:g} friction"] = rough
-            if rough["diverged"]:
-                return math.inf, out
-            ratios.append(rough["e_final_max_m"] / (2 * m["e_final_max_m"]))
+            variants[f"{name} x{FRICTION_FACTOR:g} friction"] = rougher(s)
         if coarse:
-            wide_counts = run_scenario(stress.scenario_at(s, {"sensing.resolution_m": COARSE_RESOLUTION_M}), controller)
-            out[f"{name} at {COARSE_RESOLUTION_M * 1e6:g} um"] = wide_counts.metrics
-            if wide_counts.metrics["diverged"]:
+            variants[f"{name} at {COARSE_RESOLUTION_M * 1e6:g} um"] = coarser(s)
+        for label, variant in variants.items():
+            out[label] = changed = run_scenario(variant, controller).metrics
+            if changed["diverged"]:
                 return math.inf, out
-            ratios.append(wide_counts.metrics["e_final_max_m"] / (2 * m["e_final_max_m"]))
+            ratios.append(changed["e_final_max_m"] / (2 * m["e_final_max_m"]))
     return max(ratios) + 0.1 * float(np.mean(ratios)), out
 
 

@@ -15,7 +15,7 @@ from fosc_mj.study import diarc_table, stress
 from fosc_mj.study.compare import meets_spec
 from fosc_mj.study.report.format import diverged, ef, mm, num, pct, rms_ef, stopped, table
 from fosc_mj.study.scenario import SCENARIOS, Scenario
-from fosc_mj.study.testbed_search import COARSE_RESOLUTION_M, FRICTION_FACTOR, TARGETS, plants
+from fosc_mj.study.testbed_search import COARSE_RESOLUTION_M, FRICTION_FACTOR, TARGETS, coarser, plants, rougher
 from fosc_mj.study.tuning.objective import PENALTY_M
 
 Job = tuple[Scenario, str]  # a scenario and the controller to run on it
@@ -100,8 +100,7 @@ def _margin_rows() -> list[tuple[str, Scenario, bool]]:
     base = _hard_paper()
     rows: list[tuple[str, Scenario, bool]] = [("nominal", base, True)]
     for f in (1.5, 2.0, 2.5):
-        mismatch = {"coulomb_cart1_n": f, "coulomb_cart2_n": f}
-        rows.append((f"Coulomb friction x{f:g}", base.replace(mismatch=mismatch), True))
+        rows.append((f"Coulomb friction x{f:g}", rougher(base, f), True))
     for f in (2, 3, 4, 5):
         gains = dataclasses.replace(base.arc, gamma=tuple(f * g for g in base.arc.gamma))
         rows.append((f"adaptation gains x{f:g}", base.replace(arc=gains), False))
@@ -291,14 +290,6 @@ def _testbed(m: dict) -> str:
     return table(["scenario", "stiction", "controller", *SENSING_HEADER], rows)
 
 
-def _coarse(s: Scenario) -> Scenario:
-    return stress.scenario_at(s, {"sensing.resolution_m": COARSE_RESOLUTION_M})
-
-
-def _rough(s: Scenario) -> Scenario:
-    return s.replace(mismatch={"coulomb_cart1_n": FRICTION_FACTOR, "coulomb_cart2_n": FRICTION_FACTOR})
-
-
 def position_gain_v_per_m(scenario: Scenario, controller: str) -> float:
     """du/dy1 (V/m) of `controller` linearised at rest on a resting reference, theta_hat at its
     initial value: ARC's by a central difference of its kernel, LQR-I's its gain's y1 entry."""
@@ -330,7 +321,7 @@ FRICTION_CONTROLLERS = ("arc", "diarc", "lqr")
 def _friction_runs() -> dict:
     """Each controller on testbed with both carts' Coulomb friction times each factor."""
     return {
-        (f, p, c): (s.replace(mismatch={"coulomb_cart1_n": f, "coulomb_cart2_n": f}), c)
+        (f, p, c): (rougher(s, f), c)
         for f in FRICTION_FACTORS
         for p, s in plants(TESTBED).items()
         for c in FRICTION_CONTROLLERS
@@ -355,8 +346,8 @@ def _targets_runs() -> dict:
     runs = {}
     for p, s in plants(TESTBED).items():
         runs.update({(p, c): (s, c) for c in BASELINES})
-        runs[p, "coarse"] = (_coarse(s), "arc")
-        runs[p, "rough"] = (_rough(s), "arc")
+        runs[p, "coarse"] = (coarser(s), "arc")
+        runs[p, "rough"] = (rougher(s), "arc")
     return runs
 
 
