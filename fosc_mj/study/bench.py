@@ -12,6 +12,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import re
 import statistics
 import subprocess
 import sys
@@ -32,6 +33,7 @@ from fosc_mj.study.scenario import Scenario
 LONG_RUN_S = 600.0  # the long recording measured beside the 20 s one
 LONG_REPEATS = 3  # rounds of the long run (each: unrecorded, written at the end, streamed, floor)
 DOCS_BLOCK = ("<!-- make bench: figures -->", "<!-- end -->")  # where --docs writes the table
+DOCS_START = re.compile(r"^<!-- make bench: ([a-z0-9_]+) -->$")  # report.blocks finds blocks by it
 
 
 def _median_time(fn, repeats: int) -> float:
@@ -317,14 +319,13 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _replace_block(text: str, body: str, where: str) -> str:
-    start, end = DOCS_BLOCK
-    lines = text.split("\n")
-    try:
-        i = lines.index(start)
-        j = lines.index(end, i + 1)
-    except ValueError:
-        raise FoscError(f"{where} has no {start} ... {end} block; allowed: a page holding one") from None
-    return "\n".join([*lines[: i + 1], *body.split("\n"), *lines[j:]]) if body else text
+    """`text` with the figures block's body replaced by `body` ("": only check the block is there)."""
+    from fosc_mj.study.report.blocks import find_blocks, replace_blocks
+
+    if "figures" not in {b.name for b in find_blocks(text, where, DOCS_START)}:
+        start, end = DOCS_BLOCK
+        raise FoscError(f"{where} has no {start} ... {end} block; allowed: a page holding one")
+    return replace_blocks(text, {"figures": body}, where, DOCS_START) if body else text
 
 
 def docs_table(f: dict) -> str:

@@ -1,4 +1,5 @@
-"""The generated blocks of a Markdown page: `<!-- fosc-mj report: NAME -->` ... `<!-- end -->`."""
+"""The generated blocks of a Markdown page: `<!-- fosc-mj report: NAME -->` ... `<!-- end -->` (and
+any other start marker with a NAME group, e.g. `make bench`'s)."""
 
 from __future__ import annotations
 
@@ -19,12 +20,12 @@ class Block:
     body: str  # the lines between the markers, joined, without the last newline
 
 
-def find_blocks(text: str, where: str = "the page") -> list[Block]:
-    """Every block of `text`, in order; an unclosed or nested block is a one-line error."""
+def find_blocks(text: str, where: str = "the page", start: re.Pattern = START) -> list[Block]:
+    """Every block of `text` opened by `start`, in order; an unclosed or nested block is a one-line error."""
     lines = text.split("\n")
     blocks, open_at, name = [], None, ""
     for i, line in enumerate(lines):
-        match = START.match(line.strip())
+        match = start.match(line.strip())
         if match:
             if open_at is not None:
                 raise ConfigError(f"{where} line {i + 1}: a report block opens inside {name!r}; allowed: {END} first")
@@ -37,10 +38,10 @@ def find_blocks(text: str, where: str = "the page") -> list[Block]:
     return blocks
 
 
-def replace_blocks(text: str, bodies: dict[str, str], where: str = "the page") -> str:
+def replace_blocks(text: str, bodies: dict[str, str], where: str = "the page", start: re.Pattern = START) -> str:
     """`text` with the body of every block whose name is in `bodies` replaced (others kept)."""
     lines = text.split("\n")
-    for block in reversed(find_blocks(text, where)):
+    for block in reversed(find_blocks(text, where, start)):
         if block.name in bodies:
             lines[block.start + 1 : block.end] = bodies[block.name].split("\n")
     return "\n".join(lines)
