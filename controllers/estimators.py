@@ -8,7 +8,8 @@ Pure math (numpy/scipy, no engine). Two estimators, both run once per control pe
 - `KalmanEstimator`: a steady-state Kalman filter on the discrete (zero-order-hold) nominal linear
   model of both carts, driven by the known applied voltage. Friction enters either as a known
   sign term (-Ff sign(v_hat) with the nominal Coulomb levels) or as two disturbance-force states
-  (random walks) that the filter estimates. The gain comes from `scipy.linalg.solve_discrete_are`.
+  (random walks) that the filter estimates. The gain solves the discrete Riccati equation in plain
+  floats (`portable_linalg.solve_dare`: the same bits on every CPU).
 
 State order everywhere: x = (y1, y1', y2, y2'[, d1, d2]), m, m/s, N. The per-sample arithmetic
 is the formulas of `controllers.formulas` (quantise ... kalman_correct), which the compiled loop
@@ -21,6 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import portable_linalg as linalg
 from .formulas import backward_difference, kalman_correct, kalman_row, lowpass4, sign_friction
 
 FRICTION_MODES = ("disturbance", "sign")
@@ -31,6 +33,7 @@ STATES = 6  # the Kalman filter's state, padded with zeros where friction is a s
 def butterworth(order: int, cutoff_hz: float, period_s: float) -> tuple[tuple[float, ...], tuple[float, ...]]:
     """(b, a) of the digital Butterworth low-pass (a[0] = 1); order 0: the identity (b = a = (1,))."""
     import scipy.signal  # imported here: scipy costs a run ~1 s to import, and exact sensing needs none of it
+
     if order == 0:
         return (1.0,), (1.0,)
     b, a = scipy.signal.butter(order, cutoff_hz, btype="low", fs=1.0 / period_s)
@@ -115,23 +118,25 @@ class NominalModel:
 
 
 def discretise(a: np.ndarray, b: np.ndarray, period_s: float) -> tuple[np.ndarray, np.ndarray]:
-    """Zero-order-hold (Ad, Bd) of x' = a x + b u over `period_s` (one matrix exponential)."""
-    import scipy.linalg  # imported here: scipy costs a run ~1 s to import, and exact sensing needs none of it
+    """Zero-order-hold (Ad, Bd) of x' = a x + b u over `period_s` (one matrix exponential, in plain
+    floats: `portable_linalg`, the same bits on every CPU)."""
     n, m = a.shape[0], b.shape[1]
     block = np.zeros((n + m, n + m))
     block[:n, :n], block[:n, n:] = a, b
-    e = scipy.linalg.expm(block * period_s)
+    e = np.array(linalg.expm(linalg.matrix(block * period_s)))
     return e[:n, :n], e[:n, n:]
 
 
 def steady_state_gain(a: np.ndarray, c: np.ndarray, q: np.ndarray, r: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(L, P): the steady-state Kalman (measurement-update) gain and the prior covariance P that
-    solves P = A P A' - A P C' (C P C' + R)^-1 C P A' + Q (scipy.linalg.solve_discrete_are)."""
-    import scipy.linalg  # imported here: scipy costs a run ~1 s to import, and exact sensing needs none of it
-    p = scipy.linalg.solve_discrete_are(a.T, c.T, q, r)
-    s = c @ p @ c.T + r
-    gain = np.linalg.solve(s.T, (p @ c.T).T).T
-    return gain, p
+    """(L, P): the steady-state Kalman (measurement-update) gain L = P C' (C P C' + R)^-1 and the prior
+    covariance P that solves P = A P A' - A P C' (C P C' + R)^-1 C P A' + Q, in plain floats
+    (`portable_linalg`: the same bits on every CPU; LAPACK's answer moves with the CPU's kernels)."""
+    at, ct = linalg.matrix(a.T), linalg.matrix(c.T)
+    p = linalg.solve_dare(at, ct, linalg.matrix(q), linalg.matrix(r))
+    p_ct = linalg.matmul(p, ct)
+    s = linalg.add(linalg.matmul(linalg.matrix(c), p_ct), linalg.matrix(r))
+    gain = linalg.transpose(linalg.solve(linalg.transpose(s), linalg.transpose(p_ct)))
+    return np.array(gain), np.array(p)
 
 
 @dataclass(frozen=True)

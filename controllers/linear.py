@@ -21,6 +21,7 @@ import numpy as np
 
 from fosc_mj.errors import require
 
+from . import portable_linalg as linalg
 from .base import DesignModel, Reference, State
 from .feedforward import FlatFeedforward
 from .formulas import lqr_sample, pid_sample
@@ -91,9 +92,8 @@ class LqrWeights:
 
 
 def lqr_gain(model: DesignModel, b1: float, b2: float, weights: LqrWeights, period_s: float) -> np.ndarray:
-    """K (1x5) of the discrete LQR for the ZOH-discretised frictionless design model plus an integrator."""
-    from scipy.linalg import expm, solve_discrete_are
-
+    """K (1x5) of the discrete LQR for the ZOH-discretised frictionless design model plus an integrator.
+    Solved in plain floats (`portable_linalg`), so the gain has the same bits on every CPU."""
     m1, m2, k, a1, a2 = model.m1_kg, model.m2_kg, model.k_n_per_m, model.a1_n_per_v, model.a2_n_s_per_m
     A = np.array(
         [
@@ -105,12 +105,13 @@ def lqr_gain(model: DesignModel, b1: float, b2: float, weights: LqrWeights, peri
         ]
     )
     B = np.array([[0], [0], [0], [a1 / m2], [0]])
-    M = expm(np.block([[A, B], [np.zeros((1, 6))]]) * period_s)
-    Ad, Bd = M[:5, :5], M[:5, 5:]
-    Q = np.diag([*weights.q_state, weights.q_integral])
-    R = np.array([[weights.r]])
-    P = solve_discrete_are(Ad, Bd, Q, R)
-    return np.linalg.solve(R + Bd.T @ P @ Bd, Bd.T @ P @ Ad)
+    M = linalg.expm(linalg.matrix(np.block([[A, B], [np.zeros((1, 6))]]) * period_s))
+    Ad, Bd = [row[:5] for row in M[:5]], [row[5:] for row in M[:5]]
+    Q = linalg.matrix(np.diag([*weights.q_state, weights.q_integral]))
+    R = [[float(weights.r)]]
+    P = linalg.solve_dare(Ad, Bd, Q, R)
+    Bt_P = linalg.matmul(linalg.transpose(Bd), P)
+    return np.array(linalg.solve(linalg.add(R, linalg.matmul(Bt_P, Bd)), linalg.matmul(Bt_P, Ad)))
 
 
 @dataclass

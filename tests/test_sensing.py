@@ -66,7 +66,7 @@ def _model() -> NominalModel:
 
 
 @pytest.mark.parametrize("friction", ["disturbance", "sign"])
-def test_kalman_gain_is_the_steady_state_gain_of_scipys_riccati_solution(friction):
+def test_kalman_gain_is_the_steady_state_gain_of_the_riccati_solution(friction):
     d = kalman_design(
         _model(),
         PERIOD_S,
@@ -86,8 +86,10 @@ def test_kalman_gain_is_the_steady_state_gain_of_scipys_riccati_solution(frictio
     r = np.diag([s * s for s in STDS])
     p = scipy.linalg.solve_discrete_are(d.ad.T, d.c.T, q, r)
     gain = p @ d.c.T @ np.linalg.inv(d.c @ p @ d.c.T + r)
-    np.testing.assert_allclose(d.covariance, p, rtol=1e-12, atol=0)
-    np.testing.assert_allclose(d.gain, gain, rtol=1e-9, atol=1e-15)
+    # LAPACK's solution is only this close: its small cross-coupling entries move by up to 1e-5
+    # with the CPU's BLAS kernels (the design's own solve: tests/test_portable_linalg.py)
+    np.testing.assert_allclose(d.covariance, p, rtol=1e-4, atol=0)
+    np.testing.assert_allclose(d.gain, gain, rtol=1e-4, atol=1e-15)
     # P solves the filter's Riccati equation, and the error dynamics are stable
     a, c = d.ad, d.c
     riccati = a @ p @ a.T - a @ p @ c.T @ np.linalg.inv(c @ p @ c.T + r) @ c @ p @ a.T + q

@@ -243,7 +243,7 @@ def test_the_soft_versus_hard_stiction_verdict_flips_for_lqr_and_not_for_arc():
     assert verdict == {("arc", 0): True, ("arc", 1): True, ("lqr", 0): True, ("lqr", 1): False}
 
 
-def test_doubling_interpolates_between_the_grid_points_that_bracket_twice_nominal():
+def test_doubling_gives_the_grid_interval_where_e_f_first_reaches_twice_nominal():
     axis = stress.parse_axis("motor_lag.time_constant_s=0.001,0.01,0.1")
 
     def row(controller, point, e_f, diverged=False):
@@ -255,8 +255,8 @@ def test_doubling_interpolates_between_the_grid_points_that_bracket_twice_nomina
     rows += [row("lqr", {label: 0.001}, 1.1), row("lqr", {label: 0.01}, 0.0, True), row("lqr", {label: 0.1}, 0.0, True)]
     rows += [row("pid", {label: v}, 1.5) for v in (0.001, 0.01, 0.1)]
     (entry,) = stress.doubling_table([axis], rows, ("arc", "lqr", "pid"))
-    assert entry["arc"] == f"{0.01 + (2.0 - 1.6) / (3.6 - 1.6) * 0.09:.3g}"  # 0.028
-    assert entry["lqr"] == "0.001-0.01 (diverges)" and entry["pid"] == "> 0.1"
+    assert entry["arc"] == "0.01 to 0.1"  # 1.6 below twice nominal at 0.01, 3.6 above it at 0.1
+    assert entry["lqr"] == "0.001 to 0.01 (diverges)" and entry["pid"] == "> 0.1"
 
 
 def test_cli_doubling_prints_a_row_for_every_effect_axis(tmp_path):

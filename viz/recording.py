@@ -10,6 +10,7 @@ A whole-run file is written under a temporary name in its folder and moved into 
 from __future__ import annotations
 
 import json
+import math
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 
@@ -265,8 +266,10 @@ def series(result: SimulationResult, lyapunov: tuple[float, float] | None) -> li
             v0, t0 = result.signals[0, v4], result.t_s[0]
 
             def bound(r, s):
-                tt = r.t_s[s] - t0
-                return r.signals[s, v4], np.exp(-lam * tt) * v0 + eps_v / lam * (1 - np.exp(-lam * tt))
+                # math.exp, not np.exp: numpy's has one SIMD version per CPU family (AVX-512, AVX2),
+                # whose last bits differ, and the recording should read the same on every machine
+                decay = np.array([math.exp(-lam * (t - t0)) for t in r.t_s[s].tolist()])
+                return r.signals[s, v4], decay * v0 + eps_v / lam * (1 - decay)
 
             out.append(Series("/lyapunov/V4", ["V4", "Theorem 1 bound"], None, bound))
         else:

@@ -757,8 +757,11 @@ def doubling_sweep(
 
 
 def doubling_table(axes: list[Axis], rows: list[Row], controllers: tuple[str, ...]) -> list[dict]:
-    """Per axis and controller: the magnitude at which e_F reaches twice its nominal value
-    (interpolated linearly between the grid points that bracket it), as text."""
+    """Per axis and controller: where e_F reaches twice its nominal value, as text: the grid
+    interval `a to b` from the last magnitude below it to the first at or above it. Not a point
+    interpolated inside the interval: e_F between grid points is not linear in the magnitude, and
+    near collisions or stiction its value at one grid point moves with a 1e-12 change of the gains,
+    which moved an interpolated point in its second digit; the interval holds."""
     nominal = {r.controller: r.e_final_max_m for r in rows if r.point == {}}
     table = []
     for axis in axes:
@@ -780,10 +783,9 @@ def _crossing(points: list[tuple[float, float]], threshold: float) -> str:
     for value, e_f in points:
         if e_f >= threshold:
             if math.isinf(e_f):
-                return f"{value:g} (diverges)" if previous is None else f"{previous[0]:g}-{value:g} (diverges)"
+                return f"{value:g} (diverges)" if previous is None else f"{previous[0]:g} to {value:g} (diverges)"
             if previous is None:
                 return f"<= {value:g}"
-            (v0, e0), (v1, e1) = previous, (value, e_f)
-            return f"{v0 + (threshold - e0) / (e1 - e0) * (v1 - v0):.3g}"
+            return f"{previous[0]:g} to {value:g}"
         previous = (value, e_f)
     return f"> {points[-1][0]:g}" if points else "n/a"

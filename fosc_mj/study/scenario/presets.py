@@ -55,7 +55,8 @@ TESTBED_SENSING = Sensing(
 )
 # ARC for the testbed's sensing: the project's structure (weighted V4, tanh robust terms, desired
 # compensation, anti-windup) with gains from the search (`--steps 200 --robust --coarse --wide
-# --duration-s 20 --seed 0`, rounded to 4 digits), which holds the nominal targets and e_F within
+# --duration-s 20 --seed 0`, rounded to 4 digits, while the filter's gain came from LAPACK: docs/sensing.md says
+# why the command now ends elsewhere), which holds the nominal targets and e_F within
 # 2x under 1.5x Coulomb friction and at twice the count: k1 about 1.6x the project's, k2..k4 about
 # half, a small-signal gain of 27.8 /s for the robust terms instead of 80 (less gain on the
 # estimated velocities, so the voltage does not chatter), a slower Delta1n adaptation and a wider
