@@ -20,7 +20,8 @@ def test_run_writes_the_metrics_json_contract(tmp_path):
     result = fosc("run", "--duration-s", "2", "--metrics", str(out))
     assert result.returncode == 0, result.stderr
     data = json.loads(out.read_text())
-    assert list(data) == list(metrics.METRIC_KEYS)
+    assert list(data) == [*metrics.METRIC_KEYS, "versions"]
+    assert data["versions"]["blas_numpy"].startswith("OpenBLAS") and "kernels: " in data["versions"]["blas_numpy"]
     assert data["steps"] == 2000 and data["sim_time_s"] == pytest.approx(2.0)
     assert data["diverged"] is False and data["theta_hat_in_bounds"] is True
     assert "paper / arc" in result.stdout

@@ -58,7 +58,7 @@ def test_metrics_json_has_no_nan_and_keeps_the_contract_keys(tmp_path):
     r = synthetic(e=[], u=[])
     path = metrics.write_json(metrics.compute(r), tmp_path / "m.json")
     data = json.loads(path.read_text())
-    assert list(data) == list(metrics.METRIC_KEYS)
+    assert list(data) == [*metrics.METRIC_KEYS, "versions"]
     assert data["e_rms_m"] is None
 
 

@@ -50,6 +50,7 @@ def test_provenance_properties_describe_the_run(recorded):
     assert props["plant:mass_cart1_kg"] == 1.039
     assert props["scenario:controller"] == "arc"
     assert props["metrics:e_rms_m"] == run.metrics["e_rms_m"]
+    assert "kernels: " in props["versions:blas_numpy"]  # the BLAS and the kernels it chose for this CPU
     for key in ("versions:fosc_mj", "versions:mujoco", "versions:rerun_sdk", "gains:k1", "engine:integrator"):
         assert key in props
     assert json.loads(props["scenario:json"])["scenario"]["duration_s"] == 2.0

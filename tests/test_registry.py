@@ -108,7 +108,7 @@ def test_a_registered_controller_and_effect_run_through_the_cli(toys, tmp_path, 
     args = ["run", "--controller", "toy_pd", "--effect", "toy_bias:offset_m=0.001", "--duration-s", "0.2"]
     assert cli.main([*args, "--quiet", "--metrics", str(path)]) == 0
     data = json.loads(path.read_text())
-    assert list(data) == list(METRIC_KEYS) and data["steps"] == 200
+    assert list(data) == [*METRIC_KEYS, "versions"] and data["steps"] == 200
     capsys.readouterr()
     assert cli.main(["controllers"]) == 0
     assert any(line.split()[0] == "toy_pd" for line in capsys.readouterr().out.splitlines())

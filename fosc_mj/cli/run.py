@@ -174,7 +174,7 @@ def execute(args: argparse.Namespace) -> int:
 
             write_video(args.video, scenario, run.result, label=f"{scenario.name} / {scenario.controller}")
     if args.json:
-        print(json.dumps(metrics.jsonable(run.metrics), indent=2))
+        print(json.dumps(metrics.document(run.metrics), indent=2))
     elif not args.quiet:
         estimates = any(n.startswith("theta_hat_") for n in run.result.signal_names)
         print(format_metrics(scenario.name, scenario.controller, run.metrics, has_estimates=estimates))

@@ -26,6 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from fosc_mj import outputs
+from fosc_mj.machine import versions
 from fosc_mj.sim.result import SimulationResult
 
 METRIC_KEYS = (
@@ -183,7 +184,13 @@ def compute(
 
 def write_json(metrics: dict, path: str | Path) -> Path:
     """Write the metrics JSON whole (a temporary file moved into place), or a one-line error."""
-    return outputs.write_text(path, json.dumps(jsonable(metrics), indent=2) + "\n", label="metrics")
+    return outputs.write_text(path, json.dumps(document(metrics), indent=2) + "\n", label="metrics")
+
+
+def document(metrics: dict) -> dict:
+    """The metrics JSON: the metrics (`jsonable`), then `versions`, the libraries and BLAS kernels
+    of the process that computed them (`fosc_mj.machine.versions`)."""
+    return {**jsonable(metrics), "versions": versions()}
 
 
 def jsonable(metrics: dict) -> dict:

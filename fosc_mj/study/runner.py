@@ -7,9 +7,7 @@ import json
 from dataclasses import dataclass
 from pathlib import Path
 
-import mujoco
-
-from fosc_mj import __version__
+from fosc_mj import machine
 from fosc_mj.errors import SimulationDiverged
 from fosc_mj.plant.builder import build_plant
 from fosc_mj.plant.effects import LoopEffects
@@ -31,8 +29,6 @@ class Run:
 
     def provenance(self) -> dict[str, dict]:
         """Everything needed to understand and reproduce the run, grouped for the recording."""
-        import rerun
-
         s = self.scenario
         return {
             "scenario": {
@@ -55,7 +51,7 @@ class Run:
             "engine": dataclasses.asdict(s.engine),
             "gains": controller_registry.gains_of(s, self.controller),
             "theta_bounds": dataclasses.asdict(s.theta_bounds),
-            "versions": {"fosc_mj": __version__, "mujoco": mujoco.__version__, "rerun_sdk": rerun.__version__},
+            "versions": machine.versions(),
             "metrics": dict(self.metrics),
         }
 
