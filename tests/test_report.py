@@ -3,6 +3,7 @@ drift; the blocks are found, replaced and checked as the command line does it.""
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import pytest
@@ -11,7 +12,7 @@ from fosc_mj.errors import ConfigError
 from fosc_mj.study import report
 from fosc_mj.study.report import format as fmt
 from fosc_mj.study.report import tables
-from tests.support import fosc
+from tests.support import ENV, fosc
 
 ROOT = Path(__file__).resolve().parents[1]
 FAST = [name for name, t in report.TABLES.items() if not t.slow]
@@ -115,3 +116,13 @@ def test_bad_names_and_blocks_are_one_line_errors(tmp_path):
     assert len(bad.stderr.strip().splitlines()) == 1
     empty = fosc("report", "--check", "--root", str(tmp_path / "none"))
     assert empty.returncode == 2 and "holds no README.md" in empty.stderr
+
+
+@pytest.mark.slow
+def test_the_docs_hold_under_the_blas_kernels_of_another_cpu():
+    """Every block of the docs, regenerated in a process whose OpenBLAS runs another CPU's kernels
+    (Sandybridge where this one was told Prescott), reads the same: no table depends on them."""
+    core = "Sandybridge" if os.environ.get("OPENBLAS_CORETYPE") == "Prescott" else "Prescott"
+    check = fosc("report", "--check", "--workers", "2", "--root", str(ROOT), env={**ENV, "OPENBLAS_CORETYPE": core})
+    assert check.returncode == 0, check.stdout[-3000:] + check.stderr[-2000:]
+    assert "every report block matches the runs" in check.stdout
