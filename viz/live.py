@@ -166,10 +166,7 @@ class LiveStream:
         if self.failed:
             return None
         with outputs.signals_deferred():
-            if self.rec is None:
-                if not result.samples:
-                    self.abandon()
-                    return None
+            if self.rec is None:  # a run that stopped before its first sample still says why
                 self.rec = self._open(result)
             recording.send_rows(
                 self.rec, result, self.sent, result.samples, lyapunov=self.lyapunov, geometry={}, first=self.sent == 0

@@ -8,6 +8,21 @@ import numpy as np
 from fosc_mj.plant.model import EngineOptions, load
 from fosc_mj.plant.params import PlantParams
 
+DEFAULT_ENGINE_LOG = "MUJOCO_LOG.TXT"
+
+
+def keep_engine_log_out_of_the_working_folder() -> None:
+    """MuJoCo appends each warning (a bad state, a full buffer) to MUJOCO_LOG.TXT in the current
+    folder, a file the user never asked for; a run's stop reason says what the warning said, and
+    the console line stays. A log file the embedding program set itself is left as it is."""
+    config = mujoco.MjLogConfig.get()
+    if config.logfile == DEFAULT_ENGINE_LOG:
+        config.logfile = ""
+        config.set()
+
+
+keep_engine_log_out_of_the_working_folder()
+
 
 class Plant:
     """The floating oscillator in MuJoCo, with accessors named after the paper's symbols.

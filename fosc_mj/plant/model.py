@@ -115,7 +115,10 @@ def apply_engine(spec: mujoco.MjSpec, engine: EngineOptions) -> None:
     spec.option.noslip_iterations = engine.noslip_iterations
     spec.option.tolerance = engine.solver_tolerance
     island = int(mujoco.mjtDisableBit.mjDSBL_ISLAND)
-    flags = spec.option.disableflags
+    # MuJoCo resets the state to the model's rest pose where it meets a bad position, velocity or
+    # acceleration (autoreset): a run would go on from rest and could read as tracking. Without
+    # it the bad state stays, where the loops' divergence check sees it, beside the warning.
+    flags = spec.option.disableflags | int(mujoco.mjtDisableBit.mjDSBL_AUTORESET)
     spec.option.disableflags = (flags & ~island) if engine.islands else (flags | island)
 
 

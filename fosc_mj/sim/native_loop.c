@@ -45,8 +45,7 @@ static int64_t diverged(fosc_ctx *c, const mjData *d, const double *x) {
   for (int i = 0; i < 4; i++)
     if (!isfinite(x[i]) || fabs(x[i]) > c->state_limit[i]) return STOP_STATE;
   if (c->row > 0 && !isfinite(c->ucmd_out[c->row - 1])) return STOP_CONTROL;
-  if (d->warning[mjWARN_BADQACC].number > 0) return STOP_QACC;
-  return STOP_NONE;
+  return engine_warning(d);
 }
 
 void fosc_control(const mjModel *m, mjData *d) {

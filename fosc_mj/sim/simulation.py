@@ -23,7 +23,7 @@ import numpy as np
 from fosc_mj.controllers.base import Controller, Reference, State
 from fosc_mj.errors import ConfigError, FoscError, require
 from fosc_mj.plant.engine import Plant
-from fosc_mj.sim.native_layout import Stop
+from fosc_mj.sim.native_layout import ENGINE_WARNINGS, Stop
 from fosc_mj.sim.result import SimulationResult
 
 # Beyond |y| > limit or |y'| > 10 limit / s the run is called diverged: the testbed's rail is ~1 m.
@@ -244,6 +244,11 @@ class Simulation:
         self._reporting_s = 0.0
         self.path = "native" if lib is not None else "python"
         result.extras["controller_path"] = self.path
+        reason = self._state_reason(plant.data)
+        if reason:  # a start outside the sane range: both loops stop before the first sample
+            result.diverged, result.stop_reason = True, reason
+            self._truncate(result, 0)
+            return result
         if lib is not None:
             return self._run_native(lib, result)
         return self._run_python(result)
@@ -390,16 +395,27 @@ class Simulation:
         self._truncate(result, done)
         return result
 
-    def _divergence(self, data: mujoco.MjData, result: SimulationResult, row: int) -> str:
-        q, v = data.qpos, data.qvel
+    def _state(self, data: mujoco.MjData) -> tuple[float, float, float, float]:
         i1, j1, i2, j2 = self._index
-        x = (q[i1], v[j1], q[i2], v[j2])
+        return (data.qpos[i1], data.qvel[j1], data.qpos[i2], data.qvel[j2])
+
+    def _state_reason(self, data: mujoco.MjData) -> str:
+        """Why the engine's state is outside its sane range (self.limits), or ''."""
+        x = self._state(data)
         if not all(math.isfinite(s) and abs(s) <= lim for s, lim in zip(x, self.limits, strict=True)):
             return _stop_reason(Stop.STATE, data.time, x, 0.0)
+        return ""
+
+    def _divergence(self, data: mujoco.MjData, result: SimulationResult, row: int) -> str:
+        x = self._state(data)
+        reason = self._state_reason(data)
+        if reason:
+            return reason
         if not math.isfinite(result.u_command_v[row]):
             return _stop_reason(Stop.CONTROL, data.time, x, result.t_s[row])
-        if data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number > 0:
-            return _stop_reason(Stop.QACC, data.time, x, 0.0)
+        for code, warning, _ in ENGINE_WARNINGS:
+            if data.warning[getattr(mujoco.mjtWarning, warning)].number > 0:
+                return _stop_reason(code, data.time, x, 0.0)
         return ""
 
     def _truncate(self, result: SimulationResult, rows: int) -> None:
@@ -416,4 +432,5 @@ def _stop_reason(code: int, time_s: float, x, control_time_s: float) -> str:
         return f"state left its sane range at t = {time_s:.4f} s: x = {tuple(float(s) for s in x)}"
     if code == Stop.CONTROL:
         return f"control became non-finite at t = {control_time_s:.4f} s"
-    return f"MuJoCo reported bad accelerations at t = {time_s:.4f} s"
+    what = next(words for stop, _, words in ENGINE_WARNINGS if stop == code)
+    return f"MuJoCo reported bad {what} at t = {time_s:.4f} s"
