@@ -494,3 +494,27 @@ def test_demo_with_mujocos_viewer_under_xvfb_exits_0(tmp_path, demo):
     finally:
         xvfb.terminate()
         xvfb.wait(timeout=30)
+
+
+@pytest.mark.parametrize(
+    "args",
+    [["list"], ["show", "sinusoid"], ["compare", "--controllers", "arc,pid", "--duration-s", "0.2", "--json"]],
+    ids=["list", "show", "compare-json"],
+)
+def test_a_reader_that_closes_the_pipe_ends_the_command_quietly(args, tmp_path):
+    """`fosc-mj list | head -1`: the reader is gone before the output is; no traceback, exit 141."""
+    read_end, write_end = os.pipe()
+    os.close(read_end)  # every write to stdout fails with EPIPE, as after `head` has exited
+    try:
+        done = subprocess.run(
+            [sys.executable, "-m", "fosc_mj", *args],
+            stdout=write_end,
+            stderr=subprocess.PIPE,
+            text=True,
+            env=ENV,
+            cwd=tmp_path,
+            timeout=300,
+        )
+    finally:
+        os.close(write_end)
+    assert (done.returncode, done.stderr) == (141, "")

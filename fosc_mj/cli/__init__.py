@@ -10,7 +10,14 @@ import sys
 import warnings
 
 from fosc_mj.cli import compare, controllers, demo, effects, listing, plot, report, run, show, stress, tune
-from fosc_mj.cli.common import EXIT_BAD_INPUT, EXIT_OK, INTERRUPT_EXIT, received_signal, terminate
+from fosc_mj.cli.common import (
+    EXIT_BAD_INPUT,
+    EXIT_CLOSED_PIPE,
+    EXIT_OK,
+    INTERRUPT_EXIT,
+    received_signal,
+    terminate,
+)
 from fosc_mj.errors import FoscError
 
 # command name -> its module (add_parser, execute), in the order `fosc-mj --help` lists them
@@ -68,6 +75,19 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("fosc-mj: interrupted", file=sys.stderr)
         return INTERRUPT_EXIT.get(received_signal[0], 130)
+    except BrokenPipeError:  # the reader closed stdout (| head): stop quietly, outputs as they are
+        _discard_stdout()
+        return EXIT_CLOSED_PIPE
+
+
+def _discard_stdout() -> None:
+    """Point stdout at /dev/null, so that the interpreter's last flush at exit has nowhere to fail."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
+    except (OSError, ValueError):  # stdout is no file descriptor (a test's capture): nothing to flush
+        pass
 
 
 if __name__ == "__main__":

@@ -12,6 +12,8 @@ from fosc_mj.study.scenario import SCENARIOS
 
 EXIT_OK, EXIT_BAD_INPUT, EXIT_DIVERGED = 0, 2, 3
 INTERRUPT_EXIT = {signal.SIGINT: 130, signal.SIGTERM: 143}
+# the reader of stdout went away (`fosc-mj list | head -1`): 128 + SIGPIPE, as a shell tool it kills
+EXIT_CLOSED_PIPE = 128 + signal.SIGPIPE
 received_signal = [signal.SIGINT]
 DEFAULT_URL = "rerun+http://127.0.0.1:9876/proxy"
 AUTO = "<auto>"  # an output flag given without a path: a name from the scenario and controller
