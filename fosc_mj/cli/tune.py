@@ -259,8 +259,11 @@ def execute(args: argparse.Namespace) -> int:
 
 def resume_command(args: argparse.Namespace, name: str, trials: int) -> str:
     from fosc_mj.study.tuning.objective import DEFAULT_MAX_C_U, DEFAULT_MAX_SATURATION
+    from fosc_mj.study.tuning.storage import shown_storage
 
-    words = ["fosc-mj", "tune", args.controller, *args.scenarios, "--study", name, "--storage", args.storage]
+    # the storage without its password: the line is printed, and the user types the password back
+    storage = shown_storage(args.storage)
+    words = ["fosc-mj", "tune", args.controller, *args.scenarios, "--study", name, "--storage", storage]
     words += [w for item in args.set for w in ("--set", item)] + [w for item in args.effect for w in ("--effect", item)]
     if args.duration_s is not None:
         words += ["--duration-s", repr(args.duration_s)]

@@ -2,9 +2,10 @@
 
 - `space`: the search spaces (one per controller, declared on its registration);
 - `objective`: what a trial scores and when it is infeasible, from the runs' metrics;
-- `study`: the Optuna study (storage, sampler, trial 0 = the shipped gains, worker processes);
+- `study`: the Optuna study (sampler, trial 0 = the shipped gains, worker processes);
+- `storage`: where a study lives (RDB URL or journal file, checked as an output), its password hidden;
 - `fragment`: the best gains as a scenario TOML fragment with its provenance;
 - `figure`: the optimisation history.
 
-Only `study` imports Optuna: the registry reads `space` without paying for it.
+Only `study` and `storage` import Optuna: the registry reads `space` without paying for it.
 """

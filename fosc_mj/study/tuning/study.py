@@ -1,4 +1,4 @@
-"""The Optuna study behind `fosc-mj tune`: storage, sampler, trials, worker processes.
+"""The Optuna study behind `fosc-mj tune`: sampler, trials, worker processes (its storage: `storage`).
 
 Storage: an RDB URL (default `sqlite:///fosc-mj-tune.db` in the current folder) or
 `journal:PATH` (Optuna's JournalStorage on a file). Every finished trial is committed as it ends,
@@ -8,7 +8,7 @@ server database (postgresql://, mysql://) lets processes on several machines sha
 Workers are processes, not threads (a trial is CPU-bound Python and C under the GIL): each one
 loads the study from the storage and calls `Study.optimize` on it. SQLite serialises the writes
 with its file lock, which is enough here: a trial takes a fraction of a second to seconds and
-writes a few rows, and SQLAlchemy waits `SQLITE_TIMEOUT_S` for the lock. Optuna hands an enqueued
+writes a few rows, and SQLAlchemy waits `storage.SQLITE_TIMEOUT_S` for the lock. Optuna hands an enqueued
 trial to one worker only on a server database, not on SQLite (optuna#4002), so trial 0, the
 shipped gains, is run by the parent before any worker starts.
 """
@@ -24,7 +24,6 @@ import multiprocessing
 import signal
 import threading
 import time
-import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -35,14 +34,11 @@ from fosc_mj.study.names import NAME_MAX_CHARS, require_name
 from fosc_mj.study.scenario import Scenario
 from fosc_mj.study.tuning.objective import Objective
 from fosc_mj.study.tuning.space import SearchSpace
+from fosc_mj.study.tuning.storage import open_storage, shown_storage
 
 DEFAULT_STORAGE = "sqlite:///fosc-mj-tune.db"
 SAMPLERS = ("tpe", "cmaes")
 STICTION = ("soft", "hard")  # MuJoCo's frictionloss; the hard_stiction effect (tests/golden.py does the same)
-SQLITE_TIMEOUT_S = 60.0
-# A running trial beats every HEARTBEAT_S; one silent for STALE_AFTER_S (a worker killed, a machine
-# lost) is marked failed by the next optimize on the study, rather than staying "running" forever.
-HEARTBEAT_S, STALE_AFTER_S = 30, 120
 IDENTITY_ATTR = "fosc_mj_tune"  # the study's user attribute that says what it tunes, checked on --resume
 CASE_KEYS = ("e_rms_m", "e_final_max_m", "saturation_fraction", "c_u", "outcome")
 
@@ -169,47 +165,7 @@ def _summary(m: dict | None) -> dict | None:
     return {k: (m[k] if isinstance(m[k], str) or math.isfinite(m[k]) else None) for k in CASE_KEYS}
 
 
-# --- storage and sampler -----------------------------------------------------------------------------
-
-
-def open_storage(url: str):
-    """The Optuna storage `url` names; a one-line `ConfigError` for one it cannot open."""
-    import optuna
-
-    allowed = "allowed: an RDB URL (sqlite:///FILE.db, postgresql://..., mysql://...) or journal:FILE"
-    if not isinstance(url, str) or not url.strip():
-        raise ConfigError(f"--storage {url!r} is invalid; {allowed}")
-    try:
-        if url.startswith("journal:"):
-            from optuna.storages.journal import JournalFileBackend
-
-            path = url.removeprefix("journal:").removeprefix("//")
-            if not path:
-                raise ValueError("no file")
-            return optuna.storages.JournalStorage(JournalFileBackend(path))
-        if "://" not in url:
-            raise ValueError("not a URL")
-        engine = {"connect_args": {"timeout": SQLITE_TIMEOUT_S}} if url.startswith("sqlite") else {}
-        with warnings.catch_warnings():  # the heartbeat is marked experimental; it is what fails stale trials
-            warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
-            return optuna.storages.RDBStorage(
-                url, engine_kwargs=engine, heartbeat_interval=HEARTBEAT_S, grace_period=STALE_AFTER_S
-            )
-    except Exception as exc:  # SQLAlchemy's and Optuna's errors for a bad URL, a missing driver, a bad path
-        reason = str(exc).splitlines()[0][:160] if str(exc) else type(exc).__name__
-        raise ConfigError(f"--storage {url!r} is invalid ({reason}); {allowed}") from None
-
-
-def shown_storage(url: str) -> str:
-    """`url` without its password (it goes into files and messages)."""
-    if "://" not in url or url.startswith("journal:"):
-        return url
-    from sqlalchemy.engine import make_url
-
-    try:
-        return make_url(url).render_as_string(hide_password=True)
-    except Exception:
-        return url.split("://", 1)[0] + "://..."
+# --- sampler -----------------------------------------------------------------------------------------
 
 
 def make_sampler(name: str, seed: int):

@@ -1,0 +1,141 @@
+"""Where a `fosc-mj tune` study lives: an RDB URL or `journal:FILE`, opened as Optuna storage.
+
+A storage is an output the study writes to for as long as it lives, so its file follows the
+output rules before Optuna touches it: a `journal:` file or an SQLite database is either new or
+already one of Optuna's (a notes file is never appended to), it is not reached through a
+symbolic link (which would write where the user did not point) and it is a regular file (not
+/dev/null, a FIFO, a device); `sqlite:///:memory:` is refused, a study there would end with the
+command. Messages show a URL without its password (`shown_storage`).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import stat
+import warnings
+from pathlib import Path
+
+from fosc_mj.errors import ConfigError
+
+SQLITE_TIMEOUT_S = 60.0
+# A running trial beats every HEARTBEAT_S; one silent for STALE_AFTER_S (a worker killed, a machine
+# lost) is marked failed by the next optimize on the study, rather than staying "running" forever.
+HEARTBEAT_S, STALE_AFTER_S = 30, 120
+ALLOWED = "allowed: an RDB URL (sqlite:///FILE.db, postgresql://..., mysql://...) or journal:FILE"
+SQLITE_MAGIC = b"SQLite format 3\x00"
+_PROBE_BYTES = 64 * 1024  # what is read of an existing file to tell whose it is
+
+
+def open_storage(url: str):
+    """The Optuna storage `url` names; a one-line `ConfigError` for one it cannot open."""
+    import optuna
+
+    if not isinstance(url, str) or not url.strip():
+        raise ConfigError(f"--storage {url!r} is invalid; {ALLOWED}")
+    shown = shown_storage(url)
+    try:
+        if url.startswith("journal:"):
+            from optuna.storages.journal import JournalFileBackend
+
+            path = url.removeprefix("journal:").removeprefix("//")
+            if not path:
+                raise ValueError("no file")
+            require_storage_file(path, shown, "an Optuna journal", _is_journal)
+            return optuna.storages.JournalStorage(JournalFileBackend(path))
+        if "://" not in url:
+            raise ValueError("not a URL")
+        if url.startswith("sqlite"):
+            require_storage_file(_sqlite_path(url, shown), shown, "an Optuna SQLite database", _is_optuna_sqlite)
+        engine = {"connect_args": {"timeout": SQLITE_TIMEOUT_S}} if url.startswith("sqlite") else {}
+        with warnings.catch_warnings():  # the heartbeat is marked experimental; it is what fails stale trials
+            warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+            return optuna.storages.RDBStorage(
+                url, engine_kwargs=engine, heartbeat_interval=HEARTBEAT_S, grace_period=STALE_AFTER_S
+            )
+    except ConfigError:
+        raise
+    except Exception as exc:  # SQLAlchemy's and Optuna's errors for a bad URL, a missing driver, a bad path
+        reason = _redacted(str(exc).splitlines()[0][:160] if str(exc) else type(exc).__name__, url)
+        raise ConfigError(f"--storage {shown!r} is invalid ({reason}); {ALLOWED}") from None
+
+
+def shown_storage(url: str) -> str:
+    """`url` without its password (it goes into files and messages)."""
+    if "://" not in url or url.startswith("journal:"):
+        return url
+    from sqlalchemy.engine import make_url
+
+    try:
+        parsed = make_url(url)
+    except Exception:
+        return url.split("://", 1)[0] + "://..."
+    return parsed.render_as_string(hide_password=True) if parsed.password else url
+
+
+def _redacted(text: str, url: str) -> str:
+    """`text` with the URL's password, wherever it appears, replaced by ***."""
+    from sqlalchemy.engine import make_url
+
+    try:
+        password = make_url(url).password
+    except Exception:
+        return text.replace(url, shown_storage(url))
+    return text.replace(str(password), "***") if password else text
+
+
+def _sqlite_path(url: str, shown: str) -> str:
+    from sqlalchemy.engine import make_url
+
+    database = make_url(url).database
+    if not database or database == ":memory:" or database.startswith("file::memory:"):
+        raise ConfigError(f"--storage {shown!r} keeps the study in memory, lost when the command ends; {ALLOWED}")
+    return database
+
+
+def require_storage_file(text: str, shown: str, kind: str, holds_kind) -> None:
+    """A storage file is new, or a regular file that `holds_kind` recognises, never reached
+    through a symbolic link; else a one-line `ConfigError`. `kind` names what it must hold."""
+    allowed = f"allowed: a new file or {kind}, not through a symbolic link"
+    path = Path(os.path.expanduser(text))
+    try:
+        info = path.lstat()
+    except FileNotFoundError:
+        return
+    except OSError as exc:
+        raise ConfigError(f"--storage {shown!r}: cannot read {text!r} ({exc.strerror}); {allowed}") from None
+    if stat.S_ISLNK(info.st_mode):
+        raise ConfigError(f"--storage {shown!r}: {text!r} is a symbolic link; {allowed}")
+    if not stat.S_ISREG(info.st_mode):
+        raise ConfigError(f"--storage {shown!r}: {text!r} is not a regular file; {allowed}")
+    if info.st_size == 0:
+        return
+    with open(path, "rb") as f:
+        head = f.read(_PROBE_BYTES)
+    if not holds_kind(path, head):
+        raise ConfigError(f"--storage {shown!r}: {text!r} holds something else than {kind}; {allowed}")
+
+
+def _is_journal(path: Path, head: bytes) -> bool:
+    """Optuna's journal: one JSON object per line, each with an `op_code`."""
+    first = head.split(b"\n", 1)[0]
+    try:
+        entry = json.loads(first)
+    except ValueError:
+        return False
+    return isinstance(entry, dict) and "op_code" in entry
+
+
+def _is_optuna_sqlite(path: Path, head: bytes) -> bool:
+    """An SQLite file whose schema holds Optuna's `studies` table (read-only: nothing is written)."""
+    if not head.startswith(SQLITE_MAGIC):
+        return False
+    import sqlite3
+    from contextlib import closing
+
+    try:
+        with closing(sqlite3.connect(f"{path.resolve().as_uri()}?mode=ro", uri=True)) as connection:
+            rows = connection.execute("SELECT name FROM sqlite_master WHERE type = 'table'").fetchall()
+    except sqlite3.Error:
+        return False
+    return "studies" in {name for (name,) in rows}
