@@ -49,7 +49,18 @@ def is_finite_number(value: object) -> bool:
     return is_number(value) and math.isfinite(value)
 
 
+MAX_SHOWN_VALUE_CHARS = 80  # a value quoted in a message: a 200,000-element list would fill screens
+
+
+def shown(value: object) -> str:
+    """`repr(value)`, cut to MAX_SHOWN_VALUE_CHARS with its length said ("[0.0, 0.0, ... (1400000 characters)")."""
+    text = repr(value)
+    if len(text) <= MAX_SHOWN_VALUE_CHARS:
+        return text
+    return f"{text[: MAX_SHOWN_VALUE_CHARS - 20]}... ({len(text)} characters)"
+
+
 def require(condition: bool, field: str, value: object, allowed: str) -> None:
-    """Raise a `ConfigError` naming `field`, its bad `value` and what is `allowed`."""
+    """Raise a `ConfigError` naming `field`, its bad `value` (`shown`) and what is `allowed`."""
     if not condition:
-        raise ConfigError(f"{field} = {value!r} is invalid; allowed: {allowed}")
+        raise ConfigError(f"{field} = {shown(value)} is invalid; allowed: {allowed}")

@@ -93,10 +93,8 @@ def _version(package: str) -> str:
 def versions(*, load: bool = False) -> dict[str, str]:
     """The libraries a run's numbers pass through, with the BLAS kernels of this process (of
     scipy's only where it is imported, or with `load`)."""
-    from fosc_mj import __version__
-
     return {
-        "fosc_mj": __version__,
+        "fosc_mj": _version("fosc-mj"),
         "mujoco": _version("mujoco"),
         "rerun_sdk": _version("rerun-sdk"),
         "numpy": _version("numpy"),

@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from fosc_mj.errors import ConfigError
+from fosc_mj.inputs import require_regular
 
 TIMELINE = "sim_time"
 PROPERTIES = "/__properties"
@@ -66,12 +67,18 @@ class Recording:
         return json.loads(text)
 
 
+# ~330 B per sample (fosc_mj.cli.common): 4 GiB holds a run of hours; a larger file is no recording of ours
+MAX_RECORDING_BYTES = 4 * 1024**3
+
+
 def read(path: str | Path, entities: list[str] | None = None, *, suffixes: tuple[str, ...] = ()) -> Recording:
     """The properties, and the series of the `entities` named or ending in one of `suffixes`
     (e.g. "/tracking/error" reads that series of every run a comparison holds)."""
     path = Path(path)
-    if not path.is_file():
+    if not path.exists():
         raise ConfigError(f"recording {str(path)!r} does not exist; allowed: a .rrd file")
+    # a FIFO or a device would block the reader or never end: a regular file, of a sane size
+    require_regular(path, MAX_RECORDING_BYTES, what="recording", allowed="allowed: a .rrd file written by fosc-mj")
     os.environ.setdefault("RERUN_ANALYTICS", "0")
     from rerun.chunk import RrdReader
 

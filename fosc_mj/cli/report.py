@@ -90,6 +90,6 @@ def execute(args: argparse.Namespace) -> int:
 def _pages(root: str, report) -> dict[str, list[str]]:
     pages: dict[str, list[str]] = {}
     for path in report.documents(root):
-        for block in report.find_blocks(path.read_text(encoding="utf-8"), str(path)):
+        for block in report.find_blocks(report.engine.read_page(path), str(path)):
             pages.setdefault(block.name, []).append(str(path))
     return pages

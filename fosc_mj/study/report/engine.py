@@ -9,6 +9,7 @@ from pathlib import Path
 
 from fosc_mj import outputs
 from fosc_mj.errors import ConfigError, FoscError, unknown_name
+from fosc_mj.inputs import read_bounded
 from fosc_mj.study.report.blocks import find_blocks, replace_blocks
 from fosc_mj.study.report.tables import FIGURES, TABLES, Job
 from fosc_mj.study.scenario import to_dict
@@ -86,6 +87,19 @@ def generate(
     return out
 
 
+MAX_PAGE_BYTES = 4 * 1024 * 1024  # the longest page here is ~40 KiB
+
+
+def read_page(path: Path) -> str:
+    """A page's text: a regular UTF-8 file of at most MAX_PAGE_BYTES, else a one-line error."""
+    allowed = f"allowed: a UTF-8 Markdown page of at most {MAX_PAGE_BYTES} bytes"
+    raw = read_bounded(path, MAX_PAGE_BYTES, what="page", allowed=allowed)
+    try:
+        return raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"page {str(path)!r} is not UTF-8 text (byte {exc.start}); {allowed}") from None
+
+
 def documents(root: str | Path) -> list[Path]:
     """README.md and docs/*.md under `root`, the pages that hold report blocks."""
     root = Path(root)
@@ -104,7 +118,7 @@ def refresh(
 ) -> list[str]:
     """Regenerate every block of the pages under `root` (only those of `names`, if given) and
     return `PAGE: NAME` for each block whose text differs; with `write`, rewrite those pages."""
-    pages = {path: path.read_text(encoding="utf-8") for path in documents(root)}
+    pages = {path: read_page(path) for path in documents(root)}
     found = {path: find_blocks(text, str(path)) for path, text in pages.items()}
     for path, blocks in found.items():
         for block in blocks:

@@ -8,6 +8,7 @@ the gains of every registered controller ([arc], [arc_paper], [pid], [lqr]), plu
 from __future__ import annotations
 
 import dataclasses
+import os
 import re
 
 from fosc_mj.controllers.arc import ThetaBounds
@@ -121,9 +122,12 @@ def load_toml(path: str) -> Scenario:
     import tomllib
     from pathlib import Path
 
+    from fosc_mj.inputs import open_regular
+
     file = Path(path)
+    fd = open_regular(path, what="scenario file", allowed="allowed: a readable TOML file")  # a FIFO never blocks
     try:
-        with file.open("rb") as f:
+        with os.fdopen(fd, "rb") as f:
             raw = f.read(MAX_SCENARIO_FILE_BYTES + 1)
     except OSError as exc:
         raise ConfigError(
