@@ -11,6 +11,7 @@ import time
 import numpy as np
 import pytest
 
+from fosc_mj import cli
 from fosc_mj.study.runner import run_scenario
 from fosc_mj.study.scenario import Scenario
 from fosc_mj.viz import readback
@@ -163,3 +164,19 @@ def test_a_comparison_recording_draws_every_adaptive_controllers_estimates_besid
         np.testing.assert_array_equal(back[f"/{name}/adaptation/theta_hat"][1], theta)
     true = back["/arc/adaptation/true"][1]
     np.testing.assert_array_equal(true, np.tile(theta_reference(scenario)["true"], (2, 1)))
+
+
+@pytest.mark.parametrize(
+    ("extra", "named"),
+    [
+        (["sinusoid"], "SCENARIO"),
+        (["--set", "arc.k1=3"], "--set"),
+        (["--effect", "encoder", "--seed", "2"], "--effect, --seed"),
+    ],
+    ids=["scenario", "set", "effect-seed"],
+)
+def test_from_recording_refuses_what_it_would_ignore(recorded, extra, named, capsys):
+    _, path = recorded
+    assert cli.main(["run", "--from-recording", str(path), *extra]) == 2
+    err = capsys.readouterr().err
+    assert f"so {named} would be ignored" in err and len(err.strip().splitlines()) == 1

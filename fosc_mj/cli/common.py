@@ -56,7 +56,10 @@ def terminate(signum, frame):  # SIGTERM stops a run like Ctrl-C does: what exis
 
 def add_scenario_arguments(p: argparse.ArgumentParser, *, effects: bool = True) -> None:
     p.add_argument(
-        "scenario", nargs="?", default="paper", help=f"a name ({', '.join(SCENARIOS)}) or a scenario .toml file"
+        "scenario",
+        nargs="?",
+        default=None,
+        help=f"a name ({', '.join(SCENARIOS)}) or a scenario .toml file (default: paper)",
     )
     p.add_argument(
         "--set",
@@ -81,7 +84,7 @@ def add_scenario_arguments(p: argparse.ArgumentParser, *, effects: bool = True) 
 def scenario_from_args(args: argparse.Namespace):
     from fosc_mj.study.scenario import apply_settings, resolve
 
-    scenario = resolve(args.scenario)
+    scenario = resolve(args.scenario or "paper")
     scenario = apply_settings(scenario, args.set)
     fixed = getattr(args, "effect", None)  # run/compare: effects held fixed (stress sweeps its own axes)
     if fixed:

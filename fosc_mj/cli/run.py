@@ -106,6 +106,13 @@ def execute(args: argparse.Namespace) -> int:
         from fosc_mj.study.scenario import from_recorded
         from fosc_mj.viz import readback
 
+        given = {"SCENARIO": args.scenario is not None, "--set": args.set, "--effect": args.effect}
+        ignored = [name for name, value in {**given, "--seed": args.seed is not None}.items() if value]
+        if ignored:
+            raise ConfigError(
+                f"--from-recording re-runs the recorded scenario as it was, so {', '.join(ignored)} would be "
+                "ignored; allowed: --controller, --duration-s and the output flags with it"
+            )
         recording = readback.read(args.from_recording)
         text = recording.properties.get("scenario:json")
         if not isinstance(text, str):
