@@ -41,12 +41,13 @@ class UntrustedCache(UserWarning):
 
 
 def configured_dir() -> Path:
-    """$FOSC_MJ_CACHE, else $XDG_CACHE_HOME/fosc-mj, else ~/.cache/fosc-mj."""
+    """$FOSC_MJ_CACHE, else $XDG_CACHE_HOME/fosc-mj, else ~/.cache/fosc-mj. A relative
+    XDG_CACHE_HOME is ignored, as the XDG base directory specification says."""
     env = os.environ.get("FOSC_MJ_CACHE")
     if env:
         return Path(env)
-    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
-    return Path(base) / "fosc-mj"
+    base = os.environ.get("XDG_CACHE_HOME", "")
+    return Path(base if os.path.isabs(base) else Path.home() / ".cache") / "fosc-mj"
 
 
 def folder_problem(path: Path) -> str | None:
@@ -77,6 +78,10 @@ def directory() -> Path:
     """The cache folder to use: the configured one (created 0700) when it passes the checks,
     else a private temporary folder for this process, with a one-line warning."""
     path = configured_dir()
+    if not os.environ.get("FOSC_MJ_CACHE") and not os.path.isabs(os.environ.get("XDG_CACHE_HOME", "")):
+        home = Path.home()
+        if not home.is_dir():  # HOME=/nonexistent: never create a home folder for a cache
+            return _fallback(path, f"lies in the home folder {str(home)!r}, which does not exist")
     try:
         path.mkdir(mode=0o700, parents=True, exist_ok=True)
     except OSError as exc:

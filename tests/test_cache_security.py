@@ -145,3 +145,22 @@ def test_a_verified_library_that_cannot_load_is_rebuilt(tmp_path, fresh_caches):
     cache.store(library, not_loadable)
     _run_arc()
     assert cache.fetch(library) not in (None, not_loadable)  # healed on disk
+
+
+def test_a_relative_xdg_cache_home_is_ignored_as_the_xdg_spec_says(tmp_path, fresh_caches):
+    fresh_caches.delenv("FOSC_MJ_CACHE", raising=False)
+    fresh_caches.setenv("XDG_CACHE_HOME", "relative/cache")
+    fresh_caches.setenv("HOME", str(tmp_path / "home"))
+    (tmp_path / "home").mkdir()
+    fresh_caches.chdir(tmp_path)
+    assert cache.directory() == tmp_path / "home" / ".cache" / "fosc-mj"
+    assert not (tmp_path / "relative").exists()
+
+
+def test_a_missing_home_folder_is_never_created_for_the_cache(tmp_path, fresh_caches):
+    fresh_caches.delenv("FOSC_MJ_CACHE", raising=False)
+    fresh_caches.delenv("XDG_CACHE_HOME", raising=False)
+    fresh_caches.setenv("HOME", str(tmp_path / "nonexistent"))
+    with pytest.warns(cache.UntrustedCache, match="which does not exist"):
+        private = cache.directory()
+    assert not (tmp_path / "nonexistent").exists() and private.is_dir()
