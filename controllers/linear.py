@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from fosc_mj.errors import require
+from fosc_mj.errors import ConfigError, is_finite_number, require
 
 from . import portable_linalg as linalg
 from .base import DesignModel, Reference, State
@@ -40,7 +40,7 @@ class PidGains:
     def __post_init__(self) -> None:
         for name in ("kp_v_per_m", "ki_v_per_m_s", "kd_v_s_per_m"):
             value = getattr(self, name)
-            require(np.isfinite(value) and value > 0, f"pid.{name}", value, "a finite number > 0")
+            require(is_finite_number(value) and value > 0, f"pid.{name}", value, "a finite number > 0")
         require(isinstance(self.anti_windup, bool), "pid.anti_windup", self.anti_windup, "true or false")
 
 
@@ -69,6 +69,11 @@ class PidController:
         return out[0], out[2:]  # u, then (e, e_integral, u_ff) as signal_names
 
 
+# Weights a Riccati solution in doubles can carry: the shipped ones lie within 1e-3..3e10, a tuning
+# study's within 10x of them; near 1e308 the equation's terms overflow.
+MAX_WEIGHT, MIN_R = 1e15, 1e-12
+
+
 @dataclass(frozen=True)
 class LqrWeights:
     """Discrete LQR on (x - x_d, int(y1 - y_d)): diagonal state weights (SI units^-2) and R (1/V^2);
@@ -80,14 +85,17 @@ class LqrWeights:
     anti_windup: bool = True
 
     def __post_init__(self) -> None:
+        q, qi, r = self.q_state, self.q_integral, self.r
         require(
-            len(self.q_state) == 4 and all(np.isfinite(q) and q >= 0 for q in self.q_state),
+            len(q) == 4 and all(is_finite_number(v) and 0 <= v <= MAX_WEIGHT for v in q),
             "lqr.q_state",
-            self.q_state,
-            "four finite numbers >= 0",
+            q,
+            f"four numbers in [0, {MAX_WEIGHT:g}]",
         )
-        require(np.isfinite(self.q_integral) and self.q_integral > 0, "lqr.q_integral", self.q_integral, "> 0")
-        require(np.isfinite(self.r) and self.r > 0, "lqr.r", self.r, "a finite number > 0")
+        require(is_finite_number(qi) and 0 < qi <= MAX_WEIGHT, "lqr.q_integral", qi, f"a number in (0, {MAX_WEIGHT:g}]")
+        require(
+            is_finite_number(r) and MIN_R <= r <= MAX_WEIGHT, "lqr.r", r, f"a number in [{MIN_R:g}, {MAX_WEIGHT:g}]"
+        )
         require(isinstance(self.anti_windup, bool), "lqr.anti_windup", self.anti_windup, "true or false")
 
 
@@ -126,7 +134,12 @@ class LqrController:
 
     def __post_init__(self) -> None:
         self._ff = FlatFeedforward(self.model, self.b1_n_s_per_m, self.b2_n_s_per_m)
-        K = lqr_gain(self.model, self.b1_n_s_per_m, self.b2_n_s_per_m, self.weights, self.control_period_s)
+        try:
+            K = lqr_gain(self.model, self.b1_n_s_per_m, self.b2_n_s_per_m, self.weights, self.control_period_s)
+        except ValueError as exc:  # weights or a period for which the discrete LQR has no solution
+            raise ConfigError(
+                f"the LQR-I gain for {self.weights} cannot be solved ({exc}); allowed: other [lqr] weights"
+            ) from None
         self.gain = tuple(float(v) for v in K.ravel())
         self.reset()
 

@@ -16,6 +16,39 @@ from .base import Reference
 # list of thousands (from a scenario file or a --set) would hold a run for minutes.
 MULTISINE_MAX_COMPONENTS = 64
 
+# The ranges a reference's numbers must lie in: wide enough for any experiment on this plant,
+# narrow enough that y_d and its four derivatives stay finite (a derivative of order i of a move
+# or ramp of duration T scales as 1/T^i, of a sinusoid of frequency f as f^i).
+MAX_POSITION_M = 10.0  # ten times the rail; a larger y_d is no experiment
+MAX_TIME_S = 1e6  # 11.6 days
+MIN_SHAPE_S = 1e-3  # the shortest move or ramp: one control period at 1 kHz
+MAX_FREQUENCY_HZ = 1e3  # twice the Nyquist frequency of the 1 kHz loop
+MAX_CUTOFF_RAD_PER_S = 1e4
+MAX_PHASE_RAD = 1e6
+
+
+def _in(value: object, lower: float, upper: float) -> bool:
+    return _finite(value) and lower <= value <= upper
+
+
+def _require_position(name: str, value: object) -> None:
+    require(
+        _in(value, -MAX_POSITION_M, MAX_POSITION_M),
+        f"reference.{name}",
+        value,
+        f"a number in [-{MAX_POSITION_M:g}, {MAX_POSITION_M:g}] m",
+    )
+
+
+def _require_ramp(value: object) -> None:
+    require(
+        value == 0 or _in(value, MIN_SHAPE_S, MAX_TIME_S),
+        "reference.ramp_s",
+        value,
+        f"0 (no ramp) or a number in [{MIN_SHAPE_S:g}, {MAX_TIME_S:g}] s",
+    )
+
+
 # 9th-order rest-to-rest polynomial: s(0) = 0, s(1) = 1, derivatives 1..4 zero at both ends.
 _P9 = (0, 0, 0, 0, 0, 126, -420, 540, -315, 70)
 
@@ -55,14 +88,22 @@ class Sinusoid:
     ramp_s: float = 0.0
 
     def __post_init__(self) -> None:
-        require(_finite(self.amplitude_m), "reference.amplitude_m", self.amplitude_m, "a finite number")
+        _require_position("amplitude_m", self.amplitude_m)
         require(
-            _finite(self.frequency_hz) and self.frequency_hz > 0,
+            _in(self.frequency_hz, 0, MAX_FREQUENCY_HZ) and self.frequency_hz > 0,
             "reference.frequency_hz",
             self.frequency_hz,
-            "a finite number > 0",
+            f"a number in (0, {MAX_FREQUENCY_HZ:g}] Hz",
         )
-        require(_finite(self.ramp_s) and self.ramp_s >= 0, "reference.ramp_s", self.ramp_s, "a number >= 0 s")
+        phase = self.phase_rad
+        require(
+            _in(phase, -MAX_PHASE_RAD, MAX_PHASE_RAD),
+            "reference.phase_rad",
+            phase,
+            f"a number within +-{MAX_PHASE_RAD:g} rad",
+        )
+        _require_position("offset_m", self.offset_m)
+        _require_ramp(self.ramp_s)
 
     def __call__(self, t: float) -> Reference:
         w = 2 * math.pi * self.frequency_hz
@@ -98,7 +139,7 @@ class MultiSine:
             f"three lists of the same non-zero length, at most {MULTISINE_MAX_COMPONENTS}",
         )
         _ = self.parts  # validates each component
-        require(_finite(self.ramp_s) and self.ramp_s >= 0, "reference.ramp_s", self.ramp_s, "a number >= 0 s")
+        _require_ramp(self.ramp_s)
 
     @property
     def parts(self) -> tuple[Sinusoid, ...]:
@@ -131,10 +172,15 @@ class PointToPoint:
     polynomial_order: int = 9
 
     def __post_init__(self) -> None:
-        require(_finite(self.distance_m), "reference.distance_m", self.distance_m, "a finite number")
-        for name in ("move_s", "hold_s"):
-            value = getattr(self, name)
-            require(_finite(value) and value > 0, f"reference.{name}", value, "a finite number > 0 s")
+        _require_position("distance_m", self.distance_m)
+        move, hold = self.move_s, self.hold_s
+        require(
+            _in(move, MIN_SHAPE_S, MAX_TIME_S),
+            "reference.move_s",
+            move,
+            f"a number in [{MIN_SHAPE_S:g}, {MAX_TIME_S:g}] s",
+        )
+        require(_in(hold, 0, MAX_TIME_S) and hold > 0, "reference.hold_s", hold, f"a number in (0, {MAX_TIME_S:g}] s")
         require(
             self.polynomial_order == 9,
             "reference.polynomial_order",
@@ -190,16 +236,17 @@ class FilteredStep:
     order: int = 5
 
     def __post_init__(self) -> None:
-        require(_finite(self.amplitude_m), "reference.amplitude_m", self.amplitude_m, "a finite number")
-        require(_finite(self.step_time_s) and self.step_time_s >= 0, "reference.step_time_s", self.step_time_s, ">= 0")
+        _require_position("amplitude_m", self.amplitude_m)
+        step = self.step_time_s
+        require(_in(step, 0, MAX_TIME_S), "reference.step_time_s", step, f"a number in [0, {MAX_TIME_S:g}] s")
         require(
-            _finite(self.cutoff_rad_per_s) and self.cutoff_rad_per_s > 0,
+            _in(self.cutoff_rad_per_s, 0, MAX_CUTOFF_RAD_PER_S) and self.cutoff_rad_per_s > 0,
             "reference.cutoff_rad_per_s",
             self.cutoff_rad_per_s,
-            "a finite number > 0",
+            f"a number in (0, {MAX_CUTOFF_RAD_PER_S:g}] rad/s",
         )
         require(
-            isinstance(self.order, int) and 5 <= self.order <= 12,
+            isinstance(self.order, int) and not isinstance(self.order, bool) and 5 <= self.order <= 12,
             "reference.order",
             self.order,
             "an integer in [5, 12] (a filter of order < 5 is not smooth to 4th order, Remark 1)",
@@ -262,7 +309,7 @@ class Setpoint:
     position_m: float = 0.0
 
     def __post_init__(self) -> None:
-        require(_finite(self.position_m), "reference.position_m", self.position_m, "a finite number")
+        _require_position("position_m", self.position_m)
 
     def __call__(self, t: float) -> Reference:
         return (self.position_m, 0.0, 0.0, 0.0, 0.0)

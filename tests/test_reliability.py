@@ -56,6 +56,20 @@ BAD_ARGS = [
     (["run", "--from-recording", "/nonexistent.rrd"], "recording '/nonexistent.rrd' does not exist"),
     (["compare", "--controllers", ""], "--controllers '' is empty"),
     (["plot", "/nonexistent.rrd"], "recording '/nonexistent.rrd' does not exist"),
+    # values whose runs overflowed or divided by zero deep inside, now refused with their range
+    (["run", "--set", "engine.timestep_s=5e-324"], "timestep_s = 5e-324 is invalid; allowed: a number in [1e-6"),
+    (["run", "--set", "control_period_s=1e308"], "control_period_s = 1e+308 is invalid"),
+    (["run", "--set", "control_period_s=18446744073709551617"], "control_period_s = 18446744073709551617 is"),
+    (["run", "--set", "reference.move_s=1e300"], "reference.move_s = 1e+300 is invalid"),
+    (["run", "sinusoid", "--set", "reference.ramp_s=1e308"], "reference.ramp_s = 1e+308 is invalid"),
+    (["run", "multisine", "--set", "reference.frequencies_hz=[1e300,1,1]"], "reference.frequency_hz = 1e+300"),
+    (["run", "sinusoid", "--set", "reference.offset_m=x"], "reference.offset_m = 'x' is invalid"),
+    (["run", "--set", "final_window_s=1e-300"], "final_window_s = 1e-300 is invalid"),
+    (["run", "--set", "lqr.q_integral=1e308"], "lqr.q_integral = 1e+308 is invalid"),
+    # a bool is no number: true used to run as 1.0
+    (["run", "--set", "lqr.r=true"], "lqr.r = True is invalid"),
+    (["run", "--set", "pid.kp_v_per_m=true"], "pid.kp_v_per_m = True is invalid"),
+    (["run", "--set", "final_window_s=true"], "final_window_s = True is invalid"),
 ]
 
 

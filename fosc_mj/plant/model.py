@@ -50,10 +50,10 @@ class EngineOptions:
     def __post_init__(self) -> None:
         ts = self.timestep_s
         require(
-            isinstance(ts, (int, float)) and not isinstance(ts, bool) and math.isfinite(ts) and 0 < ts <= 0.01,
+            isinstance(ts, (int, float)) and not isinstance(ts, bool) and math.isfinite(ts) and 1e-6 <= ts <= 0.01,
             "timestep_s",
             ts,
-            "a number in (0, 0.01] s",
+            "a number in [1e-6, 0.01] s",
         )
         if self.integrator not in INTEGRATORS:
             raise unknown_name("integrator", str(self.integrator), INTEGRATORS)

@@ -41,6 +41,12 @@ REFERENCES = {
 }
 
 
+# The control period a loop can run: 10 us (100 kHz) to 1 s. The discrete LQR and the Kalman
+# filter are designed at it, and their Riccati equations have no solution far beyond either end.
+MIN_CONTROL_PERIOD_S, MAX_CONTROL_PERIOD_S = 1e-5, 1.0
+MAX_FINAL_WINDOW_S = 1e9
+
+
 @dataclass(frozen=True)
 class Scenario:
     name: str = "paper"
@@ -77,14 +83,19 @@ class Scenario:
 
     def __post_init__(self) -> None:
         require_name("scenario", self.name)  # part of default output names: runs/<name>_<controller>.json
-        for name in ("duration_s", "control_period_s"):
-            value = getattr(self, name)
-            require(
-                is_finite_number(value) and value > 0,
-                name,
-                value,
-                "a finite number > 0 s",
-            )
+        require(
+            is_finite_number(self.duration_s) and self.duration_s > 0,
+            "duration_s",
+            self.duration_s,
+            "a finite number > 0 s",
+        )
+        period = self.control_period_s
+        require(
+            is_finite_number(period) and MIN_CONTROL_PERIOD_S <= period <= MAX_CONTROL_PERIOD_S,
+            "control_period_s",
+            period,
+            f"a number in [{MIN_CONTROL_PERIOD_S:g}, {MAX_CONTROL_PERIOD_S:g}] s",
+        )
         require(
             isinstance(self.reference, tuple(REFERENCES.values())),
             "reference",
@@ -123,11 +134,12 @@ class Scenario:
             self.seed,
             "an integer >= 0",
         )
+        window = self.final_window_s
         require(
-            isinstance(self.final_window_s, (int, float)) and 0 < self.final_window_s,
+            is_finite_number(window) and period <= window <= MAX_FINAL_WINDOW_S,
             "final_window_s",
-            self.final_window_s,
-            "a number > 0 s",
+            window,
+            f"a number in [control_period_s, {MAX_FINAL_WINDOW_S:g}] s (e_F is taken over it)",
         )
 
     @property
