@@ -70,6 +70,9 @@ BAD_ARGS = [
     (["run", "--set", "lqr.r=true"], "lqr.r = True is invalid"),
     (["run", "--set", "pid.kp_v_per_m=true"], "pid.kp_v_per_m = True is invalid"),
     (["run", "--set", "final_window_s=true"], "final_window_s = True is invalid"),
+    (["stress", "--effect", "mismatch.mass_cart1_kg=2:1", "--samples", "1"], "LOW 2 is not below HIGH 1"),
+    (["run", "--connect", "rerun+http://[::1"], "is not a Rerun URL (Invalid IPv6 URL)"),
+    (["run", "--connect", "rerun+http://127.0.0.1:99999/proxy"], "is not a Rerun URL (Port out of range"),
 ]
 
 

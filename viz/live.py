@@ -42,12 +42,24 @@ START_TIMEOUT_S = 15.0  # how long a viewer we start may take to listen on its p
 VIEWER_SURVIVE_S = 1.5  # a native viewer that cannot open a window exits within this (measured: < 0.5 s)
 
 
+def viewer_address(url: str) -> tuple[str, int]:
+    """(host, port) of a viewer URL, or a one-line `ConfigError` for one that is not a Rerun URL
+    (no host or port, a broken IPv6 bracket, a port beyond 65535)."""
+    allowed = "allowed: e.g. rerun+http://127.0.0.1:9876/proxy"
+    try:
+        parsed = urlparse(url.replace("rerun+", "", 1))
+        host, port = parsed.hostname, parsed.port
+    except ValueError as exc:  # urllib's "Invalid IPv6 URL", "Port out of range 0-65535"
+        raise ConfigError(f"--connect {url!r} is not a Rerun URL ({exc}); {allowed}") from None
+    if not host or not port:
+        raise ConfigError(f"--connect {url!r} is not a Rerun URL; {allowed}")
+    return host, port
+
+
 def _require_listener(url: str) -> None:
     """Fail fast, with one line, when nothing listens at `url` (the SDK would wait forever)."""
-    parsed = urlparse(url.replace("rerun+", "", 1))
-    if not parsed.hostname or not parsed.port:
-        raise ConfigError(f"--connect {url!r} is not a Rerun URL; allowed: e.g. rerun+http://127.0.0.1:9876/proxy")
-    if not _listening(parsed.hostname, parsed.port):
+    host, port = viewer_address(url)
+    if not _listening(host, port):
         raise ConfigError(
             f"nothing listens at {url} (start a viewer with `rerun`, or use --serve-web); nothing was streamed"
         )

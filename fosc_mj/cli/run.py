@@ -7,7 +7,6 @@ import ipaddress
 import json
 import warnings
 from pathlib import Path
-from urllib.parse import urlparse
 
 from fosc_mj import outputs
 from fosc_mj.cli.common import (
@@ -206,9 +205,11 @@ def _warn_beyond_loopback(args: argparse.Namespace) -> None:
             stacklevel=2,
         )
     if args.connect:
-        host = urlparse(args.connect).hostname or ""
+        from fosc_mj.viz.live import viewer_address
+
+        host, _ = viewer_address(args.connect)
         if not is_loopback(host):
-            warnings.warn(f"--connect streams the run to {host or args.connect}, another machine", stacklevel=2)
+            warnings.warn(f"--connect streams the run to {host}, another machine", stacklevel=2)
 
 
 def is_loopback(host: str) -> bool:

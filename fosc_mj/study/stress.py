@@ -138,6 +138,8 @@ def parse_axis(text: str) -> Axis:
             axis = Axis(section, key, numbers)
     except ValueError:
         raise ConfigError(f"--effect {text!r}: {spec!r} is not LOW:HIGH or a comma list of numbers") from None
+    if axis.values is None and not axis.low < axis.high:
+        raise ConfigError(f"--effect {text!r}: LOW {axis.low:g} is not below HIGH {axis.high:g}; allowed: LOW < HIGH")
     for v in numbers:
         if not (math.isfinite(v) and low_allowed <= v <= high_allowed):
             raise ConfigError(f"--effect {text!r}: {v:g} is outside the allowed [{low_allowed:g}, {high_allowed:g}]")
