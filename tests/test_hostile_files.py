@@ -49,3 +49,50 @@ def test_a_huge_value_is_quoted_short_in_its_message(tmp_path, capsys):
     err = _one_line_error(["run", str(scenario), "--duration-s", "0.1"], capsys)
     assert "initial_state = (0.0, 0.0" in err and "characters) is invalid" in err
     assert len(err) < 3 * MAX_SHOWN_VALUE_CHARS + 100
+
+
+def _forge(path: Path, widths: dict[str, list[int]], properties: dict | None = None) -> Path:
+    """A recording laid out as fosc-mj's (the sim_time timeline, scalar series) whose series have
+    the widths given, chunk by chunk, with the property groups `properties` (group -> values)."""
+    import numpy as np
+    import rerun as rr
+
+    rec = rr.RecordingStream("fosc_mj")
+    rec.save(path)
+    for entity, chunks in widths.items():
+        for i, width in enumerate(chunks):
+            t = (np.arange(5) + 5 * i) * 1e-3
+            columns = rr.Scalars.columns(scalars=np.ones((5, width)).ravel()).partition([width] * 5)
+            rec.send_columns(entity, indexes=[rr.TimeColumn("sim_time", duration=t)], columns=columns)
+    for group, values in (properties or {}).items():
+        rec.send_property(group, rr.AnyValues(**values))
+    rec.flush()
+    rec.disconnect()
+    return path
+
+
+GOOD = {"/tracking/position": [3], "/control/voltage": [2]}
+
+
+@pytest.mark.parametrize(
+    ("widths", "words"),
+    [
+        ({**GOOD, "/tracking/position": [1]}, "series /tracking/position has 1 columns where fosc-mj writes 3"),
+        ({**GOOD, "/control/voltage": [2, 3]}, "series /control/voltage has rows of 2 and 3 columns"),
+        ({**GOOD, "/adaptation/theta_hat": [2]}, "/adaptation/theta_hat has 2 columns; allowed: 6"),
+    ],
+    ids=["position-1-column", "chunks-2-then-3", "theta-2-columns"],
+)
+def test_a_forged_recording_is_one_line_for_plot(widths, words, tmp_path, capsys):
+    path = _forge(tmp_path / "forged.rrd", widths)
+    err = _one_line_error(["plot", str(path), "--out", str(tmp_path / "f.png")], capsys)
+    assert words in err
+
+
+def test_a_forged_metric_of_the_wrong_type_does_not_break_the_figure(tmp_path):
+    runs = ("arc", "drc")
+    widths = {f"/{r}{e}": w for r in runs for e, w in GOOD.items()}
+    metrics = {f"{r}_metrics": {"e_final_max_m": 1e-4, "e_final_window_s": "five"} for r in runs}
+    path = _forge(tmp_path / "forged.rrd", widths, metrics)
+    assert cli.main(["plot", str(path), "--out", str(tmp_path / "f.png")]) == 0  # the window reads "nan s"
+    assert (tmp_path / "f.png").stat().st_size > 0

@@ -258,6 +258,7 @@ def recording_figure(rec, *, title: str = ""):
         raise ConfigError("the recording holds no tracking signals; allowed: a recording written by fosc-mj")
     units = units_of(rec.run_properties(runs[0], "plant"))
     if runs == [""]:
+        _require_theta_columns(rec, "")
         t, (position, voltage, theta, true) = _aligned(rec, "", PLOTTED[:4])
         true_values = tuple(true[0]) if true is not None else None
         return run_figure(
@@ -273,7 +274,8 @@ def recording_figure(rec, *, title: str = ""):
     if len(runs) > 1:
         e_f = [rec.run_properties(p, "metrics").get("e_final_max_m") for p in runs]
         if all(isinstance(v, (int, float)) for v in e_f):
-            window = rec.run_properties(runs[0], "metrics").get("e_final_window_s", float("nan"))
+            window = rec.run_properties(runs[0], "metrics").get("e_final_window_s")
+            window = window if isinstance(window, (int, float)) and not isinstance(window, bool) else float("nan")
             extra.append(
                 (
                     f"final error e_F (max |z1| over the last {window:g} s) of each run",
@@ -316,7 +318,19 @@ def _aligned(rec, prefix: str, entities: tuple[str, ...]):
     return common, values
 
 
+def _require_theta_columns(rec, prefix: str) -> None:
+    """The figures draw theta as (b1, Ff1, Delta1n, b2, Ff2, Delta2n): a forged width is one line."""
+    for entity in ("/adaptation/theta_hat", "/adaptation/true"):
+        values = rec.series.get(prefix + entity)
+        if values is not None and values[1].shape[1] != len(THETA_NAMES):
+            raise ConfigError(
+                f"the recording's {prefix}{entity} has {values[1].shape[1]} columns; "
+                f"allowed: {len(THETA_NAMES)}, theta = ({', '.join(THETA_NAMES)})"
+            )
+
+
 def _theta_panels(rec, prefix: str, name: str, units: Units) -> list:
+    _require_theta_columns(rec, prefix)
     t, theta = rec.series[prefix + "/adaptation/theta_hat"]
     true = rec.series.get(prefix + "/adaptation/true")
     panels = []

@@ -125,6 +125,7 @@ def read(path: str | Path, entities: list[str] | None = None, *, suffixes: tuple
         raise ConfigError(message) from None
     series = {}
     for entity, parts in pieces.items():
+        _check_width(path, entity, {p[1].shape[1] for p in parts}, names.get(entity))
         t = np.concatenate([p[0] for p in parts])
         values = np.concatenate([p[1] for p in parts])
         order = np.argsort(t, kind="stable")
@@ -136,6 +137,25 @@ def read(path: str | Path, entities: list[str] | None = None, *, suffixes: tuple
     recording = Recording(properties, series, names)
     recording.explanation = explanation
     return recording
+
+
+def _check_width(path: Path, entity: str, widths: set[int], names: list[str] | None) -> None:
+    """One width for all of an entity's rows, the one its legend names declare, and for the
+    entities of fixed layout (`recording.SERIES`) the one fosc-mj writes; else a one-line error."""
+    from .recording import SERIES  # here, not at import: read() sets rerun's environment first
+
+    problem = ""
+    fixed = next((len(n) for e, (n, _) in SERIES.items() if entity == e or entity.endswith(e)), None)
+    if len(widths) > 1:
+        problem = f"rows of {' and '.join(map(str, sorted(widths)))} columns"
+    elif names and len(names) not in widths:
+        problem = f"{widths.pop()} columns under {len(names)} names"
+    elif fixed is not None and fixed not in widths:
+        problem = f"{widths.pop()} columns where fosc-mj writes {fixed}"
+    if problem:
+        raise ConfigError(
+            f"recording {str(path)!r}: series {entity} has {problem}; allowed: a recording written by fosc-mj"
+        )
 
 
 def _rows(batch) -> tuple[np.ndarray, np.ndarray]:
