@@ -43,6 +43,7 @@ import numpy as np
 
 from fosc_mj import outputs
 from fosc_mj.errors import ConfigError, FoscError, unknown_name
+from fosc_mj.orphans import exit_with_parent
 from fosc_mj.plant.effects import EFFECTS
 from fosc_mj.plant.model import INTEGRATORS, EngineOptions
 from fosc_mj.plant.params import PlantParams
@@ -322,7 +323,9 @@ def run_jobs(jobs: list[tuple], *, workers: int | None, on_row=None, backend: st
         elif workers == 1:
             results = map(_one, jobs)
         else:
-            pool = ProcessPoolExecutor(max_workers=workers, mp_context=pool_context())
+            pool = ProcessPoolExecutor(
+                max_workers=workers, mp_context=pool_context(), initializer=exit_with_parent, initargs=(os.getpid(),)
+            )
             results = stack.enter_context(pool).map(_one, jobs, chunksize=1)
         for row in results:
             rows.append(row)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 from collections.abc import Callable, Iterable
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
@@ -10,6 +11,7 @@ from pathlib import Path
 from fosc_mj import outputs
 from fosc_mj.errors import ConfigError, FoscError, unknown_name
 from fosc_mj.inputs import read_bounded
+from fosc_mj.orphans import exit_with_parent
 from fosc_mj.study.report.blocks import find_blocks, replace_blocks
 from fosc_mj.study.report.tables import FIGURES, TABLES, Job
 from fosc_mj.study.scenario import to_dict
@@ -68,7 +70,9 @@ def generate(
     else:
         from fosc_mj.study.stress import pool_context  # fork or spawn, as the sweeps decide
 
-        pool = ProcessPoolExecutor(max_workers=workers, mp_context=pool_context())
+        pool = ProcessPoolExecutor(
+            max_workers=workers, mp_context=pool_context(), initializer=exit_with_parent, initargs=(os.getpid(),)
+        )
         mapped = pool.map(_metrics, jobs.values(), chunksize=1)
     try:
         for i, (key, metrics) in enumerate(zip(keys, mapped, strict=True), start=1):

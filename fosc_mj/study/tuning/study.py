@@ -21,6 +21,7 @@ import hashlib
 import json
 import math
 import multiprocessing
+import os
 import signal
 import threading
 import time
@@ -29,6 +30,7 @@ from dataclasses import dataclass
 
 from fosc_mj import __version__
 from fosc_mj.errors import ConfigError, FoscError, unknown_name
+from fosc_mj.orphans import exit_with_parent
 from fosc_mj.study.controller_registry import CONTROLLERS
 from fosc_mj.study.names import NAME_MAX_CHARS, require_name
 from fosc_mj.study.scenario import Scenario
@@ -246,10 +248,14 @@ def prepare(
 # --- running trials -------------------------------------------------------------------------------------
 
 
-def _worker(config: TuneConfig, storage_url: str, study_name: str, sampler: str, seed: int, trials: int) -> None:
+def _worker(
+    config: TuneConfig, storage_url: str, study_name: str, sampler: str, seed: int, trials: int, parent_pid: int
+) -> None:
     """One worker process: its own sampler (seeded apart), the shared study, `trials` trials.
     SIGTERM (the parent stopping it) and Ctrl-C (which reaches every process of the terminal's
-    group) end it after its running trial, so that no trial is left half-written in the storage."""
+    group) end it after its running trial, so that no trial is left half-written in the storage;
+    a parent killed outright ends it at once (its running trial then goes stale: storage.HEARTBEAT_S)."""
+    exit_with_parent(parent_pid)
     stop: list[int] = []
     for signum in (signal.SIGTERM, signal.SIGINT):
         signal.signal(signum, lambda number, frame: stop.append(number))
@@ -302,7 +308,9 @@ def optimize(
     context = multiprocessing.get_context("spawn")  # a fresh interpreter: no forked MuJoCo or SQLite state
     processes = [
         context.Process(
-            target=_worker, args=(config, storage_url, study.study_name, sampler, seed + 1 + i, share), daemon=True
+            target=_worker,
+            args=(config, storage_url, study.study_name, sampler, seed + 1 + i, share, os.getpid()),
+            daemon=True,
         )
         for i, share in enumerate(shares)
         if share
