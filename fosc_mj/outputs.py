@@ -7,7 +7,9 @@ file (a device, a FIFO), a wrong suffix or a place that cannot be written is ref
 
 `atomic` writes through a temporary file in the same folder and moves it into place with
 `os.replace`: a reader never sees half a file, two writers leave one whole file, a symlink at the
-target is replaced (its target untouched), and the file gets the user's umask.
+target is replaced (its target untouched), and the file gets the user's umask. The temporary
+is locked while its writer lives: one killed outright (kill -9) leaves it behind, and the next
+write of the same name removes it (`remove_abandoned`).
 
 `signals_deferred` holds SIGINT / SIGTERM while a block that must not be cut in half runs (one
 chunk of a streamed recording), then acts on the signal.
@@ -15,12 +17,15 @@ chunk of a streamed recording), then acts on the signal.
 
 from __future__ import annotations
 
+import fcntl
 import os
+import re
 import shutil
 import signal
 import stat
 import tempfile
 import threading
+import time
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
@@ -132,20 +137,82 @@ def _temporary_name_overhead(path: Path) -> bytes:
     return b"." + b"." + b"x" * 8 + b".tmp"
 
 
+# temporary file -> the descriptor that holds its lock while this process writes it
+_WRITING: dict[str, int] = {}
+# a temporary younger than this is never taken for abandoned: its writer may not have locked it yet
+ABANDONED_AFTER_S = 2.0
+
+
 def temporary(path: Path) -> Path:
-    """A new empty file beside `path` (same folder, hidden, same suffix) with the user's umask."""
+    """A new empty file beside `path` (same folder, hidden, same suffix) with the user's umask,
+    locked (flock) until `commit` or `discard`: a writer killed outright (kill -9, a power cut)
+    releases the lock with its life, and the next `temporary` of the same `path` removes the
+    file it left (`remove_abandoned`)."""
+    remove_abandoned(path)
     fd, name = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=f".tmp{path.suffix}")
     try:
         os.fchmod(fd, 0o666 & ~umask())
-    finally:
-        os.close(fd)
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:  # a file system without locks: the file is written all the same, never cleaned
+        pass
+    _WRITING[name] = fd
     return Path(name)
+
+
+def remove_abandoned(path: Path) -> list[Path]:
+    """Remove the temporaries of `path` that no living writer holds (returned): its own pattern
+    only, regular files only, older than ABANDONED_AFTER_S, and only where the lock can be taken."""
+    pattern = re.compile(rf"\.{re.escape(path.stem)}\.[a-z0-9_]{{8}}\.tmp{re.escape(path.suffix)}")
+    removed = []
+    try:
+        entries = list(os.scandir(path.parent))
+    except OSError:
+        return removed
+    now = time.time()
+    for entry in entries:
+        if not pattern.fullmatch(entry.name) or entry.path in _WRITING:
+            continue
+        try:
+            if (
+                not entry.is_file(follow_symlinks=False)
+                or now - entry.stat(follow_symlinks=False).st_mtime < ABANDONED_AFTER_S
+            ):
+                continue
+            fd = os.open(entry.path, os.O_RDONLY | os.O_NOFOLLOW | os.O_NONBLOCK)
+        except OSError:
+            continue
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)  # taken: its writer is gone
+            os.unlink(entry.path)
+            removed.append(Path(entry.path))
+        except OSError:  # held by a living writer, or a file system without locks
+            pass
+        finally:
+            os.close(fd)
+    return removed
+
+
+def _release(tmp: Path) -> None:
+    fd = _WRITING.pop(str(tmp), None)
+    if fd is not None:
+        os.close(fd)
 
 
 def commit(tmp: Path, path: Path) -> Path:
     """Move a finished temporary file onto `path` (atomic; a symlink there is replaced, not followed)."""
-    os.replace(tmp, path)
+    try:
+        os.replace(tmp, path)
+    finally:
+        _release(tmp)
     return path
+
+
+def discard(tmp: Path) -> None:
+    """Remove an unfinished temporary file and release its lock."""
+    try:
+        tmp.unlink(missing_ok=True)
+    finally:
+        _release(tmp)
 
 
 @contextmanager
@@ -162,10 +229,10 @@ def atomic(path: str | os.PathLike, *, label: str = "file") -> Iterator[Path]:
         yield tmp
         commit(tmp, path)
     except OSError as exc:
-        tmp.unlink(missing_ok=True)
+        discard(tmp)
         raise ConfigError(f"cannot write {label} {str(path)!r}: {exc.strerror}; allowed: a writable path") from None
     except BaseException:
-        tmp.unlink(missing_ok=True)
+        discard(tmp)
         raise
 
 

@@ -590,3 +590,42 @@ def test_pool_workers_end_when_their_parent_is_killed(command, tmp_path):
         proc.kill()
         for w in _children(proc.pid):
             os.kill(w, signal.SIGKILL)
+
+
+def test_a_killed_writers_temporary_is_removed_by_the_next_run_to_that_name(tmp_path):
+    """kill -9 during `run --save r.rrd` leaves a hidden .r.*.tmp.rrd; the next writer of r.rrd
+    removes it, and leaves alone the temporary of a writer that is still alive."""
+    import signal
+    import time
+
+    from fosc_mj import outputs
+
+    def long_run(name: str) -> subprocess.Popen:
+        cmd = [sys.executable, "-m", "fosc_mj", "run", "--duration-s", "600", "--save", name, "--quiet"]
+        return subprocess.Popen(cmd, cwd=tmp_path, env=ENV, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+
+    def temporaries() -> list[Path]:
+        return sorted(tmp_path.glob(".r.*.tmp.rrd"))
+
+    killed = long_run("r.rrd")
+    deadline = time.monotonic() + 120
+    while not temporaries() and time.monotonic() < deadline:
+        time.sleep(0.05)
+    killed.send_signal(signal.SIGKILL)
+    killed.wait(timeout=30)
+    (stale,) = temporaries()
+    alive = long_run("r.rrd")  # a living writer of the same name
+    try:
+        while len(temporaries()) < 2 and time.monotonic() < deadline:
+            time.sleep(0.05)
+        living = [p for p in temporaries() if p != stale]
+        old = time.time() - 10 * outputs.ABANDONED_AFTER_S
+        for p in temporaries():
+            os.utime(p, (old, old))  # both old enough: only the lock tells them apart
+        done = fosc("run", "--duration-s", "0.1", "--save", "r.rrd", "--quiet", cwd=tmp_path)
+        assert done.returncode == 0, done.stderr
+        assert not stale.exists() and all(p.exists() for p in living) and living
+        assert (tmp_path / "r.rrd").is_file()
+    finally:
+        alive.kill()
+        alive.wait(timeout=30)

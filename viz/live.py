@@ -208,7 +208,7 @@ class LiveStream:
             except Exception:
                 pass
         if self._tmp is not None:
-            self._tmp.unlink(missing_ok=True)
+            outputs.discard(self._tmp)
             self._tmp = None
         if self.viewer_process is not None and self.sent == 0:
             stop(self.viewer_process)
