@@ -228,12 +228,29 @@ def atomic(path: str | os.PathLike, *, label: str = "file") -> Iterator[Path]:
     try:
         yield tmp
         commit(tmp, path)
-    except OSError as exc:
+    except Exception as exc:
         discard(tmp)
-        raise ConfigError(f"cannot write {label} {str(path)!r}: {exc.strerror}; allowed: a writable path") from None
+        # a writer's own cleanup may fail after the disk did (matplotlib's PDF stream raises
+        # AttributeError once a write hit ENOSPC): the OSError underneath is what the user needs
+        cause = os_error_in(exc)
+        if cause is None:
+            raise
+        raise ConfigError(f"cannot write {label} {str(path)!r}: {cause.strerror}; allowed: a writable path") from None
     except BaseException:
         discard(tmp)
         raise
+
+
+def os_error_in(exc: BaseException) -> OSError | None:
+    """`exc` if it is an OSError, else the first OSError it was raised while handling (its
+    __cause__ / __context__ chain), else None."""
+    seen = set()
+    while exc is not None and id(exc) not in seen:
+        if isinstance(exc, OSError):
+            return exc
+        seen.add(id(exc))
+        exc = exc.__cause__ or exc.__context__
+    return None
 
 
 def write_text(path: str | os.PathLike, text: str, *, label: str = "file") -> Path:

@@ -629,3 +629,51 @@ def test_a_killed_writers_temporary_is_removed_by_the_next_run_to_that_name(tmp_
     finally:
         alive.kill()
         alive.wait(timeout=30)
+
+
+_FULL_DISK = """
+import resource, signal, sys
+signal.signal(signal.SIGXFSZ, signal.SIG_IGN)  # a write beyond the limit fails with EFBIG instead
+resource.setrlimit(resource.RLIMIT_FSIZE, (8192, 8192))
+from fosc_mj import cli
+sys.exit(cli.main(sys.argv[1:]))
+"""
+
+
+@pytest.mark.parametrize(
+    "args",
+    [
+        ["run", "--duration-s", "1", "--plot", "x.pdf", "--quiet"],
+        ["tune", "pid", "--trials", "3", "--duration-s", "0.1", "--stiction", "soft", "--storage", "journal:j.log"],
+    ],
+    ids=["figure", "tuning-journal"],
+)
+def test_a_write_the_file_system_refuses_is_one_line_and_leaves_no_partial_file(args, tmp_path):
+    """Files may grow to 8 KiB only (RLIMIT_FSIZE, as a full disk would stop them)."""
+    done = subprocess.run(
+        [sys.executable, "-c", _FULL_DISK, *args], cwd=tmp_path, env=ENV, capture_output=True, text=True, timeout=300
+    )
+    error = [line for line in done.stderr.splitlines() if not line.startswith("fosc-mj: warning:")]
+    assert done.returncode == 2 and len(error) == 1 and error[0].startswith("fosc-mj: error: "), done.stderr
+    assert "File too large" in error[0] and "Traceback" not in done.stderr
+    assert not list(tmp_path.glob(".*.tmp*")) and not (tmp_path / "x.pdf").exists()
+
+
+def test_a_full_disk_under_a_pdf_figure_is_one_line(tmp_path):
+    """On a real full file system matplotlib's PDF writer fails in its own cleanup (AttributeError)
+    after the ENOSPC: the error names the ENOSPC. Needs a 12 KiB tmpfs (root with mount rights)."""
+    small = tmp_path / "small"
+    small.mkdir()
+    mounted = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=12k", "tmpfs", str(small)], capture_output=True)
+    if mounted.returncode != 0:
+        pytest.skip("cannot mount a small tmpfs here (needs root with mount rights)")
+    try:
+        done = fosc("run", "--duration-s", "1", "--plot", "x.pdf", "--quiet", cwd=small)
+        assert done.returncode == 2, done.stderr
+        assert (
+            done.stderr.strip() == "fosc-mj: error: cannot write figure 'x.pdf': No space left on device; "
+            "allowed: a writable path"
+        )
+        assert list(small.iterdir()) == []
+    finally:
+        subprocess.run(["umount", str(small)], check=False)

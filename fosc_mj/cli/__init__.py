@@ -19,6 +19,7 @@ from fosc_mj.cli.common import (
     terminate,
 )
 from fosc_mj.errors import FoscError
+from fosc_mj.outputs import os_error_in
 
 # command name -> its module (add_parser, execute), in the order `fosc-mj --help` lists them
 COMMANDS = {
@@ -78,6 +79,14 @@ def main(argv: list[str] | None = None) -> int:
     except BrokenPipeError:  # the reader closed stdout (| head): stop quietly, outputs as they are
         _discard_stdout()
         return EXIT_CLOSED_PIPE
+    except Exception as exc:  # an OSError (a full disk, a read-only folder) from a library's own write
+        cause = os_error_in(exc)
+        if cause is None:
+            raise
+        where = f" ({cause.filename!r})" if cause.filename else ""
+        reason = cause.strerror or type(cause).__name__
+        print(f"fosc-mj: error: {reason}{where}; allowed: free space and write access there", file=sys.stderr)
+        return EXIT_BAD_INPUT
 
 
 def _discard_stdout() -> None:
