@@ -105,6 +105,29 @@ def test_parquet_table_holds_the_same_rows_typed_and_resumes(tmp_path):
     assert pq.read_table(tmp_path / "pq" / "stress_results.parquet").num_rows == 4
 
 
+@pytest.mark.parametrize(
+    ("cell", "words"),
+    [
+        ("x" * (64 << 20), "decodes to 64 MiB; allowed: a results table of this sweep's"),
+        ("x" * 10_000, "a cell of 10000"),
+    ],
+    ids=["zstd-bomb", "long-cell"],
+)
+def test_a_planted_parquet_table_is_refused_before_its_cells_are_expanded(cell, words, tmp_path):
+    """A few KB of zstd whose every row holds the same huge string (one dictionary entry) used to
+    be decoded whole, gigabytes, before the refusal."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    (tmp_path / "out").mkdir()
+    table = tmp_path / "out" / "stress_results.parquet"
+    pq.write_table(pa.table({"run": [cell] * 3, "controller": ["arc"] * 3}), table, compression="zstd")
+    assert table.stat().st_size < 100_000
+    args = ["stress", "--samples", "2", "--duration-s", "0.1", "--out", "out", "--format", "parquet", "--resume"]
+    done = fosc(*args, cwd=tmp_path)
+    assert done.returncode == 2 and words in done.stderr and len(done.stderr.strip().splitlines()) == 1, done.stderr
+
+
 def test_a_local_ray_cluster_gives_the_rows_of_the_process_pool():
     pytest.importorskip("ray", reason="the fosc-mj[ray] extra (installed by make test)")
     axes = [stress.parse_axis("mismatch.coulomb_cart1_n=0.8:1.5")]

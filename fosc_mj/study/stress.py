@@ -577,16 +577,51 @@ def _where(path: Path, number: int) -> str:
     return f"{str(path)!r} row {number}"
 
 
+MAX_CELL_CHARS = 4096  # a results table's longest cell (axis_values of a few axes) is ~200 characters
+MAX_ROW_BYTES = 16 * 1024  # a row is ~500 B
+
+
+def _bounded_parquet(path: Path, limit: int, too_many: ConfigError):
+    """The Parquet table at `path`, its size checked before it is decoded: at most `limit` rows, at
+    most MAX_ROW_BYTES of pages per run of the sweep (from its metadata) and text cells of at most MAX_CELL_CHARS,
+    measured on the dictionaries before any cell is expanded (a few KB of zstd can hold the same
+    200 MiB string in every row)."""
+    import pyarrow as pa
+    import pyarrow.compute as pc
+    import pyarrow.parquet as pq
+
+    parquet = pq.ParquetFile(path)
+    metadata = parquet.metadata
+    if metadata.num_rows > limit:
+        raise too_many
+    decoded = sum(metadata.row_group(i).total_byte_size for i in range(metadata.num_row_groups))
+    budget = min(MAX_TABLE_BYTES, max(limit, 1) * MAX_ROW_BYTES)
+    if decoded > budget:
+        raise ConfigError(
+            f"--resume: {str(path)!r} decodes to {outputs.format_bytes(decoded)}; allowed: a results table "
+            f"of this sweep's {limit} runs, at most {outputs.format_bytes(budget)}"
+        )
+    text = [f.name for f in parquet.schema_arrow if pa.types.is_string(f.type) or pa.types.is_binary(f.type)]
+    table = pq.read_table(path, read_dictionary=text)
+    for name in text:
+        for chunk in table.column(name).chunks:
+            values = chunk.dictionary if pa.types.is_dictionary(chunk.type) else chunk
+            longest = pc.max(pc.binary_length(values)).as_py() or 0
+            if longest > MAX_CELL_CHARS:
+                raise ConfigError(
+                    f"--resume: {str(path)!r} column {name!r} holds a cell of {longest} characters; allowed: a "
+                    f"results table, cells of at most {MAX_CELL_CHARS}"
+                )
+    return table
+
+
 def _read_records(path: Path, limit: int) -> list[dict[str, str]]:
     """The table's rows as text (as a CSV holds them), at most `limit` of them."""
     too_many = ConfigError(f"--resume: {str(path)!r} has more than {limit} rows, the runs of this sweep; {_SAME}")
     try:
         if table_format(path) == "parquet":
-            import pyarrow.parquet as pq
 
-            if pq.ParquetFile(path).metadata.num_rows > limit:
-                raise too_many
-            table = pq.read_table(path)
+            table = _bounded_parquet(path, limit, too_many)
             return [{k: ("" if v is None else str(v)) for k, v in r.items()} for r in table.to_pylist()]
         records = []
         with path.open(newline="", encoding="utf-8") as f:
