@@ -96,3 +96,12 @@ def test_a_forged_metric_of_the_wrong_type_does_not_break_the_figure(tmp_path):
     path = _forge(tmp_path / "forged.rrd", widths, metrics)
     assert cli.main(["plot", str(path), "--out", str(tmp_path / "f.png")]) == 0  # the window reads "nan s"
     assert (tmp_path / "f.png").stat().st_size > 0
+
+
+def test_a_recordings_embedded_scenario_is_bounded_like_a_scenario_file(tmp_path, capsys):
+    from fosc_mj.study.scenario.files import MAX_SCENARIO_FILE_BYTES
+
+    huge = '{"controller": "arc", "scenario": {"description": "' + "x" * (20 << 20) + '"}}'
+    path = _forge(tmp_path / "r.rrd", GOOD, {"scenario": {"json": huge}})
+    err = _one_line_error(["run", "--from-recording", str(path)], capsys)
+    assert f"holds a scenario of {len(huge)} characters, over {MAX_SCENARIO_FILE_BYTES}" in err

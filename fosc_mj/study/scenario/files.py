@@ -167,6 +167,9 @@ def from_recorded(text: object, source: str) -> Scenario:
     import json
 
     allowed = "allowed: a .rrd written by `fosc-mj run --save`"
+    if isinstance(text, str) and len(text) > MAX_SCENARIO_FILE_BYTES:  # what a scenario file may hold
+        size = f"{len(text)} characters, over {MAX_SCENARIO_FILE_BYTES}"
+        raise ConfigError(f"recording {source!r} holds a scenario of {size}; {allowed}")
     try:
         document = json.loads(text) if isinstance(text, str) else None
     except (ValueError, RecursionError):  # JSONDecodeError, a number of thousands of digits, deep nesting
