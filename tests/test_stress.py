@@ -6,10 +6,12 @@ from __future__ import annotations
 import contextlib
 import csv
 import dataclasses
+import os
 import re
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import pytest
 
@@ -27,9 +29,9 @@ def without_wall_time(rows):
     return [dataclasses.replace(r, metrics={k: v for k, v in r.metrics.items() if k != "wall_time_s"}) for r in rows]
 
 
-def fosc(*args, cwd):
+def fosc(*args, cwd, env=None):
     return subprocess.run(
-        [sys.executable, "-m", "fosc_mj", *args], capture_output=True, text=True, cwd=cwd, timeout=600
+        [sys.executable, "-m", "fosc_mj", *args], capture_output=True, text=True, cwd=cwd, timeout=600, env=env
     )
 
 
@@ -379,3 +381,18 @@ def test_a_sensing_value_the_scenario_refuses_is_one_line_before_any_run(tmp_pat
     result = fosc(*args, "--effect", "sensing.cutoff_hz=50,600", cwd=tmp_path)
     assert result.returncode == 2 and "sensing.cutoff_hz = 600.0 is invalid" in result.stderr, result.stderr
     assert len(result.stderr.strip().splitlines()) == 1 and not (tmp_path / "stress_results.csv").exists()
+
+
+@pytest.mark.slow
+def test_a_local_ray_cluster_leaves_no_session_folder_behind(tmp_path):
+    """Ray's session files go to a 0700 folder of the sweep's own, removed at its end (they were
+    left in the system's temporary folder, mode 0777, one per sweep)."""
+    pytest.importorskip("ray", reason="the fosc-mj[ray] extra (installed by make test)")
+    temporary = tmp_path / "tmp"
+    temporary.mkdir()
+    args = ["stress", "paper", "--samples", "2", "--duration-s", "0.2", "--controllers", "arc", "--backend", "ray"]
+    env = {**os.environ, "RERUN_ANALYTICS": "0", "TMPDIR": str(temporary)}
+    before = set(Path("/tmp").glob("fosc-mj-ray-*"))  # where a temporary folder this long sends it
+    done = fosc(*args, "--out", "o", cwd=tmp_path, env=env)
+    assert done.returncode == 0, done.stderr
+    assert list(temporary.iterdir()) == [] and set(Path("/tmp").glob("fosc-mj-ray-*")) == before

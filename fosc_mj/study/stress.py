@@ -33,6 +33,7 @@ import os
 import secrets
 import socket
 import sys
+import tempfile
 import threading
 import time
 from concurrent.futures import ProcessPoolExecutor
@@ -410,7 +411,10 @@ def _ray_map(jobs: list[tuple], address: str | None, workers: int):
         try:
             if started:
                 if local:
-                    ray.init(num_cpus=workers, **options)
+                    # Ray's session files (sockets, logs) in a folder of this process's own, 0700, removed
+                    # after the shutdown below (the stack unwinds in reverse): not /tmp/ray, mode 0777, kept
+                    session = stack.enter_context(_ray_session_folder())
+                    ray.init(num_cpus=workers, _temp_dir=session, **options)
                 else:
                     ray.init(address=address, **options)
         except Exception as exc:  # Ray raises ConnectionError, RuntimeError, ValueError... for a bad cluster
@@ -424,6 +428,21 @@ def _ray_map(jobs: list[tuple], address: str | None, workers: int):
         refs = [remote.remote(job) for job in jobs]
         for ref in refs:
             yield ray.get(ref)
+
+
+# Ray's deepest socket, below its folder: /session_<date>_<time>_<pid>/sockets/plasma_store
+_RAY_SOCKET_TAIL = 64
+_AF_UNIX_PATH_MAX = 107
+
+
+def _ray_session_folder() -> tempfile.TemporaryDirectory:
+    """A 0700 folder of this process's own for a local cluster's session (sockets, logs), removed
+    when it ends: in the temporary folder where a socket path there fits AF_UNIX's 107 bytes,
+    else in /tmp."""
+    base = tempfile.gettempdir()
+    if len(base) + len("/fosc-mj-ray-xxxxxxxx") + _RAY_SOCKET_TAIL > _AF_UNIX_PATH_MAX and os.path.isdir("/tmp"):
+        base = "/tmp"
+    return tempfile.TemporaryDirectory(prefix="fosc-mj-ray-", dir=base, ignore_cleanup_errors=True)
 
 
 def _require_token_mode() -> None:
@@ -620,7 +639,6 @@ def _read_records(path: Path, limit: int) -> list[dict[str, str]]:
     too_many = ConfigError(f"--resume: {str(path)!r} has more than {limit} rows, the runs of this sweep; {_SAME}")
     try:
         if table_format(path) == "parquet":
-
             table = _bounded_parquet(path, limit, too_many)
             return [{k: ("" if v is None else str(v)) for k, v in r.items()} for r in table.to_pylist()]
         records = []
