@@ -136,7 +136,7 @@ class LqrController:
         self._ff = FlatFeedforward(self.model, self.b1_n_s_per_m, self.b2_n_s_per_m)
         try:
             K = lqr_gain(self.model, self.b1_n_s_per_m, self.b2_n_s_per_m, self.weights, self.control_period_s)
-        except ValueError as exc:  # weights or a period for which the discrete LQR has no solution
+        except (ValueError, OverflowError, ZeroDivisionError) as exc:  # no discrete LQR for these weights, plant
             raise ConfigError(
                 f"the LQR-I gain for {self.weights} cannot be solved ({exc}); allowed: other [lqr] weights"
             ) from None

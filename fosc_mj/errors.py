@@ -10,11 +10,29 @@ import difflib
 import math
 from collections.abc import Iterable
 
+MAX_MESSAGE_CHARS = 299  # shorter than 300: one line a person reads; a quoted value never makes it a page
+
+
+def bounded(message: str) -> str:
+    """`message` within MAX_MESSAGE_CHARS: beyond, the part before its "; allowed: ..." (or
+    "; valid: ...") is cut, so what is allowed still reads whole."""
+    if len(message) <= MAX_MESSAGE_CHARS:
+        return message
+    cut = max(message.rfind("; allowed:"), message.rfind("; valid:"))
+    tail = message[cut:] if cut > 0 else ""
+    if len(tail) > MAX_MESSAGE_CHARS // 2:
+        tail = tail[: MAX_MESSAGE_CHARS // 2 - 3] + "..."
+    return message[: MAX_MESSAGE_CHARS - len(tail) - 3] + "..." + tail
+
 
 class FoscError(Exception):
-    """Base of all fosc-mj errors; `exit_code` is what the CLI returns for it."""
+    """Base of all fosc-mj errors; `exit_code` is what the CLI returns for it. Its message is one
+    line of at most MAX_MESSAGE_CHARS (`bounded`)."""
 
     exit_code = 2
+
+    def __init__(self, message: object = "", *args: object):
+        super().__init__(bounded(" ".join(str(message).split())), *args)
 
 
 class ConfigError(FoscError, ValueError):
@@ -46,7 +64,13 @@ def is_number(value: object) -> bool:
 
 
 def is_finite_number(value: object) -> bool:
-    return is_number(value) and math.isfinite(value)
+    """A number that is finite as a float too (an int of 400 digits is not: no float holds it)."""
+    if not is_number(value):
+        return False
+    try:
+        return math.isfinite(value)
+    except OverflowError:
+        return False
 
 
 MAX_SHOWN_VALUE_CHARS = 80  # a value quoted in a message: a 200,000-element list would fill screens

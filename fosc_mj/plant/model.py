@@ -14,7 +14,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from fosc_mj.errors import ConfigError, require, unknown_name
+from fosc_mj.errors import ConfigError, is_finite_number, require, unknown_name
 from fosc_mj.plant.params import PlantParams
 
 MODEL_FILENAME = "floating_oscillator.xml"
@@ -50,7 +50,7 @@ class EngineOptions:
     def __post_init__(self) -> None:
         ts = self.timestep_s
         require(
-            isinstance(ts, (int, float)) and not isinstance(ts, bool) and math.isfinite(ts) and 1e-6 <= ts <= 0.01,
+            is_finite_number(ts) and 1e-6 <= ts <= 0.01,
             "timestep_s",
             ts,
             "a number in [1e-6, 0.01] s",
@@ -67,7 +67,7 @@ class EngineOptions:
         require(isinstance(self.islands, bool), "islands", self.islands, "true or false")
         tol = self.solver_tolerance
         require(
-            isinstance(tol, (int, float)) and not isinstance(tol, bool) and math.isfinite(tol) and 0 <= tol <= 1e-3,
+            is_finite_number(tol) and 0 <= tol <= 1e-3,
             "solver_tolerance",
             tol,
             "a number in [0, 1e-3] (MuJoCo's default is 1e-8)",

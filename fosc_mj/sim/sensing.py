@@ -7,6 +7,7 @@ import math
 from collections import deque
 
 from fosc_mj.controllers.estimators import DifferenceFilter, KalmanEstimator, NominalModel, kalman_design
+from fosc_mj.errors import ConfigError
 from fosc_mj.measurement import noisy, quantise
 from fosc_mj.plant.params import PlantParams
 from fosc_mj.plant.sensing import MIN_MEASUREMENT_STD_M, Gaussian, Sensing
@@ -44,8 +45,8 @@ class SensingStage:
                 max(MIN_MEASUREMENT_STD_M, math.sqrt(res * res / 12.0 + noise * noise))
                 for res, noise in zip(self.resolution_m, self.noise_std_m, strict=True)
             )
-            self.kalman = KalmanEstimator(
-                kalman_design(
+            try:
+                design = kalman_design(
                     nominal_model(plant),
                     control_period_s,
                     friction=sensing.kalman_friction,
@@ -54,7 +55,12 @@ class SensingStage:
                     measurement_std_m=std,
                     sign_width_m_per_s=sensing.kalman_sign_width_m_per_s,
                 )
-            )
+            except (ValueError, OverflowError, ZeroDivisionError) as exc:  # a plant no filter can be designed for
+                raise ConfigError(
+                    f"the Kalman filter cannot be designed for this [plant] and [sensing] ({exc}); "
+                    "allowed: a plant and noise levels of this benchmark's kind (`fosc-mj show testbed`)"
+                ) from None
+            self.kalman = KalmanEstimator(design)
         elif sensing.estimator == "difference":
             self.filters = tuple(
                 DifferenceFilter(sensing.filter_order, sensing.cutoff_hz, control_period_s) for _ in (1, 2)

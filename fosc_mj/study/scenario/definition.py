@@ -15,7 +15,7 @@ from fosc_mj.controllers.base import DesignModel
 from fosc_mj.controllers.diarc import DiarcGains
 from fosc_mj.controllers.linear import LqrWeights, PidGains
 from fosc_mj.controllers.reference import FilteredStep, MultiSine, PointToPoint, Setpoint, Sinusoid
-from fosc_mj.errors import is_finite_number, is_number, require, unknown_name
+from fosc_mj.errors import is_finite_number, require, unknown_name
 from fosc_mj.plant import builder
 from fosc_mj.plant.effects import validate as validate_effects
 from fosc_mj.plant.model import EngineOptions
@@ -45,6 +45,7 @@ REFERENCES = {
 # filter are designed at it, and their Riccati equations have no solution far beyond either end.
 MIN_CONTROL_PERIOD_S, MAX_CONTROL_PERIOD_S = 1e-5, 1.0
 MAX_FINAL_WINDOW_S = 1e9
+MAX_DIVERGENCE_LIMIT_M = 1e3  # |y| beyond it is divergence; velocities get ten times it per second
 
 
 @dataclass(frozen=True)
@@ -117,10 +118,10 @@ class Scenario:
                 raise unknown_name("mismatch parameter", str(key), PlantParams.field_names())
             require(is_finite_number(factor) and factor > 0, f"mismatch.{key}", factor, "> 0")
         require(
-            is_number(self.divergence_limit_m) and self.divergence_limit_m > 0,
+            is_finite_number(self.divergence_limit_m) and 0 < self.divergence_limit_m <= MAX_DIVERGENCE_LIMIT_M,
             "divergence_limit_m",
             self.divergence_limit_m,
-            "a number > 0 m",
+            f"a number in (0, {MAX_DIVERGENCE_LIMIT_M:g}] m",
         )
         object.__setattr__(self, "effects", validate_effects(self.effects))
         require(isinstance(self.sensing, Sensing), "sensing", type(self.sensing).__name__, "a [sensing] table")
