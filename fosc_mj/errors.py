@@ -8,14 +8,25 @@ from __future__ import annotations
 
 import difflib
 import math
+import re
 from collections.abc import Iterable
 
 MAX_MESSAGE_CHARS = 299  # shorter than 300: one line a person reads; a quoted value never makes it a page
 
 
+_QUOTED = re.compile(r"'[^']{60,}'|\"[^\"]{60,}\"")
+_DIGITS = re.compile(r"\d{60,}")
+
+
 def bounded(message: str) -> str:
-    """`message` within MAX_MESSAGE_CHARS: beyond, the part before its "; allowed: ..." (or
-    "; valid: ...") is cut, so what is allowed still reads whole."""
+    """`message` within MAX_MESSAGE_CHARS: beyond, its long quoted values and numbers are cut, then,
+    if need be, the part before its "; allowed: ..." (or "; valid: ..."), so that what is wrong
+    and what is allowed still read."""
+    if len(message) <= MAX_MESSAGE_CHARS:
+        return message
+    # first the quoted values and the long numbers, which say least per character
+    message = _QUOTED.sub(lambda m: m.group(0)[:41] + "..." + m.group(0)[0], message)
+    message = _DIGITS.sub(lambda m: f"{m.group(0)[:20]}...({len(m.group(0))} digits)", message)
     if len(message) <= MAX_MESSAGE_CHARS:
         return message
     cut = max(message.rfind("; allowed:"), message.rfind("; valid:"))

@@ -614,12 +614,15 @@ def test_a_killed_writers_temporary_is_removed_by_the_next_run_to_that_name(tmp_
     killed.send_signal(signal.SIGKILL)
     killed.wait(timeout=30)
     (stale,) = temporaries()
-    alive = long_run("r.rrd")  # a living writer of the same name
+    old = time.time() - 10 * outputs.ABANDONED_AFTER_S
+    os.utime(stale, (old, old))
+    alive = long_run("r.rrd")  # a living writer of the same name: it may remove the stale file itself
     try:
-        while len(temporaries()) < 2 and time.monotonic() < deadline:
+        deadline = time.monotonic() + 120
+        while not [p for p in temporaries() if p != stale] and time.monotonic() < deadline:
+            assert alive.poll() is None
             time.sleep(0.05)
         living = [p for p in temporaries() if p != stale]
-        old = time.time() - 10 * outputs.ABANDONED_AFTER_S
         for p in temporaries():
             os.utime(p, (old, old))  # both old enough: only the lock tells them apart
         done = fosc("run", "--duration-s", "0.1", "--save", "r.rrd", "--quiet", cwd=tmp_path)
