@@ -90,12 +90,15 @@ def test_a_forged_recording_is_one_line_for_plot(widths, words, tmp_path, capsys
 
 
 def test_a_forged_metric_of_the_wrong_type_does_not_break_the_figure(tmp_path):
+    from fosc_mj.viz import figures, readback
+
     runs = ("arc", "drc")
     widths = {f"/{r}{e}": w for r in runs for e, w in GOOD.items()}
-    metrics = {f"{r}_metrics": {"e_final_max_m": 1e-4, "e_final_window_s": "five"} for r in runs}
-    path = _forge(tmp_path / "forged.rrd", widths, metrics)
-    assert cli.main(["plot", str(path), "--out", str(tmp_path / "f.png")]) == 0  # the window reads "nan s"
-    assert (tmp_path / "f.png").stat().st_size > 0
+    rec = readback.read(_forge(tmp_path / "forged.rrd", widths), list(widths))
+    for run in runs:  # set here: rerun-sdk keeps the first type a property name had in this process
+        rec.properties |= {f"{run}_metrics:e_final_max_m": 1e-4, f"{run}_metrics:e_final_window_s": "five"}
+    fig = figures.recording_figure(rec)  # the window reads "nan s"
+    assert any("nan s" in ax.get_title() for ax in fig.axes)
 
 
 def test_a_recordings_embedded_scenario_is_bounded_like_a_scenario_file(tmp_path, capsys):
