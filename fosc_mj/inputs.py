@@ -13,8 +13,8 @@ from pathlib import Path
 
 from fosc_mj.errors import ConfigError
 
-_KINDS = {
-    stat.S_IFDIR: "a folder",
+# what a file that is no regular file is, by its type (the output rules name them the same way)
+SPECIAL_FILES = {
     stat.S_IFCHR: "a character device",
     stat.S_IFBLK: "a block device",
     stat.S_IFIFO: "a FIFO",
@@ -33,7 +33,7 @@ def open_regular(path: str | os.PathLike, *, what: str, allowed: str) -> int:
     mode = os.fstat(fd).st_mode
     if not stat.S_ISREG(mode):
         os.close(fd)
-        kind = _KINDS.get(stat.S_IFMT(mode), "not a regular file")
+        kind = {stat.S_IFDIR: "a folder", **SPECIAL_FILES}.get(stat.S_IFMT(mode), "not a regular file")
         raise ConfigError(f"cannot read {what} {text!r}: it is {kind}, not a file; {allowed}")
     return fd
 

@@ -31,14 +31,9 @@ from contextlib import contextmanager
 from pathlib import Path
 
 from fosc_mj.errors import ConfigError
+from fosc_mj.inputs import SPECIAL_FILES
 
 NAME_MAX = 255  # bytes in one file name on the usual file systems (ext4, xfs, btrfs, tmpfs)
-_SPECIAL = {
-    stat.S_IFCHR: "a character device",
-    stat.S_IFBLK: "a block device",
-    stat.S_IFIFO: "a FIFO",
-    stat.S_IFSOCK: "a socket",
-}
 
 
 def resolve(value: str | os.PathLike, *, flag: str, label: str, default_name: str, suffixes: tuple[str, ...]) -> Path:
@@ -83,7 +78,7 @@ def _special(path: Path) -> str:
         mode = path.lstat().st_mode
     except OSError:  # nothing there (or a parent is not a folder: the folder check says so)
         return ""
-    return _SPECIAL.get(stat.S_IFMT(mode), "")
+    return SPECIAL_FILES.get(stat.S_IFMT(mode), "")
 
 
 def _require_folder(folder: Path, prefix: str, allowed: str) -> None:
