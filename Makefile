@@ -38,7 +38,7 @@ clean:
 	rm -rf $(VENV) $(UV_HOME) build dist *.egg-info runs site
 
 bench: $(STAMP)
-	$(BIN)/python -m fosc_mj.study.bench --json runs/bench.json
+	$(BIN)/python -m benchmarks.bench --json runs/bench.json
 
 # the documentation site (mkdocs, material theme) into site/; --strict fails on any warning
 docs: $(STAMP)

@@ -203,7 +203,7 @@ class ArcController:
     ) -> tuple[float, tuple[float, ...], tuple[float, ...] | None, float]:
         """At (x, ref, theta_hat, xi): the control u (V), the kernel outputs, Gamma tau (the
         adaptation rate before projection; None for DRC) and xi_dot (m/s^2). `sample` steps them
-        over one control period; a continuous-time integrator (the scipy peer in `fosc_mj.study.scipy_peer`)
+        over one control period; a continuous-time integrator (the scipy peer in `benchmarks.scipy_peer`)
         can integrate them as they are."""
         out, pool = self._evaluate(x, ref, theta_hat, xi, 0.0)
         u, xi_rate, *rate = arc_rates(*[pool[i] for i in self._rate_slots])

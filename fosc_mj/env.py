@@ -36,11 +36,11 @@ from dm_control.rl import control  # noqa: E402
 from dm_control.suite import base  # noqa: E402
 from dm_env import specs  # noqa: E402
 
+from fosc_mj.catalog.controllers import build_controller  # noqa: E402
 from fosc_mj.errors import ConfigError  # noqa: E402
 from fosc_mj.plant.builder import build_model  # noqa: E402
 from fosc_mj.plant.effects import EFFECTS, LoopEffects  # noqa: E402
-from fosc_mj.study.controller_registry import build_controller  # noqa: E402
-from fosc_mj.study.scenario import Scenario, apply_settings, resolve  # noqa: E402
+from fosc_mj.scenario import Scenario, apply_settings, resolve  # noqa: E402
 
 REWARD_SCALE_M = 1e-3
 

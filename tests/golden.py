@@ -60,7 +60,7 @@ def _metrics(run) -> dict:
 
 
 def _run(scenario, controller: str) -> dict:
-    from fosc_mj.study.runner import run_scenario
+    from fosc_mj.run.single import run_scenario
 
     try:
         return _metrics(run_scenario(scenario, controller))
@@ -70,7 +70,7 @@ def _run(scenario, controller: str) -> dict:
 
 def runs() -> dict[str, dict]:
     from fosc_mj.plant.effects import EFFECTS
-    from fosc_mj.study.scenario import CONTROLLERS, SCENARIOS
+    from fosc_mj.scenario import CONTROLLERS, SCENARIOS
 
     out: dict[str, dict] = {}
     for name, scenario in SCENARIOS.items():
@@ -87,8 +87,8 @@ def runs() -> dict[str, dict]:
 
 def recording_series() -> dict[str, tuple[np.ndarray, np.ndarray]]:
     """entity -> (times in s, values (rows, columns)) of every series of one recording, as read back."""
-    from fosc_mj.study.runner import run_scenario
-    from fosc_mj.study.scenario import SCENARIOS
+    from fosc_mj.run.single import run_scenario
+    from fosc_mj.scenario import SCENARIOS
     from fosc_mj.viz import readback
 
     run = run_scenario(SCENARIOS["paper"].replace(duration_s=RECORDED_DURATION_S))

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import json
 
-from fosc_mj.study import bench
+from benchmarks import bench
 
 
 def test_bench_smoke_produces_every_figure_and_rewrites_only_the_docs_block(tmp_path):
@@ -57,9 +57,9 @@ def test_the_scipy_peer_is_the_same_closed_loop_to_its_accuracy():
     """The bench's solve_ivp peer must track like `fosc-mj run`, or the speed ratio compares unlike things."""
     import numpy as np
 
-    from fosc_mj.study import scipy_peer
-    from fosc_mj.study.runner import run_scenario
-    from fosc_mj.study.scenario import Scenario
+    from benchmarks import scipy_peer
+    from fosc_mj.run.single import run_scenario
+    from fosc_mj.scenario import Scenario
 
     scenario = Scenario().replace(duration_s=3.0)
     peer = scipy_peer.simulate(scenario, rtol=1e-3, atol=1e-6)
@@ -76,8 +76,8 @@ def test_the_recording_writer_sends_what_rerun_sdks_own_builders_give():
     import numpy as np
     import rerun as rr
 
-    from fosc_mj.study.runner import lyapunov_rate, run_scenario
-    from fosc_mj.study.scenario import Scenario
+    from fosc_mj.run.single import lyapunov_rate, run_scenario
+    from fosc_mj.scenario import Scenario
     from fosc_mj.viz import recording
 
     scenario = Scenario().replace(duration_s=0.5)

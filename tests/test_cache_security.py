@@ -13,9 +13,9 @@ import pytest
 
 from fosc_mj import cache
 from fosc_mj.controllers import arc_derivation, arc_generated
+from fosc_mj.run.single import run_scenario
+from fosc_mj.scenario import SCENARIOS
 from fosc_mj.sim import native
-from fosc_mj.study.runner import run_scenario
-from fosc_mj.study.scenario import SCENARIOS
 
 pytestmark = pytest.mark.skipif(shutil.which("cc") is None, reason="planting a library needs a C compiler")
 FOREIGN_UID = 54321

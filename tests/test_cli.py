@@ -10,8 +10,8 @@ import pytest
 
 from fosc_mj import cli
 from fosc_mj.controllers.linear import PidGains
+from fosc_mj.scenario import SCENARIOS, Scenario
 from fosc_mj.sim import metrics
-from fosc_mj.study.scenario import SCENARIOS, Scenario
 from tests.support import fosc
 
 

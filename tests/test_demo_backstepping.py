@@ -6,9 +6,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from fosc_mj.study import demos
-from fosc_mj.study.controller_registry import build_controller
-from fosc_mj.study.scenario import SCENARIOS
+from fosc_mj.catalog.controllers import build_controller
+from fosc_mj.scenario import SCENARIOS
+from fosc_mj.teaching import demos
 from tests.demo_support import assert_docs_quote, assert_note_printed_and_written, assert_one_unit_per_axis, rms, run
 
 SETTLE_S = 2.5

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from fosc_mj.controllers.arc import THETA_NAMES
-from fosc_mj.study.runner import true_theta
+from fosc_mj.run.single import true_theta
 from tests.demo_support import (
     assert_docs_quote,
     assert_note_printed_and_written,

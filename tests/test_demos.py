@@ -10,7 +10,7 @@ import sys
 import matplotlib.image
 import pytest
 
-from fosc_mj.study.demos import DEMOS, run_demo
+from fosc_mj.teaching.demos import DEMOS, run_demo
 from fosc_mj.viz import readback
 from tests.support import RERUN
 

@@ -22,10 +22,10 @@ from fosc_mj.controllers.indirect_estimator import IndirectEstimator
 from fosc_mj.controllers.reference import MultiSine
 from fosc_mj.errors import ConfigError
 from fosc_mj.plant.params import PlantParams
+from fosc_mj.run.single import run_scenario
+from fosc_mj.scenario import SCENARIOS, apply_settings
 from fosc_mj.sim.simulation import Simulation
-from fosc_mj.study.estimates_study import DESIGN_EXACT_ARC, DESIGN_EXACT_BOUNDS
-from fosc_mj.study.runner import run_scenario
-from fosc_mj.study.scenario import SCENARIOS, apply_settings
+from research.estimates_study import DESIGN_EXACT_ARC, DESIGN_EXACT_BOUNDS
 from tests.test_theorems import FF, WIDTH, design_model_plant, smooth_friction
 
 THETA = ("b1", "Ff1", "Delta1n", "b2", "Ff2", "Delta2n")

@@ -11,11 +11,11 @@ import numpy as np
 import pytest
 
 from fosc_mj.errors import ConfigError
+from fosc_mj.experiments import stress
 from fosc_mj.plant import effects
 from fosc_mj.plant.engine import Plant
-from fosc_mj.study import stress
-from fosc_mj.study.runner import run_scenario
-from fosc_mj.study.scenario import SCENARIOS, apply_settings, from_dict, to_dict
+from fosc_mj.run.single import run_scenario
+from fosc_mj.scenario import SCENARIOS, apply_settings, from_dict, to_dict
 
 PAPER = SCENARIOS["paper"]
 

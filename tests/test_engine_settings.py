@@ -9,8 +9,8 @@ import pytest
 from fosc_mj.errors import ConfigError
 from fosc_mj.plant.engine import Plant
 from fosc_mj.plant.model import EngineOptions
-from fosc_mj.study.runner import run_scenario
-from fosc_mj.study.scenario import SCENARIOS
+from fosc_mj.run.single import run_scenario
+from fosc_mj.scenario import SCENARIOS
 
 MUJOCO_DEFAULTS = dict(islands=True, solver_tolerance=1e-8)
 

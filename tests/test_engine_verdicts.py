@@ -10,9 +10,9 @@ import pytest
 
 from fosc_mj import cli
 from fosc_mj.plant.engine import Plant
+from fosc_mj.run.single import run_scenario
+from fosc_mj.scenario import SCENARIOS, build_controller
 from fosc_mj.sim.simulation import Simulation
-from fosc_mj.study.runner import run_scenario
-from fosc_mj.study.scenario import SCENARIOS, build_controller
 from fosc_mj.viz import readback
 
 SHORT = SCENARIOS["paper"].replace(duration_s=1.0)

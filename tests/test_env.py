@@ -12,10 +12,10 @@ from dm_env import test_utils
 from fosc_mj import env
 from fosc_mj.errors import ConfigError
 from fosc_mj.plant.effects import EFFECTS
+from fosc_mj.run.single import run_scenario
+from fosc_mj.scenario import SCENARIOS
 from fosc_mj.sim import simulation
 from fosc_mj.sim.simulation import control_callback
-from fosc_mj.study.runner import run_scenario
-from fosc_mj.study.scenario import SCENARIOS
 
 
 class EnvironmentConformance(test_utils.EnvironmentTestMixin, absltest.TestCase):

@@ -1,12 +1,12 @@
-"""Why ARC's cart-2 estimates sit on their bounds (fosc_mj.study.estimates_study, docs/estimates.md)."""
+"""Why ARC's cart-2 estimates sit on their bounds (research.estimates_study, docs/estimates.md)."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from fosc_mj.study import estimates_study
-from fosc_mj.study.estimates_study import evidence
+from research import estimates_study
+from research.estimates_study import evidence
 
 
 @pytest.fixture(scope="module")

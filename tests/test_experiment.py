@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from fosc_mj.plant.model import EngineOptions
-from fosc_mj.study.runner import run_scenario
-from fosc_mj.study.scenario import Scenario
+from fosc_mj.run.single import run_scenario
+from fosc_mj.scenario import Scenario
 
 MM = 1e-3
 
@@ -59,7 +59,7 @@ def test_the_paper_arc_as_written_limit_cycles_untuned_and_tracks_with_its_studi
     """The paper's structure (w3 = w4 = 1, state compensation, no anti-windup) with the untuned set
     its study started from falls into the +-6 V limit cycle; with its study's gains it tracks, but
     more than ten times less precisely than the project's ARC."""
-    from fosc_mj.study.scenario.tuned import PAPER_ARC_UNTUNED
+    from fosc_mj.scenario.tuned import PAPER_ARC_UNTUNED
 
     untuned = run_scenario(Scenario().replace(arc_paper=PAPER_ARC_UNTUNED), "arc_paper").metrics
     assert untuned["outcome"] == "limit_cycle" and untuned["saturation_fraction"] > 0.5

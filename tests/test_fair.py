@@ -6,11 +6,11 @@ from __future__ import annotations
 
 import pytest
 
-from fosc_mj.study.controller_registry import CONTROLLERS
-from fosc_mj.study.runner import run_scenario
-from fosc_mj.study.scenario import SCENARIOS
-from fosc_mj.study.scenario.studied import provenance, shipped_studies, studied
-from fosc_mj.study.testbed_search import plants
+from fosc_mj.catalog.controllers import CONTROLLERS
+from fosc_mj.run.single import run_scenario
+from fosc_mj.scenario import SCENARIOS
+from fosc_mj.scenario.studied import provenance, shipped_studies, studied
+from research.testbed_search import plants
 
 BASELINES = ("pid", "lqr")
 

@@ -11,9 +11,10 @@ import numpy as np
 import pytest
 
 from fosc_mj import cli
-from fosc_mj.study import compare, stress
-from fosc_mj.study.runner import run_scenario
-from fosc_mj.study.scenario import SCENARIOS
+from fosc_mj.experiments import stress
+from fosc_mj.run import compare
+from fosc_mj.run.single import run_scenario
+from fosc_mj.scenario import SCENARIOS
 from fosc_mj.viz import figures
 
 UNIT = re.compile(r"\[[^\]]+\]|dimensionless")
@@ -126,7 +127,7 @@ def test_plot_command_draws_a_run_a_comparison_and_every_demo_recording(tmp_path
     "name", ["why_adapt", "estimates", "backstepping", "friction", "unmatched", "robustness", "sensing"]
 )
 def test_demo_figure_and_its_recording_plot(tmp_path, drawn, name):
-    from fosc_mj.study.demos import run_demo
+    from fosc_mj.teaching.demos import run_demo
 
     output = run_demo(name, out_dir=tmp_path, duration_s=0.4)
     assert cli.main(["plot", str(output.recording), "--out", str(tmp_path / "again.png")]) == 0
@@ -140,10 +141,10 @@ def test_demo_figure_and_its_recording_plot(tmp_path, drawn, name):
 
 
 def test_demo_figures_carry_units(tmp_path, drawn):
-    """The demos' own panels (their labels are fosc_mj.study.demos's): units on every axis, legends
+    """The demos' own panels (their labels are fosc_mj.teaching.demos's): units on every axis, legends
     outside, every legend entry that is a quantity with its unit ("b1 (ARC) [N s/m]"); an entry
     that names one of the demo's runs needs none."""
-    from fosc_mj.study.demos import DEMOS, run_demo
+    from fosc_mj.teaching.demos import DEMOS, run_demo
 
     for name in DEMOS:
         drawn.clear()

@@ -81,7 +81,7 @@ def _sixth_digit(value: float) -> float:
 
 def _changed(gain: str):
     """The paper's experiment with one ARC or LQR-I gain changed in its sixth digit."""
-    from fosc_mj.study.scenario import SCENARIOS
+    from fosc_mj.scenario import SCENARIOS
 
     paper = SCENARIOS["paper"]
     if gain == "arc.k1":

@@ -102,7 +102,7 @@ def test_a_forged_metric_of_the_wrong_type_does_not_break_the_figure(tmp_path):
 
 
 def test_a_recordings_embedded_scenario_is_bounded_like_a_scenario_file(tmp_path, capsys):
-    from fosc_mj.study.scenario.files import MAX_SCENARIO_FILE_BYTES
+    from fosc_mj.scenario.files import MAX_SCENARIO_FILE_BYTES
 
     huge = '{"controller": "arc", "scenario": {"description": "' + "x" * (20 << 20) + '"}}'
     path = _forge(tmp_path / "r.rrd", GOOD, {"scenario": {"json": huge}})

@@ -10,8 +10,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from fosc_mj.errors import FoscError
-from fosc_mj.study.runner import run_scenario
-from fosc_mj.study.scenario import SCENARIOS, from_dict, to_dict
+from fosc_mj.run.single import run_scenario
+from fosc_mj.scenario import SCENARIOS, from_dict, to_dict
 
 MAX_MESSAGE_CHARS = 300
 # a scenario that runs gets this long: enough to step every loop stage, short enough for many examples

@@ -10,8 +10,8 @@ from fosc_mj.controllers.base import DesignModel
 from fosc_mj.controllers.feedforward import FlatFeedforward
 from fosc_mj.controllers.linear import LqrController, LqrWeights, PidController, PidGains
 from fosc_mj.errors import ConfigError
-from fosc_mj.study.runner import run_scenario
-from fosc_mj.study.scenario import SCENARIOS, apply_settings
+from fosc_mj.run.single import run_scenario
+from fosc_mj.scenario import SCENARIOS, apply_settings
 
 
 def _samples(n=500, seed=11):

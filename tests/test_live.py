@@ -13,8 +13,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from fosc_mj.study.runner import run_scenario, theta_reference
-from fosc_mj.study.scenario import Scenario
+from fosc_mj.run.single import run_scenario, theta_reference
+from fosc_mj.scenario import Scenario
 from fosc_mj.viz import readback
 from fosc_mj.viz.live import LiveSink, LiveStream, rerun_executable, stop
 from tests.support import ENV

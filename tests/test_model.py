@@ -226,14 +226,14 @@ def test_missing_and_malformed_model_files_raise_one_line_errors(tmp_path):
 
 def test_the_design_model_defaults_are_the_paper_plant():
     from fosc_mj.controllers.base import DesignModel
-    from fosc_mj.study.scenario import Scenario
+    from fosc_mj.scenario import Scenario
 
     assert DesignModel() == Scenario().design_model  # controllers may not import the plant: held here
 
 
 def test_the_builder_scales_by_the_mismatch_then_applies_the_effects():
     from fosc_mj.plant.builder import build_model, engine_params
-    from fosc_mj.study.scenario import Scenario
+    from fosc_mj.scenario import Scenario
 
     s = Scenario(mismatch={"mass_cart1_kg": 1.5, "voltage_limit_v": 0.5}, effects={"voltage_limit": {"volts": 4.0}})
     params = engine_params(s.plant, s.mismatch, s.effects)

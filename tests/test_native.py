@@ -20,10 +20,10 @@ from fosc_mj.controllers.diarc import DiarcController
 from fosc_mj.controllers.linear import LqrWeights
 from fosc_mj.errors import ConfigError
 from fosc_mj.plant.engine import Plant
+from fosc_mj.run.single import run_scenario
+from fosc_mj.scenario import SCENARIOS, apply_settings, build_controller
 from fosc_mj.sim import formula_c, native, native_layout
 from fosc_mj.sim.simulation import Simulation, control_callback
-from fosc_mj.study.runner import run_scenario
-from fosc_mj.study.scenario import SCENARIOS, apply_settings, build_controller
 
 BUFFERS = ("t_s", "x", "ref", "u_command_v", "u_v", "signals")
 
@@ -318,8 +318,8 @@ def test_a_warm_run_never_imports_sympy_nor_scipy_signal():
     run_scenario(short)  # fills the kernel and native caches, as any earlier run would
     code = (
         "import sys\n"
-        "from fosc_mj.study.runner import run_scenario\n"
-        "from fosc_mj.study.scenario import SCENARIOS\n"
+        "from fosc_mj.run.single import run_scenario\n"
+        "from fosc_mj.scenario import SCENARIOS\n"
         "run = run_scenario(SCENARIOS['paper'].replace(duration_s=0.05))\n"
         "print(run.result.extras['controller_path'], 'sympy' in sys.modules, 'scipy.signal' in sys.modules)\n"
     )

@@ -61,7 +61,7 @@ def test_wheel_installs_into_a_fresh_venv_and_loads_the_model(wheel, tmp_path):
         "from fosc_mj import load, Plant;"
         "m = load(); print(fosc_mj.__file__); print(m.nu, m.nq);"
         "print(importlib.util.find_spec('controllers'), importlib.util.find_spec('viz'));"
-        "from fosc_mj.study.runner import run_scenario; from fosc_mj.study.scenario import Scenario;"
+        "from fosc_mj.run.single import run_scenario; from fosc_mj.scenario import Scenario;"
         "print(run_scenario(Scenario(duration_s=0.1), 'lqr').result.extras['controller_path'])"
     )
     result = subprocess.run([str(python), "-c", probe], cwd=tmp_path, capture_output=True, text=True, check=True)

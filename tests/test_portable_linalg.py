@@ -17,8 +17,8 @@ import scipy.linalg
 from fosc_mj.controllers import portable_linalg as linalg
 from fosc_mj.controllers.estimators import kalman_design
 from fosc_mj.controllers.linear import LqrWeights, lqr_gain
+from fosc_mj.scenario import SCENARIOS
 from fosc_mj.sim.sensing import nominal_model
-from fosc_mj.study.scenario import SCENARIOS
 
 DIGITS = 40
 
@@ -147,7 +147,7 @@ import json, sys
 from fosc_mj.controllers.linear import LqrWeights, lqr_gain
 from fosc_mj.controllers.estimators import kalman_design
 from fosc_mj.sim.sensing import nominal_model
-from fosc_mj.study.scenario import SCENARIOS
+from fosc_mj.scenario import SCENARIOS
 s = SCENARIOS["testbed"]
 def gain(model, weights):
     return [repr(float(v)) for v in lqr_gain(model, 2.0, 3.0, weights, 1e-3).ravel()]

@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 
 from fosc_mj import cli
-from fosc_mj.study.runner import run_scenario
-from fosc_mj.study.scenario import Scenario
+from fosc_mj.run.single import run_scenario
+from fosc_mj.scenario import Scenario
 from fosc_mj.viz import readback
 from tests.support import ENV, RERUN
 
@@ -142,8 +142,8 @@ def blueprint_views(path) -> dict[str, list[str]]:
 def test_a_comparison_recording_draws_every_adaptive_controllers_estimates_beside_the_true_values(tmp_path):
     from fosc_mj import cli
     from fosc_mj.controllers.arc import THETA_NAMES
-    from fosc_mj.study.runner import theta_reference
-    from fosc_mj.study.scenario import SCENARIOS
+    from fosc_mj.run.single import theta_reference
+    from fosc_mj.scenario import SCENARIOS
     from fosc_mj.viz.blueprint import THETA_VIEW
 
     path = tmp_path / "x.rrd"

@@ -12,15 +12,16 @@ import numpy as np
 import pytest
 
 from fosc_mj import cli, env
+from fosc_mj.catalog.controllers import CONTROLLERS, ControllerSpec, build_controller, lyapunov_rate
 from fosc_mj.controllers.linear import PidGains
 from fosc_mj.errors import ConfigError
+from fosc_mj.experiments import stress
 from fosc_mj.plant.effects import EFFECTS, Effect, Parameter
+from fosc_mj.run import compare
+from fosc_mj.run.single import run_scenario
+from fosc_mj.scenario import SCENARIOS, apply_settings, from_dict, to_dict
 from fosc_mj.sim import native
 from fosc_mj.sim.metrics import METRIC_KEYS
-from fosc_mj.study import compare, stress
-from fosc_mj.study.controller_registry import CONTROLLERS, ControllerSpec, build_controller, lyapunov_rate
-from fosc_mj.study.runner import run_scenario
-from fosc_mj.study.scenario import SCENARIOS, apply_settings, from_dict, to_dict
 
 PAPER = SCENARIOS["paper"]
 

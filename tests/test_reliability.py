@@ -17,8 +17,8 @@ from hypothesis import strategies as st
 from fosc_mj import cli
 from fosc_mj.controllers.arc import ArcController
 from fosc_mj.errors import FoscError
-from fosc_mj.study.runner import run_scenario
-from fosc_mj.study.scenario import SCENARIOS, from_dict
+from fosc_mj.run.single import run_scenario
+from fosc_mj.scenario import SCENARIOS, from_dict
 from fosc_mj.viz import readback
 from tests.support import ENV, fosc
 
@@ -169,7 +169,7 @@ class Faulty(ArcController):
 
 
 def test_a_controller_fault_keeps_a_valid_recording_and_exits_4(monkeypatch, tmp_path, capsys):
-    import fosc_mj.study.runner as runner
+    import fosc_mj.run.single as runner
 
     monkeypatch.setattr(runner, "build_controller", lambda scenario, name: Faulty())
     rrd, metrics_path = tmp_path / "fault.rrd", tmp_path / "fault.json"

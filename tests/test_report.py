@@ -9,9 +9,9 @@ from pathlib import Path
 import pytest
 
 from fosc_mj.errors import ConfigError
-from fosc_mj.study import report
-from fosc_mj.study.report import format as fmt
-from fosc_mj.study.report import tables
+from fosc_mj.experiments import report
+from fosc_mj.experiments.report import format as fmt
+from fosc_mj.experiments.report import tables
 from tests.support import ENV, fosc
 
 ROOT = Path(__file__).resolve().parents[1]

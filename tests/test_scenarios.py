@@ -11,11 +11,11 @@ import sys
 import numpy as np
 import pytest
 
+from fosc_mj.catalog.controllers import CONTROLLERS
 from fosc_mj.errors import ConfigError
-from fosc_mj.study import compare
-from fosc_mj.study.controller_registry import CONTROLLERS
-from fosc_mj.study.runner import run_scenario
-from fosc_mj.study.scenario import SCENARIOS, apply_settings, load_toml, to_toml
+from fosc_mj.run import compare
+from fosc_mj.run.single import run_scenario
+from fosc_mj.scenario import SCENARIOS, apply_settings, load_toml, to_toml
 
 
 @pytest.mark.parametrize("name", list(SCENARIOS))

@@ -213,8 +213,8 @@ NATIVE_SENSING = {
 @pytest.mark.parametrize("controller", ["arc", "lqr"])
 @pytest.mark.parametrize("kwargs", NATIVE_SENSING.values(), ids=NATIVE_SENSING.keys())
 def test_the_compiled_loop_runs_every_sensor_and_estimator_bit_for_bit_like_python(kwargs, controller, monkeypatch):
-    from fosc_mj.study.runner import run_scenario
-    from fosc_mj.study.scenario import SCENARIOS
+    from fosc_mj.run.single import run_scenario
+    from fosc_mj.scenario import SCENARIOS
 
     scenario = SCENARIOS["paper"].replace(duration_s=2.5, effects={"hard_stiction": {}}, sensing=Sensing(**kwargs))
     runs = {}
@@ -233,8 +233,8 @@ def test_the_compiled_loop_runs_every_sensor_and_estimator_bit_for_bit_like_pyth
 
 
 def test_the_recording_carries_measured_estimated_and_true_states(tmp_path):
-    from fosc_mj.study.runner import run_scenario
-    from fosc_mj.study.scenario import SCENARIOS
+    from fosc_mj.run.single import run_scenario
+    from fosc_mj.scenario import SCENARIOS
     from fosc_mj.viz import readback
 
     run = run_scenario(SCENARIOS["testbed"].replace(duration_s=1.5))

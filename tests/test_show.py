@@ -12,11 +12,11 @@ from fosc_mj import cli
 from fosc_mj.cli.common import GLOSSARY, INDICES, format_metrics
 from fosc_mj.errors import ConfigError
 from fosc_mj.plant.params import PlantParams
+from fosc_mj.run import compare
+from fosc_mj.run.single import run_scenario
+from fosc_mj.scenario import SCENARIOS, from_dict, to_dict, to_toml
+from fosc_mj.scenario.annotations import allowed_range, unit_of
 from fosc_mj.sim.metrics import METRIC_KEYS
-from fosc_mj.study import compare
-from fosc_mj.study.runner import run_scenario
-from fosc_mj.study.scenario import SCENARIOS, from_dict, to_dict, to_toml
-from fosc_mj.study.scenario.annotations import allowed_range, unit_of
 
 DOCS = Path(__file__).resolve().parents[1] / "docs" / "glossary.md"
 

@@ -8,7 +8,7 @@ import os
 import pytest
 
 from fosc_mj.errors import ConfigError
-from fosc_mj.study.tuning.storage import open_storage, shown_storage
+from fosc_mj.experiments.tune.storage import open_storage, shown_storage
 from tests.support import fosc
 
 TUNE = ("tune", "pid", "--trials", "1", "--duration-s", "0.1", "--stiction", "soft", "--quiet")

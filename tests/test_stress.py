@@ -17,9 +17,9 @@ import pytest
 
 from fosc_mj.controllers.linear import LqrWeights
 from fosc_mj.errors import ConfigError
-from fosc_mj.study import stress
-from fosc_mj.study.runner import run_scenario
-from fosc_mj.study.scenario import SCENARIOS
+from fosc_mj.experiments import stress
+from fosc_mj.run.single import run_scenario
+from fosc_mj.scenario import SCENARIOS
 
 BASE = SCENARIOS["paper"].replace(duration_s=0.5)
 
@@ -54,7 +54,7 @@ def test_serial_and_parallel_sweeps_give_identical_rows():
 
 
 def test_a_run_that_raises_is_a_row_and_the_sweep_goes_on(monkeypatch):
-    import fosc_mj.study.runner as runner
+    import fosc_mj.run.single as runner
 
     real = runner.run_scenario
 
@@ -240,7 +240,7 @@ def test_sigint_during_a_sweep_keeps_the_finished_rows_and_resume_completes_it(t
 
 def test_workers_fork_from_a_plain_process_and_start_fresh_once_rerun_or_threads_run_here():
     code = (
-        "from fosc_mj.study.stress import pool_context\n"
+        "from fosc_mj.experiments.stress import pool_context\n"
         "print(pool_context().get_start_method())\n"
         "import rerun\n"
         "print(pool_context().get_start_method())\n"
@@ -249,7 +249,7 @@ def test_workers_fork_from_a_plain_process_and_start_fresh_once_rerun_or_threads
     assert out == ["fork", "spawn"]
     threaded = (
         "import threading, time\n"
-        "from fosc_mj.study.stress import pool_context\n"
+        "from fosc_mj.experiments.stress import pool_context\n"
         "threading.Thread(target=time.sleep, args=(1,), daemon=True).start()\n"
         "print(pool_context().get_start_method())\n"
     )

@@ -7,9 +7,9 @@ import dataclasses
 
 import pytest
 
-from fosc_mj.study.runner import run_scenario
-from fosc_mj.study.scenario import SCENARIOS
-from fosc_mj.study.testbed_search import TARGETS, evaluate, plants, point_of, scenario_at
+from fosc_mj.run.single import run_scenario
+from fosc_mj.scenario import SCENARIOS
+from research.testbed_search import TARGETS, evaluate, plants, point_of, scenario_at
 
 TESTBED = SCENARIOS["testbed"]
 
@@ -86,7 +86,7 @@ def test_the_search_reads_back_the_preset_and_scores_it_below_one_with_every_tar
 def test_the_sensing_table_round_trips_through_the_scenario_document():
     import tomllib
 
-    from fosc_mj.study.scenario import from_dict, to_dict, to_toml
+    from fosc_mj.scenario import from_dict, to_dict, to_toml
 
     assert from_dict(to_dict(TESTBED)) == TESTBED
     assert from_dict(tomllib.loads(to_toml(TESTBED))).sensing == TESTBED.sensing

@@ -17,7 +17,7 @@ from fosc_mj import EngineOptions, Plant
 from fosc_mj.controllers.arc import ArcController, ArcGains, ThetaBounds
 from fosc_mj.controllers.reference import PointToPoint
 from fosc_mj.sim.simulation import Simulation
-from fosc_mj.study.estimates_study import DESIGN_EXACT_ARC, DESIGN_EXACT_BOUNDS, DESIGN_EXACT_WIDTH_M_PER_S
+from research.estimates_study import DESIGN_EXACT_ARC, DESIGN_EXACT_BOUNDS, DESIGN_EXACT_WIDTH_M_PER_S
 
 WIDTH = DESIGN_EXACT_WIDTH_M_PER_S  # m/s, the width of S_f in plant and controller alike
 FF = 1.034126  # N, the default Coulomb level of both carts

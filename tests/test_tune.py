@@ -12,13 +12,13 @@ import optuna
 import pytest
 
 from fosc_mj import cli
+from fosc_mj.catalog.controllers import CONTROLLERS, ControllerSpec
+from fosc_mj.catalog.search_space import CART2_GAMMA_DOWN, PAPER_STRUCTURE
 from fosc_mj.controllers.linear import PidController, PidGains
-from fosc_mj.study.controller_registry import CONTROLLERS, ControllerSpec
-from fosc_mj.study.runner import run_scenario
-from fosc_mj.study.scenario import SCENARIOS, load_toml
-from fosc_mj.study.tuning.objective import PENALTY_M, Objective
-from fosc_mj.study.tuning.space import CART2_GAMMA_DOWN, PAPER_STRUCTURE
-from fosc_mj.study.tuning.study import TuneConfig, best_gains, evaluate
+from fosc_mj.experiments.tune.objective import PENALTY_M, Objective
+from fosc_mj.experiments.tune.study import TuneConfig, best_gains, evaluate
+from fosc_mj.run.single import run_scenario
+from fosc_mj.scenario import SCENARIOS, load_toml
 
 DURATION_S = 1.0  # short runs: each trial is two 1 s simulations
 
@@ -74,7 +74,7 @@ def test_a_limit_cycling_diverging_over_saturated_or_chattering_case_makes_the_t
 
 
 def test_the_papers_arc_limit_cycling_with_its_untuned_gains_is_infeasible():
-    from fosc_mj.study.scenario.tuned import PAPER_ARC_UNTUNED
+    from fosc_mj.scenario.tuned import PAPER_ARC_UNTUNED
 
     config = TuneConfig("arc_paper", (SCENARIOS["paper"].replace(arc_paper=PAPER_ARC_UNTUNED),))
     cases = evaluate(config, config.space.apply(config.shipped, {}))
@@ -283,7 +283,7 @@ def test_a_signal_while_optuna_stores_a_trial_waits_for_the_write_then_stops_the
     import os
     import signal
 
-    from fosc_mj.study.tuning import study as tuning
+    from fosc_mj.experiments.tune import study as tuning
 
     config = TuneConfig("lqr", (_paper(1.0),))
     storage = f"sqlite:///{tmp_path / 't.db'}"
@@ -308,8 +308,8 @@ def test_a_signal_while_the_simulations_run_stops_them_and_fails_that_trial_at_o
     import os
     import signal
 
-    from fosc_mj.study import runner
-    from fosc_mj.study.tuning import study as tuning
+    from fosc_mj.experiments.tune import study as tuning
+    from fosc_mj.run import single as runner
 
     config = TuneConfig("lqr", (_paper(3.0),))
     storage = f"sqlite:///{tmp_path / 't.db'}"
@@ -336,7 +336,7 @@ def test_a_signal_while_the_simulations_run_stops_them_and_fails_that_trial_at_o
 
 
 def test_from_start_begins_a_shipped_study_where_it_began_not_at_the_gains_it_shipped(tmp_path, monkeypatch):
-    from fosc_mj.study.scenario.tuned import IDEAL_PID
+    from fosc_mj.scenario.tuned import IDEAL_PID
 
     monkeypatch.chdir(tmp_path)
     storage = f"sqlite:///{tmp_path / 't.db'}"
@@ -350,14 +350,14 @@ def test_from_start_begins_a_shipped_study_where_it_began_not_at_the_gains_it_sh
 
 
 def test_every_applied_study_names_where_it_started():
-    from fosc_mj.study.scenario.studied import shipped_studies
-    from fosc_mj.study.scenario.tuned import STUDY_STARTS
+    from fosc_mj.scenario.studied import shipped_studies
+    from fosc_mj.scenario.tuned import STUDY_STARTS
 
     assert set(STUDY_STARTS) == set(shipped_studies())
 
 
 def test_the_default_study_name_tells_setups_apart_and_stays_a_safe_name():
-    from fosc_mj.study.names import is_safe_name
+    from fosc_mj.names import is_safe_name
 
     paper = SCENARIOS["paper"]
     assert TuneConfig("lqr", (paper,)).default_study_name() == "lqr-paper"
@@ -390,7 +390,7 @@ def test_a_study_for_your_own_plant_writes_a_fragment_that_runs_on_that_plant(tm
 def test_values_the_gains_refuse_make_an_infeasible_trial_not_a_crash():
     """DIARC's P(0) may be sampled above its own trace limit: that trial is scored infeasible in
     every case (the penalty) and the study goes on."""
-    from fosc_mj.study.tuning.study import objective_function
+    from fosc_mj.experiments.tune.study import objective_function
 
     config = TuneConfig("diarc", (_paper(),))
     space = config.space

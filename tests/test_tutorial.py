@@ -11,7 +11,7 @@ nbformat = pytest.importorskip("nbformat")
 nbclient = pytest.importorskip("nbclient")
 pytest.importorskip("ipykernel")
 
-from fosc_mj.study.demos import DEMOS  # noqa: E402
+from fosc_mj.teaching.demos import DEMOS  # noqa: E402
 
 NOTEBOOK = Path(__file__).resolve().parents[1] / "docs" / "tutorial.ipynb"
 

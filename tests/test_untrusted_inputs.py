@@ -11,14 +11,15 @@ from pathlib import Path
 import pytest
 
 from fosc_mj import cli
+from fosc_mj.catalog.controllers import ControllerSpec
 from fosc_mj.cli import common
 from fosc_mj.errors import ConfigError
+from fosc_mj.experiments import stress
+from fosc_mj.names import NAME_MAX_CHARS, default_file_name, is_safe_name
+from fosc_mj.run import compare
+from fosc_mj.scenario import SCENARIOS, Scenario, apply_settings, from_dict, from_recorded, load_toml
+from fosc_mj.scenario.assignments import parse_assignment
 from fosc_mj.sim.metrics import SCALAR_METRIC_KEYS as METRIC_KEYS  # what a sweep table holds
-from fosc_mj.study import compare, stress
-from fosc_mj.study.assignments import parse_assignment
-from fosc_mj.study.controller_registry import ControllerSpec
-from fosc_mj.study.names import NAME_MAX_CHARS, default_file_name, is_safe_name
-from fosc_mj.study.scenario import SCENARIOS, Scenario, apply_settings, from_dict, from_recorded, load_toml
 
 TRAVERSAL = "../../escaped/pwn"
 BAD_NAMES = [TRAVERSAL, "..", "a/b", "/abs", ".hidden", "-flag", "", "x" * (NAME_MAX_CHARS + 1), "a..b", "a b"]
@@ -51,7 +52,7 @@ def test_a_scenario_name_that_is_no_plain_file_name_is_refused(name):
 
 
 def test_every_built_in_scenario_and_controller_has_a_safe_name():
-    from fosc_mj.study.controller_registry import CONTROLLERS
+    from fosc_mj.catalog.controllers import CONTROLLERS
 
     assert all(is_safe_name(n) and SCENARIOS[n].name == n for n in SCENARIOS)
     assert all(is_safe_name(n) for n in CONTROLLERS)
@@ -80,7 +81,7 @@ def test_a_traversal_name_from_a_file_or_the_command_line_writes_nothing(command
 def test_a_traversal_name_in_a_recording_writes_nothing(work, tmp_path, capsys, monkeypatch):
     import json
 
-    from fosc_mj.study.scenario import to_dict
+    from fosc_mj.scenario import to_dict
     from fosc_mj.viz import readback
 
     document = {"controller": "arc", "scenario": {**to_dict(SCENARIOS["paper"]), "name": TRAVERSAL}}

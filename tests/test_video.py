@@ -15,7 +15,7 @@ from tests.support import ENV, fosc
 # Rendering runs in a child process: an OpenGL context in the suite's own process would meet
 # whatever GL state earlier tests left there (a failing driver aborts the whole process).
 HEADLESS = {k: v for k, v in ENV.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
-PROBE = "from fosc_mj.study import animation; animation.gl_context(16, 16).free()"
+PROBE = "from fosc_mj.teaching import replay; replay.gl_context(16, 16).free()"
 
 
 def _renders() -> str | None:

@@ -8,7 +8,7 @@ import sys
 import time
 
 from fosc_mj import outputs
-from fosc_mj.study.scenario import SCENARIOS
+from fosc_mj.scenario import SCENARIOS
 
 EXIT_OK, EXIT_BAD_INPUT, EXIT_DIVERGED = 0, 2, 3
 INTERRUPT_EXIT = {signal.SIGINT: 130, signal.SIGTERM: 143}
@@ -29,7 +29,7 @@ def output_path(value: str | None, flag: str, label: str, stem: str, suffixes: t
     """The file an output flag names, resolved and checked before any work (fosc_mj.outputs):
     runs/<stem><suffix> for a flag given without a path, <folder>/<stem><suffix> for a folder
     (<stem><suffix> one plain file name, so the file stays inside that folder)."""
-    from fosc_mj.study.names import default_file_name
+    from fosc_mj.names import default_file_name
 
     if value is None:
         return None
@@ -82,7 +82,7 @@ def add_scenario_arguments(p: argparse.ArgumentParser, *, effects: bool = True) 
 
 
 def scenario_from_args(args: argparse.Namespace):
-    from fosc_mj.study.scenario import apply_settings, resolve
+    from fosc_mj.scenario import apply_settings, resolve
 
     scenario = resolve(args.scenario or "paper")
     scenario = apply_settings(scenario, args.set)
@@ -98,8 +98,8 @@ def scenario_from_args(args: argparse.Namespace):
 
 
 def parse_effects(items: list[str]) -> dict:
-    """`--effect NAME[:key=value,key=value]` items: values are TOML literals (fosc_mj.study.assignments)."""
-    from fosc_mj.study.assignments import parse_assignment
+    """`--effect NAME[:key=value,key=value]` items: values are TOML literals (fosc_mj.scenario.assignments)."""
+    from fosc_mj.scenario.assignments import parse_assignment
 
     effects = {}
     for item in items:
@@ -176,7 +176,7 @@ def format_metrics(scenario: str, controller: str, m: dict, *, has_estimates: bo
         f"saturated {100 * m['saturation_fraction']:.1f} %, outcome {m['outcome']}, {bounds}"
         f"{m['steps']} steps in {m['wall_time_s']:.3g} s"
     )
-    from fosc_mj.study.compare import metric_warnings
+    from fosc_mj.run.compare import metric_warnings
 
     notes = metric_warnings(m)
     return line + "".join(f"; warning: {note}" for note in notes)

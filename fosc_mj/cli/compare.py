@@ -58,7 +58,7 @@ def add_parser(sub: argparse._SubParsersAction, raw: type[argparse.HelpFormatter
 
 
 def execute(args: argparse.Namespace) -> int:
-    from fosc_mj.study import compare
+    from fosc_mj.run import compare
 
     scenario = scenario_from_args(args)
     names = compare.parse_controllers(args.controllers)

@@ -20,7 +20,7 @@ def add_parser(sub: argparse._SubParsersAction, raw: type[argparse.HelpFormatter
 
 
 def execute(args: argparse.Namespace) -> int:
-    from fosc_mj.study.controller_registry import describe
+    from fosc_mj.catalog.controllers import describe
 
     print(describe())
     return EXIT_OK

@@ -42,7 +42,7 @@ def add_parser(sub: argparse._SubParsersAction, raw: type[argparse.HelpFormatter
 
 
 def execute(args: argparse.Namespace) -> int:
-    from fosc_mj.study.demos import DEMOS, PassiveViewer, run_demo
+    from fosc_mj.teaching.demos import DEMOS, PassiveViewer, run_demo
 
     if args.list or not args.name:
         width = max(len(n) for n in DEMOS)
@@ -69,7 +69,7 @@ def execute(args: argparse.Namespace) -> int:
         if viewer is not None:  # closed here: a window still open at interpreter exit crashes GLFW
             _close_viewer(viewer, set(threading.enumerate()) - threads)
     if video:
-        from fosc_mj.study.animation import write_video
+        from fosc_mj.teaching.replay import write_video
 
         label, first = next(iter(output.runs.items()))
         write_video(video, first.scenario, first.result, label=f"demo {args.name}: {label}")

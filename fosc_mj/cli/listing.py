@@ -8,7 +8,7 @@ import json
 from fosc_mj.cli.common import (
     EXIT_OK,
 )
-from fosc_mj.study.scenario import SCENARIOS
+from fosc_mj.scenario import SCENARIOS
 
 
 def add_parser(sub: argparse._SubParsersAction, raw: type[argparse.HelpFormatter]) -> None:

@@ -40,7 +40,7 @@ def add_parser(sub: argparse._SubParsersAction, raw: type[argparse.HelpFormatter
 
 
 def execute(args: argparse.Namespace) -> int:
-    from fosc_mj.study import report
+    from fosc_mj.experiments import report
 
     names = report.engine.check_names(args.names)
     if args.fast:

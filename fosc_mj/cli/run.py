@@ -9,6 +9,7 @@ import warnings
 from pathlib import Path
 
 from fosc_mj import outputs
+from fosc_mj.catalog.controllers import CONTROLLERS
 from fosc_mj.cli.common import (
     AUTO,
     DEFAULT_URL,
@@ -31,7 +32,6 @@ from fosc_mj.cli.common import (
 from fosc_mj.errors import ConfigError
 from fosc_mj.sim import metrics
 from fosc_mj.sim.simulation import ControllerFault
-from fosc_mj.study.controller_registry import CONTROLLERS
 
 
 def add_parser(sub: argparse._SubParsersAction, raw: type[argparse.HelpFormatter]) -> None:
@@ -99,10 +99,10 @@ def add_parser(sub: argparse._SubParsersAction, raw: type[argparse.HelpFormatter
 
 
 def execute(args: argparse.Namespace) -> int:
-    from fosc_mj.study.runner import run_scenario
+    from fosc_mj.run.single import run_scenario
 
     if args.from_recording:
-        from fosc_mj.study.scenario import from_recorded
+        from fosc_mj.scenario import from_recorded
         from fosc_mj.viz import readback
 
         given = {"SCENARIO": args.scenario is not None, "--set": args.set, "--effect": args.effect}
@@ -139,7 +139,7 @@ def execute(args: argparse.Namespace) -> int:
     streams = []
     try:
         if args.connect or args.serve_web or args.spawn or args.save:
-            from fosc_mj.study.runner import lyapunov_rate
+            from fosc_mj.run.single import lyapunov_rate
             from fosc_mj.viz.live import FILE_CHUNK_S, LiveSink, LiveStream
 
             lyapunov = lyapunov_rate(scenario, scenario.controller)
@@ -164,7 +164,7 @@ def execute(args: argparse.Namespace) -> int:
     # The outputs are written whole: a signal now is acted on once they are (the exit code says it).
     with outputs.signals_deferred(redeliver=False) as caught:
         if streams:
-            from fosc_mj.study.runner import theta_reference
+            from fosc_mj.run.single import theta_reference
 
             try:
                 for stream in streams:
@@ -176,7 +176,7 @@ def execute(args: argparse.Namespace) -> int:
         if args.plot:
             run.save_figure(args.plot)
         if args.video:
-            from fosc_mj.study.animation import write_video
+            from fosc_mj.teaching.replay import write_video
 
             write_video(args.video, scenario, run.result, label=f"{scenario.name} / {scenario.controller}")
     if args.json:

@@ -26,7 +26,7 @@ def add_parser(sub: argparse._SubParsersAction, raw: type[argparse.HelpFormatter
 
 
 def execute(args: argparse.Namespace) -> int:
-    from fosc_mj.study.scenario import to_toml
+    from fosc_mj.scenario import to_toml
 
     print(to_toml(scenario_from_args(args)), end="")
     return EXIT_OK

@@ -61,7 +61,8 @@ def add_parser(sub: argparse._SubParsersAction, raw: type[argparse.HelpFormatter
 
 
 def execute(args: argparse.Namespace) -> int:
-    from fosc_mj.study import compare, stress
+    from fosc_mj.experiments import stress
+    from fosc_mj.run import compare
 
     scenario = scenario_from_args(args)
     controllers = compare.parse_controllers(args.controllers)
@@ -122,7 +123,7 @@ def execute(args: argparse.Namespace) -> int:
 
 
 def _stress_doubling(args: argparse.Namespace, scenario, controllers) -> int:
-    from fosc_mj.study import stress
+    from fosc_mj.experiments import stress
 
     if args.axes:
         raise ConfigError("--doubling sweeps its own grids (stress.DOUBLING_AXES); allowed: no --effect with it")

@@ -12,8 +12,8 @@ from fosc_mj.errors import ConfigError
 
 
 def add_parser(sub: argparse._SubParsersAction, raw: type[argparse.HelpFormatter]) -> None:
-    from fosc_mj.study.tuning.objective import DEFAULT_MAX_C_U, DEFAULT_MAX_SATURATION, OBJECTIVES
-    from fosc_mj.study.tuning.study import DEFAULT_STORAGE, SAMPLERS
+    from fosc_mj.experiments.tune.objective import DEFAULT_MAX_C_U, DEFAULT_MAX_SATURATION, OBJECTIVES
+    from fosc_mj.experiments.tune.study import DEFAULT_STORAGE, SAMPLERS
 
     p = sub.add_parser(
         "tune",
@@ -124,12 +124,12 @@ def add_parser(sub: argparse._SubParsersAction, raw: type[argparse.HelpFormatter
 
 
 def config_from_args(args: argparse.Namespace):
+    from fosc_mj.catalog.controllers import CONTROLLERS
     from fosc_mj.cli.common import parse_effects
     from fosc_mj.errors import unknown_name
-    from fosc_mj.study.controller_registry import CONTROLLERS
-    from fosc_mj.study.scenario import apply_settings, resolve
-    from fosc_mj.study.tuning.objective import Objective
-    from fosc_mj.study.tuning.study import TuneConfig
+    from fosc_mj.experiments.tune.objective import Objective
+    from fosc_mj.experiments.tune.study import TuneConfig
+    from fosc_mj.scenario import apply_settings, resolve
 
     if args.controller not in CONTROLLERS:
         raise unknown_name("controller", args.controller, CONTROLLERS)
@@ -161,9 +161,9 @@ def config_from_args(args: argparse.Namespace):
 
 def _from_start(scenarios: list, controller: str, study: str | None) -> list:
     """`scenarios` with the tuned controller's gains where the shipped study `study` started."""
-    from fosc_mj.study.controller_registry import CONTROLLERS
-    from fosc_mj.study.scenario.studied import provenance, shipped_studies, unapplied_studies
-    from fosc_mj.study.scenario.tuned import STUDY_STARTS
+    from fosc_mj.catalog.controllers import CONTROLLERS
+    from fosc_mj.scenario.studied import provenance, shipped_studies, unapplied_studies
+    from fosc_mj.scenario.tuned import STUDY_STARTS
 
     known = [*shipped_studies(), *unapplied_studies()]
     if study not in known:
@@ -190,7 +190,7 @@ class TrialProgress:
     def __call__(self, done: int) -> None:
         if not self.enabled:
             return
-        from fosc_mj.study.tuning.study import best_trial
+        from fosc_mj.experiments.tune.study import best_trial
 
         best = best_trial(self.study)
         shown = f"best {best.value * 1e3:.4g} mm (trial {best.number})" if best is not None else ""
@@ -206,7 +206,7 @@ class TrialProgress:
 
 
 def execute(args: argparse.Namespace) -> int:
-    from fosc_mj.study.tuning import study as tuning
+    from fosc_mj.experiments.tune import study as tuning
 
     config = config_from_args(args)
     if not (isinstance(args.trials, int) and args.trials > 0):
@@ -258,8 +258,8 @@ def execute(args: argparse.Namespace) -> int:
 
 
 def resume_command(args: argparse.Namespace, name: str, trials: int) -> str:
-    from fosc_mj.study.tuning.objective import DEFAULT_MAX_C_U, DEFAULT_MAX_SATURATION
-    from fosc_mj.study.tuning.storage import shown_storage
+    from fosc_mj.experiments.tune.objective import DEFAULT_MAX_C_U, DEFAULT_MAX_SATURATION
+    from fosc_mj.experiments.tune.storage import shown_storage
 
     # the storage without its password: the line is printed, and the user types the password back
     storage = shown_storage(args.storage)
@@ -284,10 +284,10 @@ def report(study, config, args, name: str, output: str | None, figure: str | Non
 
     from fosc_mj import __version__, outputs
     from fosc_mj.cli.common import report_written
-    from fosc_mj.study.tuning import fragment
-    from fosc_mj.study.tuning.figure import plot_history
-    from fosc_mj.study.tuning.objective import OBJECTIVES
-    from fosc_mj.study.tuning.study import best_gains, best_trial, finished_trials, shown_storage
+    from fosc_mj.experiments.tune import fragment
+    from fosc_mj.experiments.tune.figure import plot_history
+    from fosc_mj.experiments.tune.objective import OBJECTIVES
+    from fosc_mj.experiments.tune.study import best_gains, best_trial, finished_trials, shown_storage
 
     best = best_trial(study)
     trials = finished_trials(study)

@@ -22,7 +22,7 @@ from fosc_mj.plant.params import PlantParams
 
 
 class PlantSource(Protocol):
-    """What the builder reads (a `fosc_mj.study.scenario.Scenario` is one)."""
+    """What the builder reads (a `fosc_mj.scenario.Scenario` is one)."""
 
     plant: PlantParams
     engine: EngineOptions

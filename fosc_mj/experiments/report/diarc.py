@@ -4,8 +4,8 @@ their tracking, on `paper` (soft and hard stiction) and `testbed` (`fosc-mj repo
 
 from __future__ import annotations
 
-from fosc_mj.study.runner import true_theta
-from fosc_mj.study.scenario import SCENARIOS, Scenario
+from fosc_mj.run.single import true_theta
+from fosc_mj.scenario import SCENARIOS, Scenario
 
 THETA = ("b1", "Ff1", "Delta1n", "b2", "Ff2", "Delta2n")
 CONTROLLERS = ("arc", "diarc")

@@ -44,15 +44,15 @@ import numpy as np
 
 from fosc_mj import outputs
 from fosc_mj.errors import ConfigError, FoscError, unknown_name
+from fosc_mj.experiments import stress_sensing
 from fosc_mj.orphans import exit_with_parent
 from fosc_mj.plant.effects import EFFECTS
 from fosc_mj.plant.model import INTEGRATORS, EngineOptions
 from fosc_mj.plant.params import PlantParams
+from fosc_mj.scenario import Scenario
+from fosc_mj.scenario.assignments import parse_assignment
 from fosc_mj.sim.metrics import OUTCOMES
 from fosc_mj.sim.metrics import SCALAR_METRIC_KEYS as METRIC_KEYS  # a table column holds one value
-from fosc_mj.study import stress_sensing
-from fosc_mj.study.assignments import parse_assignment
-from fosc_mj.study.scenario import Scenario
 
 # The default sweep (no scenario, no axis): the paper's experiment over +-20 % on the plant's
 # masses, spring and Coulomb levels, the uncertainty a testbed's identification leaves.
@@ -259,7 +259,7 @@ class Row:
 
 
 def _one(job: tuple) -> Row:
-    from fosc_mj.study.runner import run_scenario
+    from fosc_mj.run.single import run_scenario
 
     index, base, point, controller = job
     try:
@@ -756,7 +756,7 @@ def summary_figures(rows: list[Row], axes: list[Axis], out: Path) -> list[Path]:
 
 def _axis_unit(label: str) -> str:
     """A sweep axis's unit: a mismatch is a factor; a parameter says its unit in its name."""
-    from fosc_mj.study.scenario.annotations import unit_of
+    from fosc_mj.scenario.annotations import unit_of
 
     section, _, key = label.rpartition(".")
     return "factor" if section == "mismatch" else unit_of(key) or "dimensionless"
@@ -764,7 +764,7 @@ def _axis_unit(label: str) -> str:
 
 def worst_recordings(base: Scenario, rows: list[Row], out: Path) -> list[Path]:
     """The .rrd of the worst run (largest e_F, diverged counting as worst) of each controller."""
-    from fosc_mj.study.runner import run_scenario
+    from fosc_mj.run.single import run_scenario
 
     paths = []
     for controller in sorted({r.controller for r in rows}):

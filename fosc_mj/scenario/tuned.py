@@ -11,7 +11,7 @@ from fosc_mj.controllers.arc import ArcGains, ThetaBounds
 from fosc_mj.controllers.diarc import DiarcGains
 from fosc_mj.controllers.linear import LqrWeights, PidGains
 from fosc_mj.plant.params import PlantParams
-from fosc_mj.study.scenario.studied import studied
+from fosc_mj.scenario.studied import studied
 
 # Omega_theta of the experiment: b in [0, 6] N s/m, Ff in [0, 2] N (about 1.2 V), Delta_n in [-2, 2] N.
 EXPERIMENT_BOUNDS = ThetaBounds(lower=(0.0, 0.0, -2.0, 0.0, 0.0, -2.0), upper=(6.0, 2.0, 2.0, 6.0, 2.0, 2.0))
@@ -93,7 +93,7 @@ WIE_BERNSTEIN_BOUNDS = ThetaBounds(lower=(0.0, 0.0, -0.2, 0.0, 0.0, -0.2), upper
 _WIE_BERNSTEIN_PID_START = PidGains(kp_v_per_m=0.1, ki_v_per_m_s=0.02, kd_v_s_per_m=0.5)
 _WIE_BERNSTEIN_LQR_START = LqrWeights(q_state=(10.0, 1.0, 1.0, 1.0), q_integral=0.01, r=1.0)
 
-# --- the shipped studies' gains (fosc_mj/study/scenario/studies/*.toml) ------------------------------
+# --- the shipped studies' gains (fosc_mj/scenario/studies/*.toml) ------------------------------
 # where each applied study started (its trial 0 and the centre of its search): `fosc-mj tune
 # --from-start` puts these back, so that a fragment's `# rerun:` line repeats its study
 STUDY_STARTS = {

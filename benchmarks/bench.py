@@ -1,6 +1,6 @@
 """`make bench`: costs measured side by side in one process, printed as ratios and saved as JSON.
 
-    python -m fosc_mj.study.bench [--smoke] [--json PATH] [--docs PAGE.md]
+    python -m benchmarks.bench [--smoke] [--json PATH] [--docs PAGE.md]
 
 --smoke runs tiny sizes (the test suite uses it so the script cannot rot); its numbers mean nothing.
 --docs also rewrites the figures table of PAGE.md (docs/performance.md: the block between
@@ -23,12 +23,12 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from fosc_mj.catalog.controllers import build_controller
 from fosc_mj.errors import FoscError
 from fosc_mj.plant.builder import build_plant
+from fosc_mj.run.single import run_scenario
+from fosc_mj.scenario import Scenario
 from fosc_mj.sim.simulation import Simulation
-from fosc_mj.study.controller_registry import build_controller
-from fosc_mj.study.runner import run_scenario
-from fosc_mj.study.scenario import Scenario
 
 LONG_RUN_S = 600.0  # the long recording measured beside the 20 s one
 LONG_REPEATS = 3  # rounds of the long run (each: unrecorded, written at the end, streamed, floor)
@@ -54,7 +54,7 @@ def measure(duration_s: float, repeats: int, long_s: float, long_repeats: int) -
 
     # the sweep first, from a process that has written no recording yet, as `fosc-mj stress` runs
     # it (its workers fork; after rerun-sdk has run here they would start fresh: stress.pool_context)
-    from fosc_mj.study import stress
+    from fosc_mj.experiments import stress
 
     axes = [stress.parse_axis("mismatch.coulomb_cart1_n=0.8:1.2")]
     n_runs = 8 * max(2, repeats)
@@ -101,7 +101,7 @@ def measure(duration_s: float, repeats: int, long_s: float, long_repeats: int) -
         loops[path] = statistics.median(sim.run().wall_time_s for _ in range(repeats))
     sensing_cost = _sensing_cost(duration_s, repeats)
 
-    from fosc_mj.study import scipy_peer
+    from benchmarks import scipy_peer
 
     peer_repeats = 1 if duration_s < 1 else 3
     peers = []  # the peer is deterministic: the timed runs' result is the one to report
@@ -157,8 +157,8 @@ def _sensing_cost(duration_s: float, repeats: int) -> float:
     """The compiled loop's time on `testbed` (encoders, the Kalman filter) over its time on the same
     scenario with exact sensing; the runs alternate, and the ratio is of the medians."""
     from fosc_mj.plant.sensing import Sensing
+    from fosc_mj.scenario import SCENARIOS
     from fosc_mj.sim.sensing import SensingStage
-    from fosc_mj.study.scenario import SCENARIOS
 
     scenario = SCENARIOS["testbed"].replace(duration_s=duration_s)
     plant = build_plant(scenario)
@@ -181,7 +181,7 @@ def recording_costs(duration_s: float, repeats: int, workdir: Path) -> dict[str,
     unrecorded run, the run written at the end (`save_recording`), the run streamed to a file while
     it goes (`fosc-mj run --save`) and the floor: rerun-sdk's most direct writer for the same rows.
     Medians over `repeats` rounds, seconds; `extra_over_floor` = (recorded - unrecorded) / floor."""
-    from fosc_mj.study.runner import lyapunov_rate, theta_reference
+    from fosc_mj.run.single import lyapunov_rate, theta_reference
     from fosc_mj.viz.live import FILE_CHUNK_S, LiveSink, LiveStream
 
     scenario = Scenario().replace(duration_s=duration_s)
@@ -296,7 +296,7 @@ def _flat(figures: dict, prefix: str = ""):
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m fosc_mj.study.bench", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(prog="python -m benchmarks.bench", description=__doc__.splitlines()[0])
     parser.add_argument("--smoke", action="store_true", help="tiny sizes, to check the script runs")
     parser.add_argument("--json", metavar="PATH", default="runs/bench.json", help="where to write the figures")
     parser.add_argument("--docs", metavar="PAGE.md", help="also rewrite the figures table of this page")
@@ -320,7 +320,7 @@ def main(argv: list[str] | None = None) -> int:
 
 def _replace_block(text: str, body: str, where: str) -> str:
     """`text` with the figures block's body replaced by `body` ("": only check the block is there)."""
-    from fosc_mj.study.report.blocks import find_blocks, replace_blocks
+    from fosc_mj.experiments.report.blocks import find_blocks, replace_blocks
 
     if "figures" not in {b.name for b in find_blocks(text, where, DOCS_START)}:
         start, end = DOCS_BLOCK

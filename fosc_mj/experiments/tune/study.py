@@ -29,14 +29,14 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 from fosc_mj import __version__
+from fosc_mj.catalog.controllers import CONTROLLERS
+from fosc_mj.catalog.search_space import SearchSpace
 from fosc_mj.errors import ConfigError, FoscError, unknown_name
+from fosc_mj.experiments.tune.objective import Objective
+from fosc_mj.experiments.tune.storage import open_storage, shown_storage
+from fosc_mj.names import NAME_MAX_CHARS, require_name
 from fosc_mj.orphans import exit_with_parent
-from fosc_mj.study.controller_registry import CONTROLLERS
-from fosc_mj.study.names import NAME_MAX_CHARS, require_name
-from fosc_mj.study.scenario import Scenario
-from fosc_mj.study.tuning.objective import Objective
-from fosc_mj.study.tuning.space import SearchSpace
-from fosc_mj.study.tuning.storage import open_storage, shown_storage
+from fosc_mj.scenario import Scenario
 
 DEFAULT_STORAGE = "sqlite:///fosc-mj-tune.db"
 SAMPLERS = ("tpe", "cmaes")
@@ -123,7 +123,7 @@ class TuneConfig:
 
 def evaluate(config: TuneConfig, gains: object) -> dict[str, dict | None]:
     """The metrics of every case run with `gains` (None for a case whose controller cannot run)."""
-    from fosc_mj.study.runner import run_scenario
+    from fosc_mj.run.single import run_scenario
 
     out: dict[str, dict | None] = {}
     for label, scenario in config.cases():

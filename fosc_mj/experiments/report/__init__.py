@@ -16,8 +16,8 @@ The docs hold the output between markers (`blocks`):
 them (`documents`, `refresh`).
 """
 
-from fosc_mj.study.report.blocks import Block, find_blocks, replace_blocks
-from fosc_mj.study.report.engine import documents, generate, refresh
-from fosc_mj.study.report.tables import TABLES
+from fosc_mj.experiments.report.blocks import Block, find_blocks, replace_blocks
+from fosc_mj.experiments.report.engine import documents, generate, refresh
+from fosc_mj.experiments.report.tables import TABLES
 
 __all__ = ["TABLES", "Block", "documents", "find_blocks", "generate", "refresh", "replace_blocks"]

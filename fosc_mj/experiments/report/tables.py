@@ -1,7 +1,7 @@
 """The report's tables: each declares its runs (key -> (scenario, controller)) and renders their metrics.
 
 Every scenario here is a registered one (`SCENARIOS`) changed as its row says, so gains retuned in
-`fosc_mj.study.scenario` reach every table at the next `fosc-mj report --write`.
+`fosc_mj.scenario` reach every table at the next `fosc-mj report --write`.
 """
 
 from __future__ import annotations
@@ -10,13 +10,14 @@ import dataclasses
 from collections.abc import Callable
 from dataclasses import dataclass
 
+from fosc_mj.experiments import stress
+from fosc_mj.experiments.report import diarc as diarc_table
+from fosc_mj.experiments.report.format import diverged, ef, mm, num, pct, rms_ef, stopped, table
+from fosc_mj.experiments.tune.objective import PENALTY_M
 from fosc_mj.plant.effects import EFFECTS
-from fosc_mj.study import diarc_table, stress
-from fosc_mj.study.compare import meets_spec
-from fosc_mj.study.report.format import diverged, ef, mm, num, pct, rms_ef, stopped, table
-from fosc_mj.study.scenario import SCENARIOS, Scenario
-from fosc_mj.study.testbed_search import COARSE_RESOLUTION_M, FRICTION_FACTOR, TARGETS, coarser, plants, rougher
-from fosc_mj.study.tuning.objective import PENALTY_M
+from fosc_mj.run.compare import meets_spec
+from fosc_mj.scenario import SCENARIOS, Scenario
+from research.testbed_search import COARSE_RESOLUTION_M, FRICTION_FACTOR, TARGETS, coarser, plants, rougher
 
 Job = tuple[Scenario, str]  # a scenario and the controller to run on it
 ALL = ("arc", "drc", "pid", "lqr", "arc_paper", "diarc")
@@ -293,7 +294,7 @@ def _testbed(m: dict) -> str:
 def position_gain_v_per_m(scenario: Scenario, controller: str) -> float:
     """du/dy1 (V/m) of `controller` linearised at rest on a resting reference, theta_hat at its
     initial value: ARC's by a central difference of its kernel, LQR-I's its gain's y1 entry."""
-    from fosc_mj.study.controller_registry import build_controller
+    from fosc_mj.catalog.controllers import build_controller
 
     c = build_controller(scenario, controller)
     if controller == "lqr":
@@ -483,7 +484,7 @@ def _no_runs() -> dict:
 
 def _studies(m: dict) -> str:
     """Each study's provenance, read from its fragment's header (no runs), applied ones first."""
-    from fosc_mj.study.scenario.studied import provenance, shipped_studies, unapplied_studies
+    from fosc_mj.scenario.studied import provenance, shipped_studies, unapplied_studies
 
     rows = []
     for name, applied in [*((n, True) for n in shipped_studies()), *((n, False) for n in unapplied_studies())]:

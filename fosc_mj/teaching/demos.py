@@ -18,9 +18,9 @@ from fosc_mj import outputs
 from fosc_mj.errors import unknown_name
 from fosc_mj.plant.builder import build_plant
 from fosc_mj.plant.model import EngineOptions
-from fosc_mj.study import compare
-from fosc_mj.study.runner import Run, run_scenario, theta_reference
-from fosc_mj.study.scenario import SCENARIOS, Scenario
+from fosc_mj.run import compare
+from fosc_mj.run.single import Run, run_scenario, theta_reference
+from fosc_mj.scenario import SCENARIOS, Scenario
 from fosc_mj.viz.figures import THETA_COLORS
 
 MM = 1e3
@@ -739,7 +739,7 @@ first panel), `runs/demo_NAME.png` and `runs/demo_NAME.md` (the note); it prints
 Each section is a demo's note for its default duration, every number in it computed from the
 demo's runs; `tests/test_demo_NAME.py` asserts each claim on that run and that this page quotes
 the note as the run computes it. Regenerate the page with
-`.venv/bin/python -m fosc_mj.study.demos > docs/demos.md`.
+`.venv/bin/python -m fosc_mj.teaching.demos > docs/demos.md`.
 """
 
 
@@ -793,7 +793,7 @@ class PassiveViewer:
             time.sleep(lag)
 
 
-if __name__ == "__main__":  # python -m fosc_mj.study.demos > docs/demos.md
+if __name__ == "__main__":  # python -m fosc_mj.teaching.demos > docs/demos.md
     import tempfile
 
     with tempfile.TemporaryDirectory() as folder:

@@ -3,7 +3,7 @@
 The plant is the MJCF's physics with Coulomb friction smoothed to Ff tanh(v / width) (an ODE
 solver cannot stick); the controller is the very ArcController of a scenario, evaluated
 continuously in the right-hand side, with theta_hat (through the projection (5)) and the
-anti-windup state xi integrated beside the plant. `fosc_mj.study.bench` times it against `fosc-mj run`.
+anti-windup state xi integrated beside the plant. `benchmarks.bench` times it against `fosc-mj run`.
 """
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ import numpy as np
 from fosc_mj.controllers.formulas import clamp, saturate
 from fosc_mj.controllers.projection import proj
 from fosc_mj.controllers.reference import reference_table
-from fosc_mj.study.scenario import Scenario, build_controller
+from fosc_mj.scenario import Scenario, build_controller
 
 
 @dataclass

@@ -8,8 +8,8 @@ from fosc_mj.controllers.arc import ArcGains
 from fosc_mj.controllers.reference import FilteredStep, MultiSine, PointToPoint, Setpoint, Sinusoid
 from fosc_mj.errors import unknown_name
 from fosc_mj.plant.sensing import TESTBED_RESOLUTION_M, Sensing
-from fosc_mj.study.scenario.definition import Scenario
-from fosc_mj.study.scenario.tuned import (
+from fosc_mj.scenario.definition import Scenario
+from fosc_mj.scenario.tuned import (
     TESTBED_DIARC,
     TESTBED_LQR,
     TESTBED_PAPER_ARC,
@@ -43,7 +43,7 @@ WIE_BERNSTEIN = Scenario(
 # The testbed's sensing: incremental encoders of 22.75 um per count on both carts, the state from
 # the steady-state Kalman filter with friction as a known sign term (the best estimator on this
 # plant, docs/sensing.md). Its parameters and the ARC gains below come from the seeded search of
-# fosc_mj.study.testbed_search (`python -m fosc_mj.study.testbed_search`).
+# research.testbed_search (`python -m research.testbed_search`).
 TESTBED_SENSING = Sensing(
     sensor_cart1="encoder",
     sensor_cart2="encoder",

@@ -5,13 +5,13 @@
 - `presets`: the registered scenarios (`SCENARIOS`, `get_scenario`);
 - `files`: scenario documents (dict, TOML, `--set`, a recording's JSON).
 
-Controllers come from `fosc_mj.study.controller_registry` (re-exported here: `CONTROLLERS`,
+Controllers come from `fosc_mj.catalog.controllers` (re-exported here: `CONTROLLERS`,
 `build_controller`), effects from `fosc_mj.plant.effects`.
 """
 
-from fosc_mj.study.controller_registry import CONTROLLERS, build_controller
-from fosc_mj.study.scenario.definition import REFERENCES, Scenario
-from fosc_mj.study.scenario.files import (
+from fosc_mj.catalog.controllers import CONTROLLERS, build_controller
+from fosc_mj.scenario.definition import REFERENCES, Scenario
+from fosc_mj.scenario.files import (
     apply_settings,
     from_dict,
     from_recorded,
@@ -21,8 +21,8 @@ from fosc_mj.study.scenario.files import (
     to_dict,
     to_toml,
 )
-from fosc_mj.study.scenario.presets import SCENARIOS, WIE_BERNSTEIN, get_scenario
-from fosc_mj.study.scenario.tuned import EXPERIMENT_BOUNDS, PAPER_ARC, PROJECT_ARC
+from fosc_mj.scenario.presets import SCENARIOS, WIE_BERNSTEIN, get_scenario
+from fosc_mj.scenario.tuned import EXPERIMENT_BOUNDS, PAPER_ARC, PROJECT_ARC
 
 __all__ = [
     "CONTROLLERS",

@@ -8,16 +8,16 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from fosc_mj import machine
+from fosc_mj.catalog import controllers as controller_registry
+from fosc_mj.catalog.controllers import build_controller
 from fosc_mj.errors import SimulationDiverged
 from fosc_mj.plant.builder import build_plant
 from fosc_mj.plant.effects import LoopEffects
+from fosc_mj.scenario import Scenario, to_dict
 from fosc_mj.sim import metrics
 from fosc_mj.sim.result import SimulationResult
 from fosc_mj.sim.sensing import SensingStage
 from fosc_mj.sim.simulation import ControllerFault, Simulation
-from fosc_mj.study import controller_registry
-from fosc_mj.study.controller_registry import build_controller
-from fosc_mj.study.scenario import Scenario, to_dict
 
 
 @dataclass

@@ -11,16 +11,16 @@ import dataclasses
 import os
 import re
 
+from fosc_mj.catalog import controllers as controller_registry
 from fosc_mj.controllers.arc import ThetaBounds
 from fosc_mj.errors import ConfigError, unknown_name
+from fosc_mj.names import NAME_RULE, is_safe_name
 from fosc_mj.plant.model import EngineOptions
 from fosc_mj.plant.params import PlantParams
 from fosc_mj.plant.sensing import Sensing
-from fosc_mj.study import controller_registry
-from fosc_mj.study.assignments import parse_assignment
-from fosc_mj.study.names import NAME_RULE, is_safe_name
-from fosc_mj.study.scenario.definition import REFERENCES, Scenario
-from fosc_mj.study.scenario.presets import get_scenario
+from fosc_mj.scenario.assignments import parse_assignment
+from fosc_mj.scenario.definition import REFERENCES, Scenario
+from fosc_mj.scenario.presets import get_scenario
 
 # Larger than any scenario file (`fosc-mj show` writes about 3 KiB); a file beyond it is refused unread.
 MAX_SCENARIO_FILE_BYTES = 1 << 20
@@ -196,7 +196,7 @@ def to_toml(scenario: Scenario, *, comments: bool = True) -> str:
 
 
 def _commented(scenario: Scenario, text: str) -> str:
-    from fosc_mj.study.scenario import annotations
+    from fosc_mj.scenario import annotations
 
     tables = {**{name: getattr(scenario, name) for name in sections()}, "reference": scenario.reference}
     out = [
@@ -243,7 +243,7 @@ def resolve(name_or_path: str) -> Scenario:
 
 def apply_settings(scenario: Scenario, settings: list[str]) -> Scenario:
     """`--set section.key=value` (or `key=value` for top-level fields); values are TOML literals,
-    and a bare word is taken as a string (`fosc_mj.study.assignments`)."""
+    and a bare word is taken as a string (`fosc_mj.scenario.assignments`)."""
     data = to_dict(scenario)
     for item in settings:
         setting = parse_assignment(item, error=f"--set {item!r} is invalid; allowed: section.key=value, e.g. arc.k1=25")

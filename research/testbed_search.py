@@ -12,9 +12,9 @@ and halves sigma after `patience` steps without gain. Seeded (`--seed`), so the 
 the same gains. Candidates run `--duration-s` (default 10 s: 5 moves); the best is rerun on the
 full 20 s. The preset's command (docs/sensing.md, about two minutes):
 
-    python -m fosc_mj.study.testbed_search --steps 200 --robust --coarse --wide --duration-s 20 --seed 0
+    python -m research.testbed_search --steps 200 --robust --coarse --wide --duration-s 20 --seed 0
 
-It prints every improvement and the gains to put in `fosc_mj.study.scenario.presets.TESTBED_ARC`.
+It prints every improvement and the gains to put in `fosc_mj.scenario.presets.TESTBED_ARC`.
 """
 
 from __future__ import annotations
@@ -25,8 +25,8 @@ import math
 
 import numpy as np
 
-from fosc_mj.study.scenario import Scenario
-from fosc_mj.study.scenario.presets import TESTBED, TESTBED_SEARCH_START
+from fosc_mj.scenario import Scenario
+from fosc_mj.scenario.presets import TESTBED, TESTBED_SEARCH_START
 
 TARGETS = {"e_rms_m": 0.25e-3, "e_final_max_m": 0.5e-3, "c_u": 0.5, "saturation_fraction": 0.03}
 KAPPA = 0.2785  # the kappa of the kappa-tanh robust terms (scenario.tuned._tanh_robust)
@@ -100,7 +100,7 @@ def rougher(scenario: Scenario, factor: float = FRICTION_FACTOR) -> Scenario:
 
 def coarser(scenario: Scenario, resolution_m: float = COARSE_RESOLUTION_M) -> Scenario:
     """`scenario` with both encoders at `resolution_m` per count."""
-    from fosc_mj.study import stress
+    from fosc_mj.experiments import stress
 
     return stress.scenario_at(scenario, {"sensing.resolution_m": resolution_m})
 
@@ -111,7 +111,7 @@ def evaluate(
     """(score, metrics per plant) of `controller` on `scenario` (module doc); `robust` adds, per
     plant, e_F with FRICTION_FACTOR times the Coulomb friction over twice the nominal e_F, and
     `coarse` e_F at COARSE_RESOLUTION_M over twice the nominal e_F."""
-    from fosc_mj.study.runner import run_scenario
+    from fosc_mj.run.single import run_scenario
 
     ratios, out = [], {}
     for name, s in plants(scenario).items():

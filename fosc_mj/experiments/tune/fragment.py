@@ -12,7 +12,7 @@ from __future__ import annotations
 import dataclasses
 import shlex
 
-from fosc_mj.study.scenario import SCENARIOS, Scenario, to_dict
+from fosc_mj.scenario import SCENARIOS, Scenario, to_dict
 
 
 def document(scenario: Scenario, controller: str, gains_field: str, gains: object) -> dict:

@@ -10,11 +10,11 @@ from pathlib import Path
 import numpy as np
 
 from fosc_mj import outputs
+from fosc_mj.catalog.controllers import CONTROLLERS
 from fosc_mj.errors import ConfigError, unknown_name
+from fosc_mj.run.single import Run, lyapunov_rate, run_scenario, theta_reference
+from fosc_mj.scenario import Scenario
 from fosc_mj.sim.metrics import METRIC_KEYS
-from fosc_mj.study.controller_registry import CONTROLLERS
-from fosc_mj.study.runner import Run, lyapunov_rate, run_scenario, theta_reference
-from fosc_mj.study.scenario import Scenario
 
 DEFAULT_CONTROLLERS = ("arc", "drc", "pid", "lqr")
 # (metric key, column title, scale, format); lower is better for every one of them

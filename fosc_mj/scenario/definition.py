@@ -10,20 +10,20 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass, field
 
+from fosc_mj.catalog.controllers import CONTROLLERS
 from fosc_mj.controllers.arc import ArcGains, ThetaBounds
 from fosc_mj.controllers.base import DesignModel
 from fosc_mj.controllers.diarc import DiarcGains
 from fosc_mj.controllers.linear import LqrWeights, PidGains
 from fosc_mj.controllers.reference import FilteredStep, MultiSine, PointToPoint, Setpoint, Sinusoid
 from fosc_mj.errors import is_finite_number, require, unknown_name
+from fosc_mj.names import require_name
 from fosc_mj.plant import builder
 from fosc_mj.plant.effects import validate as validate_effects
 from fosc_mj.plant.model import EngineOptions
 from fosc_mj.plant.params import PlantParams
 from fosc_mj.plant.sensing import Sensing
-from fosc_mj.study.controller_registry import CONTROLLERS
-from fosc_mj.study.names import require_name
-from fosc_mj.study.scenario.tuned import (
+from fosc_mj.scenario.tuned import (
     EXPERIMENT_BOUNDS,
     IDEAL_LQR,
     IDEAL_PID,

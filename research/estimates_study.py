@@ -1,6 +1,6 @@
 """What ARC's cart-2 estimates (b2, Ff2, Delta2n) do on the engine plant, measured from runs.
 
-`python -m fosc_mj.study.estimates_study [FIGURE.png]` prints the tables of docs/estimates.md and
+`python -m research.estimates_study [FIGURE.png]` prints the tables of docs/estimates.md and
 draws the figure (default runs/estimates_cart2.png). Each row is one ARC run with the cart-2
 adaptation rates Gamma_4..6 scaled by a factor (1: the shipped gains).
 
@@ -24,9 +24,9 @@ from pathlib import Path
 import numpy as np
 
 from fosc_mj.controllers.arc import THETA_NAMES, ArcGains, ThetaBounds
-from fosc_mj.study.runner import Run, run_scenario
-from fosc_mj.study.scenario import SCENARIOS, Scenario, apply_settings
-from fosc_mj.study.testbed_search import plants
+from fosc_mj.run.single import Run, run_scenario
+from fosc_mj.scenario import SCENARIOS, Scenario, apply_settings
+from research.testbed_search import plants
 
 # ARC on the plant where the design model is exact (Theorem 2's check in tests/test_theorems.py,
 # DIARC's in tests/test_diarc.py): measured-state compensation, bounded tanh robust terms, S_f of

@@ -10,12 +10,12 @@ from pathlib import Path
 
 from fosc_mj import outputs
 from fosc_mj.errors import ConfigError, FoscError, unknown_name
+from fosc_mj.experiments.report.blocks import find_blocks, replace_blocks
+from fosc_mj.experiments.report.tables import FIGURES, TABLES, Job
+from fosc_mj.experiments.stress import MAX_WORKERS
 from fosc_mj.inputs import read_bounded
 from fosc_mj.orphans import exit_with_parent
-from fosc_mj.study.report.blocks import find_blocks, replace_blocks
-from fosc_mj.study.report.tables import FIGURES, TABLES, Job
-from fosc_mj.study.scenario import to_dict
-from fosc_mj.study.stress import MAX_WORKERS
+from fosc_mj.scenario import to_dict
 
 # metrics that differ from run to run of the same settings: never in a table
 UNSTABLE = ("wall_time_s",)
@@ -28,7 +28,7 @@ def _key(job: Job) -> str:
 
 def _metrics(job: Job) -> dict:
     """The run's metrics (no wall time); a run that raised is `{"error": ...}` with outcome diverged."""
-    from fosc_mj.study.runner import run_scenario
+    from fosc_mj.run.single import run_scenario
 
     scenario, controller = job
     try:
@@ -68,7 +68,7 @@ def generate(
     if workers == 1 or len(keys) < 2:
         mapped = map(_metrics, jobs.values())
     else:
-        from fosc_mj.study.stress import pool_context  # fork or spawn, as the sweeps decide
+        from fosc_mj.experiments.stress import pool_context  # fork or spawn, as the sweeps decide
 
         pool = ProcessPoolExecutor(
             max_workers=workers, mp_context=pool_context(), initializer=exit_with_parent, initargs=(os.getpid(),)

@@ -23,18 +23,18 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
+from fosc_mj.catalog import search_space as tuning_space
+from fosc_mj.catalog.search_space import SearchSpace
 from fosc_mj.controllers.arc import ArcController, ArcGains
 from fosc_mj.controllers.base import Controller
 from fosc_mj.controllers.diarc import DiarcController, DiarcGains
 from fosc_mj.controllers.linear import LqrController, LqrWeights, PidController, PidGains
 from fosc_mj.errors import ConfigError, require
+from fosc_mj.names import NAME_MAX_CHARS, is_safe_name
 from fosc_mj.registry import Registry, is_identifier
-from fosc_mj.study.names import NAME_MAX_CHARS, is_safe_name
-from fosc_mj.study.tuning import space as tuning_space
-from fosc_mj.study.tuning.space import SearchSpace
 
 if TYPE_CHECKING:
-    from fosc_mj.study.scenario import Scenario
+    from fosc_mj.scenario import Scenario
 
 COMPILED_KINDS = ("arc", "linear")  # the libraries of fosc_mj.sim.native
 
@@ -52,7 +52,7 @@ class ControllerSpec:
     lyapunov: Callable[[Any], tuple[float, float] | None] | None = None
     compiled: str | None = None  # which compiled loop serves it ("arc", "linear"), or None: Python
     # what `fosc-mj tune` searches: a function of the shipped gains giving a
-    # `fosc_mj.study.tuning.space.SearchSpace`, or None: the controller cannot be tuned
+    # `fosc_mj.catalog.search_space.SearchSpace`, or None: the controller cannot be tuned
     search_space: Callable[[Any], SearchSpace] | None = None
 
     def __post_init__(self) -> None:

@@ -1,1 +1,0 @@
-"""Studies built on runs: scenarios and presets, the runner, comparisons, sweeps, demos, the bench."""
