@@ -53,7 +53,8 @@ def measure(duration_s: float, repeats: int, long_s: float, long_repeats: int) -
     baseline = run_scenario(scenario)  # warm-up: kernel and native caches; the run the floors write
 
     # the sweep first, from a process that has written no recording yet, as `fosc-mj stress` runs
-    # it (its workers fork; after rerun-sdk has run here they would start fresh: stress.pool_context)
+    # it (its workers fork; after rerun-sdk has run here they would start
+    # fresh: fosc_mj.experiments.parallel.pool_context)
     from fosc_mj.experiments import stress
 
     axes = [stress.parse_axis("mismatch.coulomb_cart1_n=0.8:1.2")]

@@ -25,11 +25,12 @@ import math
 
 import numpy as np
 
+from fosc_mj.controllers.arc_derivation import KAPPA
 from fosc_mj.scenario import Scenario
 from fosc_mj.scenario.presets import TESTBED, TESTBED_SEARCH_START
+from fosc_mj.scenario.variants import COARSE_RESOLUTION_M, FRICTION_FACTOR, coarser, rougher, stiction_variants
+from fosc_mj.scenario.variants import TESTBED_TARGETS as TARGETS
 
-TARGETS = {"e_rms_m": 0.25e-3, "e_final_max_m": 0.5e-3, "c_u": 0.5, "saturation_fraction": 0.03}
-KAPPA = 0.2785  # the kappa of the kappa-tanh robust terms (scenario.tuned._tanh_robust)
 # the searched quantities: ARC gains, the robust terms' bounds h and small-signal gain, the
 # Kalman filter's acceleration noise and the random walk of its disturbance states (which acts only
 # with kalman_friction = "disturbance": with the sign term a step on it changes no run, and the
@@ -39,10 +40,6 @@ SEARCHED = ("k1", "k2", "k3", "k4", "w3", "w4", "h2", "h3", "h4", "small_signal_
 # on how fast the friction compensation builds when a stuck cart must break away
 WIDE = (*SEARCHED, "gamma_Ff1", "gamma_Delta1n", "friction_sign_width")
 GAMMA_INDEX = {"gamma_Ff1": 1, "gamma_Delta1n": 2}  # positions in theta's order
-# `--robust`: the score also holds e_F with this Coulomb factor on both carts to twice the nominal e_F
-FRICTION_FACTOR = 1.5
-# `--coarse`: and e_F at this encoder resolution (twice the testbed's count) to twice the nominal e_F
-COARSE_RESOLUTION_M = 45.5e-6
 
 
 def point_of(scenario: Scenario) -> dict[str, float]:
@@ -65,7 +62,8 @@ def point_of(scenario: Scenario) -> dict[str, float]:
     }
 
 
-def scenario_at(base: Scenario, x: dict[str, float]) -> Scenario:
+def scenario_with_gains(base: Scenario, x: dict[str, float]) -> Scenario:
+    """`base` with the searched quantities of `x` (SEARCHED, WIDE) as its ARC gains and filter noises."""
     g = x["small_signal_gain"]
     gamma = list(base.arc.gamma)
     for k, i in GAMMA_INDEX.items():
@@ -86,25 +84,6 @@ def scenario_at(base: Scenario, x: dict[str, float]) -> Scenario:
     return base.replace(arc=arc, sensing=sensing)
 
 
-def plants(scenario: Scenario) -> dict[str, Scenario]:
-    """The scenario under soft stiction (no hard_stiction effect) and hard stiction."""
-    soft = {k: v for k, v in scenario.effects.items() if k != "hard_stiction"}
-    return {"soft": scenario.replace(effects=soft), "hard": scenario.replace(effects={**soft, "hard_stiction": {}})}
-
-
-def rougher(scenario: Scenario, factor: float = FRICTION_FACTOR) -> Scenario:
-    """`scenario` with both carts' Coulomb friction times `factor` in the engine; the controllers and
-    the Kalman filter keep the nominal levels."""
-    return scenario.replace(mismatch={**scenario.mismatch, "coulomb_cart1_n": factor, "coulomb_cart2_n": factor})
-
-
-def coarser(scenario: Scenario, resolution_m: float = COARSE_RESOLUTION_M) -> Scenario:
-    """`scenario` with both encoders at `resolution_m` per count."""
-    from fosc_mj.experiments import stress
-
-    return stress.scenario_at(scenario, {"sensing.resolution_m": resolution_m})
-
-
 def evaluate(
     scenario: Scenario, controller: str = "arc", *, robust: bool = False, coarse: bool = False
 ) -> tuple[float, dict[str, dict]]:
@@ -114,7 +93,7 @@ def evaluate(
     from fosc_mj.run.single import run_scenario
 
     ratios, out = [], {}
-    for name, s in plants(scenario).items():
+    for name, s in stiction_variants(scenario).items():
         m = run_scenario(s, controller).metrics
         out[name] = m
         if m["diverged"]:
@@ -148,7 +127,7 @@ def search(
     rng = np.random.default_rng(seed)
     short = base.replace(duration_s=duration_s)
     best = {k: v for k, v in point_of(base).items() if k in searched}
-    best_score, _ = evaluate(scenario_at(short, best), robust=robust, coarse=coarse)
+    best_score, _ = evaluate(scenario_with_gains(short, best), robust=robust, coarse=coarse)
     print(f"start: score {best_score:.3f}")
     stale = 0
     for step in range(steps):
@@ -160,7 +139,7 @@ def search(
             if pick:
                 candidate[key] = best[key] * math.exp(sigma * rng.standard_normal())
         try:
-            score, metrics = evaluate(scenario_at(short, candidate), robust=robust, coarse=coarse)
+            score, metrics = evaluate(scenario_with_gains(short, candidate), robust=robust, coarse=coarse)
         except Exception as exc:  # a candidate outside a gain's allowed range: skip it
             print(f"step {step}: skipped ({exc})")
             continue
@@ -206,7 +185,7 @@ def main(argv: list[str] | None = None) -> None:
         coarse=args.coarse,
         searched=WIDE if args.wide else SEARCHED,
     )
-    score, metrics = evaluate(scenario_at(base, best), robust=args.robust, coarse=args.coarse)
+    score, metrics = evaluate(scenario_with_gains(base, best), robust=args.robust, coarse=args.coarse)
     print(f"full {TESTBED.duration_s:g} s: score {score:.3f}")
     for p, m in metrics.items():
         print(
@@ -214,7 +193,7 @@ def main(argv: list[str] | None = None) -> None:
             f"sat {100 * m['saturation_fraction']:.2f} %"
         )
     print("best point:", {k: float(f"{v:.6g}") for k, v in best.items()})
-    s = scenario_at(base, best)
+    s = scenario_with_gains(base, best)
     print("arc:", {k: getattr(s.arc, k) for k in ("k1", "k2", "k3", "k4", "w3", "w4", "h2", "h3", "h4")})
     print("eps:", s.arc.eps2, s.arc.eps3, s.arc.eps4)
     print("gamma:", s.arc.gamma, "friction_sign_width_m_per_s:", s.arc.friction_sign_width_m_per_s)

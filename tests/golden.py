@@ -71,12 +71,12 @@ def _run(scenario, controller: str) -> dict:
 def runs() -> dict[str, dict]:
     from fosc_mj.plant.effects import EFFECTS
     from fosc_mj.scenario import CONTROLLERS, SCENARIOS
+    from fosc_mj.scenario.variants import STICTIONS, with_stiction
 
     out: dict[str, dict] = {}
     for name, scenario in SCENARIOS.items():
-        for stiction in ("soft", "hard"):
-            soft = {k: v for k, v in scenario.effects.items() if k != "hard_stiction"}  # testbed has it
-            s = scenario.replace(effects=soft if stiction == "soft" else {**soft, "hard_stiction": {}})
+        for stiction in STICTIONS:
+            s = with_stiction(scenario, stiction)
             for controller in CONTROLLERS:
                 out[f"{name}/{controller}/{stiction}"] = _run(s, controller)
     paper = SCENARIOS["paper"].replace(duration_s=EFFECT_DURATION_S)

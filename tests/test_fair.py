@@ -10,7 +10,7 @@ from fosc_mj.catalog.controllers import CONTROLLERS
 from fosc_mj.run.single import run_scenario
 from fosc_mj.scenario import SCENARIOS
 from fosc_mj.scenario.studied import provenance, shipped_studies, studied
-from research.testbed_search import plants
+from fosc_mj.scenario.variants import stiction_variants as plants
 
 BASELINES = ("pid", "lqr")
 

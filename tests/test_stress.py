@@ -240,7 +240,7 @@ def test_sigint_during_a_sweep_keeps_the_finished_rows_and_resume_completes_it(t
 
 def test_workers_fork_from_a_plain_process_and_start_fresh_once_rerun_or_threads_run_here():
     code = (
-        "from fosc_mj.experiments.stress import pool_context\n"
+        "from fosc_mj.experiments.parallel import pool_context\n"
         "print(pool_context().get_start_method())\n"
         "import rerun\n"
         "print(pool_context().get_start_method())\n"
@@ -249,7 +249,7 @@ def test_workers_fork_from_a_plain_process_and_start_fresh_once_rerun_or_threads
     assert out == ["fork", "spawn"]
     threaded = (
         "import threading, time\n"
-        "from fosc_mj.experiments.stress import pool_context\n"
+        "from fosc_mj.experiments.parallel import pool_context\n"
         "threading.Thread(target=time.sleep, args=(1,), daemon=True).start()\n"
         "print(pool_context().get_start_method())\n"
     )

@@ -9,7 +9,9 @@ import pytest
 
 from fosc_mj.run.single import run_scenario
 from fosc_mj.scenario import SCENARIOS
-from research.testbed_search import TARGETS, evaluate, plants, point_of, scenario_at
+from fosc_mj.scenario.variants import TESTBED_TARGETS as TARGETS
+from fosc_mj.scenario.variants import stiction_variants as plants
+from research.testbed_search import evaluate, point_of, scenario_with_gains
 
 TESTBED = SCENARIOS["testbed"]
 
@@ -70,7 +72,7 @@ def test_one_and_a_half_times_the_coulomb_friction_at_most_doubles_arcs_final_er
 
 def test_the_search_reads_back_the_preset_and_scores_it_below_one_with_every_target():
     point = point_of(TESTBED)
-    back = scenario_at(TESTBED, point)
+    back = scenario_with_gains(TESTBED, point)
     # every searched quantity, the adaptation rates and S_f's width included; eps_i are recomputed
     # from the small-signal gain, so they come back to rounding
     eps = ("eps2", "eps3", "eps4")
@@ -79,7 +81,7 @@ def test_the_search_reads_back_the_preset_and_scores_it_below_one_with_every_tar
         assert getattr(back.arc, e) == pytest.approx(getattr(TESTBED.arc, e), rel=1e-12)
     score, _ = evaluate(TESTBED, robust=True, coarse=True)  # as the search ran: 20 s, all six targets
     assert score < 1.0
-    one_off = scenario_at(TESTBED, {**point, "gamma_Delta1n": 2 * point["gamma_Delta1n"]})
+    one_off = scenario_with_gains(TESTBED, {**point, "gamma_Delta1n": 2 * point["gamma_Delta1n"]})
     assert one_off.arc.gamma[2] == 2 * TESTBED.arc.gamma[2] and one_off.arc.gamma[1] == TESTBED.arc.gamma[1]
 
 

@@ -304,7 +304,7 @@ def test_a_planted_table_stops_resume_before_any_run(work, capsys):
 def test_a_resumed_table_larger_than_the_cap_is_refused_unread(tmp_path, monkeypatch):
     axes = [stress.parse_axis(AXIS)]
     path = planted(tmp_path, lambda t: t)
-    monkeypatch.setattr(stress, "MAX_TABLE_BYTES", 100)
+    monkeypatch.setattr(stress.table, "MAX_TABLE_BYTES", 100)
     with pytest.raises(ConfigError, match="allowed: a results table of at most 100 B"):
         stress.read_rows(path, stress.plan(axes, 1, 0), ("arc",))
 

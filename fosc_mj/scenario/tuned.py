@@ -8,6 +8,7 @@ typed here are where those studies started (their trial 0).
 from __future__ import annotations
 
 from fosc_mj.controllers.arc import ArcGains, ThetaBounds
+from fosc_mj.controllers.arc_derivation import KAPPA
 from fosc_mj.controllers.diarc import DiarcGains
 from fosc_mj.controllers.linear import LqrWeights, PidGains
 from fosc_mj.plant.params import PlantParams
@@ -19,15 +20,14 @@ EXPERIMENT_BOUNDS = ThetaBounds(lower=(0.0, 0.0, -2.0, 0.0, 0.0, -2.0), upper=(6
 
 def _tanh_robust(h2: float, h3: float, h4: float, small_signal_gain: float, w3: float, w4: float) -> dict:
     """eps_i of the kappa-tanh robust terms from the small-signal gain they should have near zero:
-    kappa h^2 w / eps = gain (1/s), so each robust term acts like a linear gain until it saturates at h."""
-    kappa = 0.2785
+    KAPPA h^2 w / eps = gain (1/s), so each robust term acts like a linear gain until it saturates at h."""
     return dict(
         h2=h2,
         h3=h3,
         h4=h4,
-        eps2=kappa * h2**2 / small_signal_gain,
-        eps3=kappa * h3**2 * w3 / small_signal_gain,
-        eps4=kappa * h4**2 * w4 / small_signal_gain,
+        eps2=KAPPA * h2**2 / small_signal_gain,
+        eps3=KAPPA * h3**2 * w3 / small_signal_gain,
+        eps4=KAPPA * h4**2 * w4 / small_signal_gain,
     )
 
 

@@ -15,16 +15,16 @@ from pathlib import Path
 import numpy as np
 
 from fosc_mj import outputs
+from fosc_mj.controllers.arc_derivation import KAPPA  # of the tanh robust terms
 from fosc_mj.errors import unknown_name
 from fosc_mj.plant.builder import build_plant
-from fosc_mj.plant.model import EngineOptions
 from fosc_mj.run import compare
 from fosc_mj.run.single import Run, run_scenario, theta_reference
 from fosc_mj.scenario import SCENARIOS, Scenario
+from fosc_mj.scenario.variants import with_stiction
 from fosc_mj.viz.figures import THETA_COLORS
 
 MM = 1e3
-KAPPA = 0.2785  # of the tanh robust terms (controllers/arc_derivation.py)
 THETA_NAMES = ("b1", "Ff1", "Delta1n", "b2", "Ff2", "Delta2n")
 
 
@@ -401,7 +401,7 @@ def _friction(duration_s, progress) -> Built:
     s = _paper(duration_s)
     runs = {
         "soft": run_scenario(s, "arc", progress=progress),
-        "hard": run_scenario(s.replace(engine=EngineOptions(noslip_iterations=1)), "arc", progress=progress),
+        "hard": run_scenario(with_stiction(s, "hard"), "arc", progress=progress),
     }
     width = s.arc.friction_sign_width_m_per_s
     v = np.linspace(-5 * width, 5 * width, 401)
@@ -522,7 +522,7 @@ ROBUSTNESS_FACTORS = (1.0, 1.5, 2.0, 2.5, 3.0)
 
 
 def _robustness(duration_s, progress) -> Built:
-    s = _paper(duration_s).replace(engine=EngineOptions(noslip_iterations=1))
+    s = with_stiction(_paper(duration_s), "hard")
     runs = {}
     for f in ROBUSTNESS_FACTORS:
         p = s.plant.with_overrides(

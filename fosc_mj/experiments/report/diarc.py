@@ -6,6 +6,7 @@ from __future__ import annotations
 
 from fosc_mj.run.single import true_theta
 from fosc_mj.scenario import SCENARIOS, Scenario
+from fosc_mj.scenario.variants import with_stiction
 
 THETA = ("b1", "Ff1", "Delta1n", "b2", "Ff2", "Delta2n")
 CONTROLLERS = ("arc", "diarc")
@@ -15,7 +16,7 @@ def cases() -> dict[str, Scenario]:
     paper = SCENARIOS["paper"]
     return {
         "paper, soft stiction": paper,
-        "paper, hard stiction": paper.replace(effects={"hard_stiction": {}}),
+        "paper, hard stiction": with_stiction(paper, "hard"),
         "testbed": SCENARIOS["testbed"],
     }
 

@@ -2,19 +2,17 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
-import os
 from collections.abc import Callable, Iterable
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 from fosc_mj import outputs
 from fosc_mj.errors import ConfigError, FoscError, unknown_name
+from fosc_mj.experiments.parallel import MAX_WORKERS, check_workers, parallel_map
 from fosc_mj.experiments.report.blocks import find_blocks, replace_blocks
 from fosc_mj.experiments.report.tables import FIGURES, TABLES, Job
-from fosc_mj.experiments.stress import MAX_WORKERS
 from fosc_mj.inputs import read_bounded
-from fosc_mj.orphans import exit_with_parent
 from fosc_mj.scenario import to_dict
 
 # metrics that differ from run to run of the same settings: never in a table
@@ -56,8 +54,9 @@ def generate(
     """name -> the table's Markdown, for every name; each distinct run once, on `workers` processes.
     With `figures` (a folder), a table that draws a figure (`FIGURES`) writes FOLDER/NAME.png."""
     names = check_names(names)
-    if isinstance(workers, bool) or not isinstance(workers, int) or not 1 <= workers <= MAX_WORKERS:
-        raise ConfigError(f"--workers {workers!r} is invalid; allowed: an integer in [1, {MAX_WORKERS}]")
+    if workers is None:  # every core is the map's default; a report's is one worker
+        raise ConfigError(f"--workers None is invalid; allowed: an integer in [1, {MAX_WORKERS}]")
+    check_workers(workers)
     wanted = {name: TABLES[name].runs() for name in names}
     jobs: dict[str, Job] = {}
     for runs in wanted.values():
@@ -65,23 +64,11 @@ def generate(
             jobs.setdefault(_key(job), job)
     keys = list(jobs)
     results: dict[str, dict] = {}
-    if workers == 1 or len(keys) < 2:
-        mapped = map(_metrics, jobs.values())
-    else:
-        from fosc_mj.experiments.stress import pool_context  # fork or spawn, as the sweeps decide
-
-        pool = ProcessPoolExecutor(
-            max_workers=workers, mp_context=pool_context(), initializer=exit_with_parent, initargs=(os.getpid(),)
-        )
-        mapped = pool.map(_metrics, jobs.values(), chunksize=1)
-    try:
+    with contextlib.closing(parallel_map(_metrics, list(jobs.values()), workers=workers)) as mapped:
         for i, (key, metrics) in enumerate(zip(keys, mapped, strict=True), start=1):
             results[key] = metrics
             if on_run:
                 on_run(i, len(keys))
-    finally:
-        if workers > 1 and len(keys) >= 2:
-            pool.shutdown(cancel_futures=True)
     out = {}
     for name, runs in wanted.items():
         metrics = {k: results[_key(j)] for k, j in runs.items()}

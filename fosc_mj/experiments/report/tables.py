@@ -17,7 +17,15 @@ from fosc_mj.experiments.tune.objective import PENALTY_M
 from fosc_mj.plant.effects import EFFECTS
 from fosc_mj.run.compare import meets_spec
 from fosc_mj.scenario import SCENARIOS, Scenario
-from research.testbed_search import COARSE_RESOLUTION_M, FRICTION_FACTOR, TARGETS, coarser, plants, rougher
+from fosc_mj.scenario.variants import (
+    COARSE_RESOLUTION_M,
+    FRICTION_FACTOR,
+    STICTIONS,
+    coarser,
+    rougher,
+    stiction_variants,
+)
+from fosc_mj.scenario.variants import TESTBED_TARGETS as TARGETS
 
 Job = tuple[Scenario, str]  # a scenario and the controller to run on it
 ALL = ("arc", "drc", "pid", "lqr", "arc_paper", "diarc")
@@ -39,7 +47,7 @@ class Table:
 
 
 def _paper_runs() -> dict:
-    return {(c, p): (s, c) for c in ALL for p, s in plants(PAPER).items()}
+    return {(c, p): (s, c) for c in ALL for p, s in stiction_variants(PAPER).items()}
 
 
 def _headline(m: dict) -> str:
@@ -60,7 +68,7 @@ def _headline(m: dict) -> str:
             text = "diverged" if diverged(m[c, p]) else f"{mm(m[c, p][k])} mm"
             row.append(f"**{text}**" if m[c, p][k] == best[p, k] and not diverged(m[c, p]) else text)
         row.append(f"{pct(m[c, 'soft']['saturation_fraction'])} / {pct(m[c, 'hard']['saturation_fraction'])}")
-        row.append(" / ".join(m[c, p]["outcome"] for p in ("soft", "hard")))
+        row.append(" / ".join(m[c, p]["outcome"] for p in STICTIONS))
         rows.append(row)
     header = ["controller", *(t for _, _, t in columns), "saturated % soft / hard", "outcome soft / hard"]
     return table(header, rows)
@@ -75,7 +83,7 @@ def _verdict(m: dict, volts: float) -> str:
 
 
 def _arc_paper_runs() -> dict:
-    return {p: (s, "arc_paper") for p, s in plants(PAPER).items()}
+    return {p: (s, "arc_paper") for p, s in stiction_variants(PAPER).items()}
 
 
 def _arc_paper(m: dict) -> str:
@@ -93,7 +101,7 @@ def _arc_paper(m: dict) -> str:
 
 
 def _hard_paper() -> Scenario:
-    return plants(PAPER)["hard"]
+    return stiction_variants(PAPER)["hard"]
 
 
 def _margin_rows() -> list[tuple[str, Scenario, bool]]:
@@ -283,7 +291,8 @@ SENSING_HEADER = ["RMS z1 (mm)", "e_F (mm)", "c_u", "saturated (%)", "v_est rms 
 
 
 def _testbed_runs() -> dict:
-    return {(n, p, c): (s, c) for n in ("paper", "testbed") for p, s in plants(SCENARIOS[n]).items() for c in ALL}
+    variants = {n: stiction_variants(SCENARIOS[n]) for n in ("paper", "testbed")}
+    return {(n, p, c): (s, c) for n, by_stiction in variants.items() for p, s in by_stiction.items() for c in ALL}
 
 
 def _testbed(m: dict) -> str:
@@ -324,7 +333,7 @@ def _friction_runs() -> dict:
     return {
         (f, p, c): (rougher(s, f), c)
         for f in FRICTION_FACTORS
-        for p, s in plants(TESTBED).items()
+        for p, s in stiction_variants(TESTBED).items()
         for c in FRICTION_CONTROLLERS
     }
 
@@ -333,19 +342,19 @@ def _friction(m: dict) -> str:
     rows = []
     for f in FRICTION_FACTORS:
         row = [f"{f:g}"]
-        for p in ("soft", "hard"):
+        for p in STICTIONS:
             for c in FRICTION_CONTROLLERS:
                 run, nominal = m[f, p, c], m[1.0, p, c]
                 ratio = "" if diverged(run) else f" ({run['e_final_max_m'] / nominal['e_final_max_m']:.2f}x)"
                 row.append(ef(run) + ratio)
         rows.append(row)
-    header = ["Coulomb friction factor", *(f"{c} e_F, {p}" for p in ("soft", "hard") for c in FRICTION_CONTROLLERS)]
+    header = ["Coulomb friction factor", *(f"{c} e_F, {p}" for p in STICTIONS for c in FRICTION_CONTROLLERS)]
     return table(header, rows)
 
 
 def _targets_runs() -> dict:
     runs = {}
-    for p, s in plants(TESTBED).items():
+    for p, s in stiction_variants(TESTBED).items():
         runs.update({(p, c): (s, c) for c in BASELINES})
         runs[p, "coarse"] = (coarser(s), "arc")
         runs[p, "rough"] = (rougher(s), "arc")
@@ -373,7 +382,7 @@ def _ahead(m: dict, p: str) -> tuple[str, bool]:
 
 
 def _targets(m: dict) -> str:
-    rows, stiction = [], ("soft", "hard")
+    rows, stiction = [], STICTIONS
     for key, limit in TARGETS.items():
         label, scale = TARGET_LABELS[key]
         values = [m[p, "arc"][key] for p in stiction]
@@ -430,7 +439,9 @@ def _resolution_runs() -> dict:
     """ARC on testbed at each resolution, as `fosc-mj stress testbed --effect RESOLUTION_AXIS` runs it."""
     axis = stress.parse_axis(RESOLUTION_AXIS)
     return {
-        (r, p): (stress.scenario_at(s, {axis.label: r}), "arc") for r in axis.values for p, s in plants(TESTBED).items()
+        (r, p): (stress.scenario_at(s, {axis.label: r}), "arc")
+        for r in axis.values
+        for p, s in stiction_variants(TESTBED).items()
     }
 
 
@@ -456,7 +467,7 @@ def resolution_figure(m: dict, path) -> object:
     ]
     fig, axes = plt.subplots(len(panels), 1, figsize=(8.0, 8.0), dpi=100, sharex=True)
     for ax, (ylabel, key) in zip(axes, panels, strict=True):
-        for p in ("soft", "hard"):
+        for p in STICTIONS:
             ax.plot(x, [m[r, p][key] * 1e3 for r in RESOLUTIONS_M], "o-", ms=4, lw=1.0, label=f"{p} stiction")
         ax.set_xscale("log")
         ax.set_ylabel(ylabel, fontsize=9)

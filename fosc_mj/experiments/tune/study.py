@@ -37,10 +37,11 @@ from fosc_mj.experiments.tune.storage import open_storage, shown_storage
 from fosc_mj.names import NAME_MAX_CHARS, require_name
 from fosc_mj.orphans import exit_with_parent
 from fosc_mj.scenario import Scenario
+from fosc_mj.scenario.variants import STICTIONS, with_stiction
 
 DEFAULT_STORAGE = "sqlite:///fosc-mj-tune.db"
 SAMPLERS = ("tpe", "cmaes")
-STICTION = ("soft", "hard")  # MuJoCo's frictionloss; the hard_stiction effect (tests/golden.py does the same)
+STICTION = STICTIONS  # MuJoCo's frictionloss; the hard_stiction effect (fosc_mj.scenario.variants)
 IDENTITY_ATTR = "fosc_mj_tune"  # the study's user attribute that says what it tunes, checked on --resume
 CASE_KEYS = ("e_rms_m", "e_final_max_m", "saturation_fraction", "c_u", "outcome")
 
@@ -91,9 +92,7 @@ class TuneConfig:
         out = []
         for scenario in self.scenarios:
             for kind in self.stiction:
-                soft = {k: v for k, v in scenario.effects.items() if k != "hard_stiction"}  # testbed has it
-                s = scenario.replace(effects=soft if kind == "soft" else {**soft, "hard_stiction": {}})
-                out.append((f"{scenario.name}/{kind}", s))
+                out.append((f"{scenario.name}/{kind}", with_stiction(scenario, kind)))
         return out
 
     def identity(self) -> dict:

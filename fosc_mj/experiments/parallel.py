@@ -1,0 +1,77 @@
+"""The one parallel map of the experiments (stress, report): a function over jobs on this machine's
+cores (a process pool) or on a Ray cluster, results in job order whatever the worker count, so
+that a table never depends on how it was computed.
+
+Workers start by fork while that is safe, else by spawn (`pool_context`), and exit with their
+parent (`fosc_mj.orphans`). Leaving the map early (an exception, Ctrl-C in the caller, a consumer
+that stops iterating) cancels the jobs not yet started and shuts the pool or the local cluster
+down: the results already yielded are the caller's to keep (a sweep's `--resume` table).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import multiprocessing
+import os
+import sys
+import threading
+from collections.abc import Callable, Iterator, Sequence
+from concurrent.futures import ProcessPoolExecutor
+from typing import Any
+
+from fosc_mj.errors import ConfigError, unknown_name
+from fosc_mj.orphans import exit_with_parent
+
+BACKENDS = ("process", "ray")
+MAX_WORKERS = 1024  # processes of the pool, or CPUs of a local Ray cluster
+
+
+def pool_context():
+    """How the worker processes start. A fork is fast (no imports) and needs no `if __name__ ==
+    "__main__":` guard in a calling script, but it copies this process's threads' state: once
+    rerun-sdk or Ray run their threads here (a recording written earlier in a notebook or a test
+    session), a forked worker can die at start and break the pool. So: fork while neither is loaded
+    and Python runs one thread, else a fresh interpreter (spawn; a script then needs the guard)."""
+    threads = threading.active_count() > 1 or any(name in sys.modules for name in ("rerun", "ray"))
+    method = "fork" if not threads and "fork" in multiprocessing.get_all_start_methods() else "spawn"
+    return multiprocessing.get_context(method)
+
+
+def check_workers(workers: object) -> int | None:
+    """`workers` if it is None (every core) or an integer in [1, MAX_WORKERS], else a one-line error."""
+    if workers is None:
+        return None
+    if isinstance(workers, bool) or not isinstance(workers, int) or not 1 <= workers <= MAX_WORKERS:
+        raise ConfigError(f"--workers {workers!r} is invalid; allowed: an integer in [1, {MAX_WORKERS}]")
+    return workers
+
+
+def parallel_map(
+    function: Callable[[Any], Any],
+    jobs: Sequence,
+    *,
+    workers: int | None = None,
+    backend: str = "process",
+    address: str | None = None,
+) -> Iterator:
+    """`function(job)` for every job, yielded in job order. `workers`: processes (or a local Ray
+    cluster's CPUs), None for every core; one worker runs the jobs here, in this process.
+    `function` and the jobs must pickle (a module-level function) for more than one worker."""
+    if backend not in BACKENDS:
+        raise unknown_name("backend", backend, BACKENDS)
+    count = check_workers(workers) or os.cpu_count() or 1
+    with contextlib.ExitStack() as stack:
+        if backend == "ray":
+            from fosc_mj.experiments.ray_cluster import ray_map
+
+            results = ray_map(function, jobs, address, count)
+            stack.callback(results.close)  # shuts a local cluster down even if the caller stops early
+        elif count == 1 or len(jobs) < 2:
+            results = map(function, jobs)
+        else:
+            pool = ProcessPoolExecutor(
+                max_workers=count, mp_context=pool_context(), initializer=exit_with_parent, initargs=(os.getpid(),)
+            )
+            stack.callback(pool.shutdown, cancel_futures=True)
+            results = pool.map(function, jobs, chunksize=1)
+        yield from results

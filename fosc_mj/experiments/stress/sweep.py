@@ -1,0 +1,62 @@
+"""A sweep's runs: every (point, controller) as one job on the parallel map, in a fixed order
+whatever the worker count or backend; a run that diverges or raises is a row saying so."""
+
+from __future__ import annotations
+
+import contextlib
+
+from fosc_mj.errors import ConfigError, FoscError
+from fosc_mj.experiments.parallel import parallel_map
+from fosc_mj.experiments.stress.axes import MAX_RUNS, Axis, check_points, plan, scenario_at
+from fosc_mj.experiments.stress.table import FAILED_METRICS, Row
+from fosc_mj.scenario import Scenario
+from fosc_mj.sim.metrics import SCALAR_METRIC_KEYS as METRIC_KEYS  # a table column holds one value
+
+
+def _one(job: tuple) -> Row:
+    from fosc_mj.run.single import run_scenario
+
+    index, base, point, controller = job
+    try:
+        run = run_scenario(scenario_at(base, point), controller)
+        if run.result.interrupted:  # Ctrl-C landed inside this run: stop the sweep, drop the partial row
+            raise KeyboardInterrupt
+        metrics = {k: run.metrics[k] for k in METRIC_KEYS if k in run.metrics}
+        return Row(index, controller, dict(point), "", metrics)
+    except FoscError as exc:
+        return Row(index, controller, dict(point), str(exc), dict(FAILED_METRICS))
+    except Exception as exc:  # a sweep records what broke and goes on
+        return Row(index, controller, dict(point), f"{type(exc).__name__}: {exc}", dict(FAILED_METRICS))
+
+
+def sweep(
+    base: Scenario,
+    axes: list[Axis],
+    controllers: tuple[str, ...],
+    *,
+    samples: int,
+    seed: int,
+    workers: int | None = None,
+    done: set[tuple[int, str]] = frozenset(),
+    on_row=None,
+    backend: str = "process",
+    address: str | None = None,
+) -> list[Row]:
+    """Run every (point, controller) not in `done`; rows in a fixed order whatever `workers` is."""
+    points = plan(axes, samples, seed, controllers=len(controllers))
+    check_points(base, points)
+    jobs = [(i, base, p, c) for i, p in enumerate(points) for c in controllers if (i, c) not in done]
+    return run_jobs(jobs, workers=workers, on_row=on_row, backend=backend, address=address)
+
+
+def run_jobs(jobs: list[tuple], *, workers: int | None, on_row=None, backend: str = "process", address=None):
+    """`_one` over `jobs` (index, scenario, point, controller) on the parallel map; rows in job order."""
+    if len(jobs) > MAX_RUNS:
+        raise ConfigError(f"{len(jobs)} runs in one sweep; allowed: at most {MAX_RUNS}")
+    rows = []
+    with contextlib.closing(parallel_map(_one, jobs, workers=workers, backend=backend, address=address)) as mapped:
+        for row in mapped:
+            rows.append(row)
+            if on_row:
+                on_row(row, len(rows), len(jobs))
+    return rows
