@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 
 from fosc_mj.errors import is_finite_number as _finite
 from fosc_mj.errors import require
+from fosc_mj.theta import THETA_NAMES
 
 from . import arc_derivation
 from .arc_derivation import OUT, OUTPUTS
@@ -24,7 +25,6 @@ from .arc_generated import load_kernel
 from .base import DesignModel, Reference, State
 from .formulas import arc_kernel_x4, arc_rates, arc_step
 
-THETA_NAMES = ("b1", "Ff1", "Delta1n", "b2", "Ff2", "Delta2n")
 KERNEL_SIGNALS = ("z1", "z2", "z3", "z4", "alpha2", "alpha3", "ua", "us")  # kernel outputs recorded
 ADAPTATION_FUNCTIONS = ("paper", "full")
 

@@ -15,8 +15,9 @@ from dataclasses import dataclass, field
 
 from fosc_mj.errors import is_finite_number as _finite
 from fosc_mj.errors import require
+from fosc_mj.theta import THETA_NAMES
 
-from .arc import THETA_NAMES, ArcController, ArcGains, ThetaBounds
+from .arc import ArcController, ArcGains, ThetaBounds
 from .arc_derivation import OUT, OUTPUTS
 from .base import DesignModel, Reference, State
 from .formulas import diarc_step, offset

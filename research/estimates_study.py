@@ -23,9 +23,10 @@ from pathlib import Path
 
 import numpy as np
 
-from fosc_mj.controllers.arc import THETA_NAMES, ArcGains, ThetaBounds
+from fosc_mj.controllers.arc import ArcGains, ThetaBounds
 from fosc_mj.run.single import Run, run_scenario
 from fosc_mj.scenario import SCENARIOS, Scenario, apply_settings
+from fosc_mj.theta import THETA_NAMES
 from research.testbed_search import plants
 
 # ARC on the plant where the design model is exact (Theorem 2's check in tests/test_theorems.py,

@@ -8,7 +8,7 @@ import pytest
 
 from fosc_mj.catalog.controllers import build_controller
 from fosc_mj.scenario import SCENARIOS
-from fosc_mj.teaching import demos
+from fosc_mj.teaching.demos import backstepping
 from tests.demo_support import assert_docs_quote, assert_note_printed_and_written, assert_one_unit_per_axis, rms, run
 
 SETTLE_S = 2.5
@@ -70,12 +70,12 @@ def test_the_step2_feedback_formula_is_the_kernels_alpha3s():
     for _ in range(20):
         x = tuple(rng.uniform(-0.02, 0.02, 4))
         o = ctrl.evaluate(x, s.reference(rng.uniform(0, 4)), tuple(rng.uniform(0, 2, 6)))
-        assert demos._step2_feedback(s, np.array(o["z3"])) == pytest.approx(o["alpha3s"], rel=1e-12, abs=1e-15)
+        assert backstepping._step2_feedback(s, np.array(o["z3"])) == pytest.approx(o["alpha3s"], rel=1e-12, abs=1e-15)
 
 
 def test_z4_is_step2s_feedback_on_z3_turned_around(demo):
     run = demo.runs["arc"]
-    feedback = demos._step2_feedback(run.scenario, run.result.signal("z3"))
+    feedback = backstepping._step2_feedback(run.scenario, run.result.signal("z3"))
     corr = np.corrcoef(_after(run, "z4"), -_after(run, feedback))[0, 1]
     assert corr > 0.98
     assert rms(_after(run, feedback)) > 3 * rms(_after(run, run.result.x[:, 3]))

@@ -6,8 +6,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from fosc_mj.controllers.arc import THETA_NAMES
 from fosc_mj.run.single import true_theta
+from fosc_mj.theta import THETA_NAMES
 from tests.demo_support import (
     assert_docs_quote,
     assert_note_printed_and_written,

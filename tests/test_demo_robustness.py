@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from fosc_mj.scenario.variants import with_stiction
 from tests.demo_support import assert_docs_quote, assert_note_printed_and_written, assert_one_unit_per_axis, run
 
 
@@ -31,7 +32,7 @@ def test_the_friction_is_scaled_and_nothing_else(demo):
         assert r.scenario.plant.coulomb_cart1_n == pytest.approx(f * nominal.plant.coulomb_cart1_n)
         assert r.scenario.plant.coulomb_cart2_n == pytest.approx(f * nominal.plant.coulomb_cart2_n)
         assert r.scenario.arc == nominal.arc and r.scenario.theta_bounds == nominal.theta_bounds
-        assert r.scenario.engine.noslip_iterations == 1
+        assert with_stiction(nominal, "hard") == r.scenario.replace(plant=nominal.plant)  # hard stiction, once
 
 
 def test_e_final_grows_with_the_factor_and_first_doubles_at_2x(demo):

@@ -25,10 +25,11 @@ from fosc_mj.plant.params import PlantParams
 from fosc_mj.run.single import run_scenario
 from fosc_mj.scenario import SCENARIOS, apply_settings
 from fosc_mj.sim.simulation import Simulation
+from fosc_mj.theta import THETA_NAMES
 from research.estimates_study import DESIGN_EXACT_ARC, DESIGN_EXACT_BOUNDS
 from tests.test_theorems import FF, WIDTH, design_model_plant, smooth_friction
 
-THETA = ("b1", "Ff1", "Delta1n", "b2", "Ff2", "Delta2n")
+THETA = THETA_NAMES
 PLANT = PlantParams()
 EXACT_TRUTH = (PLANT.damping_cart1_n_s_per_m, FF, 0.3, PLANT.damping_cart2_n_s_per_m, FF, -0.4)
 # The Theorem 2 test's ARC gains and bounds: DIARC's control law on the design-exact plant

@@ -141,9 +141,9 @@ def blueprint_views(path) -> dict[str, list[str]]:
 
 def test_a_comparison_recording_draws_every_adaptive_controllers_estimates_beside_the_true_values(tmp_path):
     from fosc_mj import cli
-    from fosc_mj.controllers.arc import THETA_NAMES
     from fosc_mj.run.single import theta_reference
     from fosc_mj.scenario import SCENARIOS
+    from fosc_mj.theta import THETA_NAMES
     from fosc_mj.viz.blueprint import THETA_VIEW
 
     path = tmp_path / "x.rrd"

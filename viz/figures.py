@@ -17,9 +17,9 @@ import numpy as np
 
 from fosc_mj import outputs
 from fosc_mj.errors import ConfigError
+from fosc_mj.theta import THETA_NAMES
 
 # theta = (b1, Ff1, Delta1n, b2, Ff2, Delta2n): two quantities, so two axes
-THETA_NAMES = ("b1", "Ff1", "Delta1n", "b2", "Ff2", "Delta2n")
 THETA_DAMPING, THETA_FORCES = (0, 3), (1, 2, 4, 5)
 THETA_COLORS = ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown")
 SIZE_IN = (10.0, 12.0)

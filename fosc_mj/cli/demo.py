@@ -42,7 +42,8 @@ def add_parser(sub: argparse._SubParsersAction, raw: type[argparse.HelpFormatter
 
 
 def execute(args: argparse.Namespace) -> int:
-    from fosc_mj.teaching.demos import DEMOS, PassiveViewer, run_demo
+    from fosc_mj.teaching.demos import DEMOS, run_demo
+    from fosc_mj.teaching.viewer import PassiveViewer
 
     if args.list or not args.name:
         width = max(len(n) for n in DEMOS)

@@ -7,8 +7,9 @@ from __future__ import annotations
 from fosc_mj.run.single import true_theta
 from fosc_mj.scenario import SCENARIOS, Scenario
 from fosc_mj.scenario.variants import with_stiction
+from fosc_mj.theta import THETA_NAMES
 
-THETA = ("b1", "Ff1", "Delta1n", "b2", "Ff2", "Delta2n")
+THETA = THETA_NAMES
 CONTROLLERS = ("arc", "diarc")
 
 

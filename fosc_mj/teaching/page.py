@@ -1,0 +1,33 @@
+"""docs/demos.md: every demo's note at its default duration, as the demos compute it."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from fosc_mj.teaching.demo import DEMOS, run_demo
+
+DOCS_PAGE_HEADER = """# Teaching demos
+
+`fosc-mj demo NAME` runs one demo headless and writes `runs/demo_NAME.rrd` (the note below as its
+first panel), `runs/demo_NAME.png` and `runs/demo_NAME.md` (the note); it prints the note too. The
+[tutorial notebook](tutorial.ipynb) runs the same demos with their notes inline.
+
+Each section is a demo's note for its default duration, every number in it computed from the
+demo's runs; `tests/test_demo_NAME.py` asserts each claim on that run and that this page quotes
+the note as the run computes it. Regenerate the page with
+`.venv/bin/python -m fosc_mj.teaching.demos > docs/demos.md`.
+"""
+
+
+def docs_section(name: str, note: str) -> str:
+    """A demo's section of docs/demos.md: its name, summary and command, then its note one heading level down."""
+    body = "\n".join("##" + line if line.startswith("# ") else line for line in note.rstrip("\n").splitlines())
+    return f"## {name}: {DEMOS[name].summary}\n\n`fosc-mj demo {name}`\n\n{body}\n"
+
+
+def docs_page(out_dir: str | Path) -> str:
+    """docs/demos.md: every demo run at its default duration (its files written into `out_dir`)."""
+    sections = [docs_section(name, run_demo(name, out_dir=out_dir).note) for name in DEMOS]
+    return DOCS_PAGE_HEADER + "\n" + "\n".join(sections)
+
+
