@@ -35,20 +35,19 @@ def assert_one_unit_per_axis(output: DemoOutput) -> None:
     """Every panel names one quantity with its unit on each axis ("name [unit]")."""
     import re
 
-    for _title, ylabel, lines, *rest in output.panels:
-        xlabel = [r for r in rest if isinstance(r, str)]  # the rest may hold the panel's options too
-        for label in (ylabel, *(xlabel or ["time [s]"])):
+    for panel in output.panels:
+        for label in (panel.ylabel, panel.xlabel):
             assert re.fullmatch(r"[^\[\]]+ \[[^\[\]]+\]", label), label
-        assert lines
+        assert panel.lines
 
 
 def true_lines(output: DemoOutput) -> dict[str, float]:
     """The flat true-value lines of the figure's panels, by label."""
     return {
-        label: float(y[0])
-        for _t, _y, lines, *_ in output.panels
-        for label, _x, y, *_style in lines
-        if label.startswith("true ")
+        line.label: float(line.y[0])
+        for panel in output.panels
+        for line in panel.lines
+        if line.label.startswith("true ")
     }
 
 

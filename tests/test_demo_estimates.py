@@ -112,9 +112,10 @@ def test_the_figure_draws_both_estimates_the_true_values_dashed_in_their_colour_
     true, b = _true(run), run.scenario.theta_bounds
     assert true_lines(demo) == {f"true {n} = {true[n]:.3g} {UNITS[n]}": true[n] for n in THETA_NAMES}
     drawn = set()
-    for _title, ylabel, lines, *_ in demo.panels[1:]:
-        styles = {label: style for label, _x, _y, *style in lines for style in style}
-        for label, *_ in lines:
+    for panel in demo.panels[1:]:
+        ylabel, lines = panel.ylabel, panel.lines
+        styles = {line.label: line.style for line in lines if line.style}
+        for label in (line.label for line in lines):
             name = label.split()[0] if not label.startswith("true ") else label.split()[1]
             if name not in THETA_NAMES:
                 continue
@@ -123,18 +124,18 @@ def test_the_figure_draws_both_estimates_the_true_values_dashed_in_their_colour_
             true_style = styles[f"true {name} = {true[name]:.3g} {UNITS[name]}"]
             assert true_style["ls"] == "--" and all(s["color"] == true_style["color"] for s in estimates)
             drawn.add(name)
-        bounds = {float(y[0]) for label, _x, y, *_ in lines if label.startswith("bound of ")}
+        bounds = {float(line.y[0]) for line in lines if line.label.startswith("bound of ")}
         names = [n for n in THETA_NAMES if f"{n} (ARC) [{UNITS[n]}]" in styles]
         expected = {float(v) for n in names for v in (b.lower[THETA_NAMES.index(n)], b.upper[THETA_NAMES.index(n)])}
         assert bounds == expected
     assert drawn == set(THETA_NAMES)
     for name in LABELS:  # the drawn estimates are the recorded ones
         r = demo.runs[name].result
-        for _t, _ylabel, lines, *_ in demo.panels[1:]:
-            for label, _x, y, *_ in lines:
-                n = label.split()[0]
-                if n in THETA_NAMES and label == f"{n} ({LABELS[name]}) [{UNITS[n]}]":
-                    np.testing.assert_array_equal(y, r.signal(f"theta_hat_{n}"))
+        for panel in demo.panels[1:]:
+            for line in panel.lines:
+                n = line.label.split()[0]
+                if n in THETA_NAMES and line.label == f"{n} ({LABELS[name]}) [{UNITS[n]}]":
+                    np.testing.assert_array_equal(line.y, r.signal(f"theta_hat_{n}"))
 
 
 def test_the_docs_page_quotes_this_note(demo):

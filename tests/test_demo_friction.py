@@ -20,8 +20,8 @@ def test_the_note_is_printed_and_written_and_the_panels_keep_one_unit_per_axis(d
 
 
 def test_the_smooth_sign_panel_is_tanh_of_v_over_the_width(demo):
-    _title, _ylabel, lines, _xlabel = demo.panels[0]
-    (_, v_mm_s, sf), (_, _, sign) = lines
+    smooth, sign_line = demo.panels[0].lines
+    v_mm_s, sf, sign = smooth.x, smooth.y, sign_line.y
     width = demo.runs["soft"].scenario.arc.friction_sign_width_m_per_s
     assert np.allclose(sf, np.tanh(v_mm_s * 1e-3 / width)) and np.array_equal(sign, np.sign(v_mm_s))
 

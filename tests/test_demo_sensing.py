@@ -22,7 +22,7 @@ def _velocity_error_rms(run, column):
 def test_the_note_is_printed_and_written_and_the_panels_keep_one_unit_per_axis(demo):
     assert_note_printed_and_written(demo)
     assert_one_unit_per_axis(demo)
-    assert [p[1] for p in demo.panels] == [
+    assert [p.ylabel for p in demo.panels] == [
         "z1 = y1 - y_d [mm]",
         "y1' estimate - y1' [mm/s]",
         "y2' estimate - y2' [mm/s]",

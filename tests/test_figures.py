@@ -155,8 +155,10 @@ def test_demo_figures_carry_units(tmp_path, drawn):
 def test_values_spanning_decades_get_a_log_axis_and_few_points_markers(tmp_path, drawn):
     factors = np.array([1.0, 1.5, 2.0, 2.5, 3.0])
     e_f = np.array([0.12, 0.24, 0.9, 4.0, 12.0])  # mm: 0.12 and 0.24 must stay apart
-    figures.plot_panels(tmp_path / "p.png", [("e_F", "e_F [mm]", [("e_F [mm]", factors, e_f)], "friction factor [-]")])
-    figures.plot_panels(tmp_path / "q.png", [("e_F", "e_F [mm]", [("e_F [mm]", factors, 1 + e_f / 100)], "x [-]")])
+    Panel, Line = figures.Panel, figures.Line
+    spread_line, narrow_line = Line("e_F [mm]", factors, e_f), Line("e_F [mm]", factors, 1 + e_f / 100)
+    figures.plot_panels(tmp_path / "p.png", [Panel("e_F", "e_F [mm]", [spread_line], "friction factor [-]")])
+    figures.plot_panels(tmp_path / "q.png", [Panel("e_F", "e_F [mm]", [narrow_line], "x [-]")])
     spread, narrow = drawn
     assert spread.axes[0].get_yscale() == "log" and narrow.axes[0].get_yscale() == "linear"
     assert spread.axes[0].get_lines()[0].get_marker() == "o"

@@ -9,8 +9,8 @@ with markers. `*_figure` functions return the matplotlib figure, the others writ
 
 from __future__ import annotations
 
-from collections.abc import Mapping
-from dataclasses import dataclass
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -27,6 +27,32 @@ DPI = 100
 FORMATS = ("png", "pdf", "svg")
 SPARSE_POINTS = 40  # a series of at most this many points gets markers
 LOG_DECADES = 1.0  # positive values spanning at least this many decades get a log y axis
+
+
+@dataclass(frozen=True)
+class Line:
+    """One series of a panel: `label` in the legend, `x` and `y` in the panel's units, `style`
+    keyword arguments of `Axes.plot` (e.g. {"ls": "--"}) over the defaults."""
+
+    label: str
+    x: np.ndarray
+    y: np.ndarray
+    style: Mapping[str, object] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class Panel:
+    """One stacked plot: its title, the y axis's quantity with its unit in brackets, its lines and
+    the x axis's quantity (time by default). `log_y` None draws a log axis where the positive values
+    span a decade; `markers` marks every point; `xticklabels` names categorical x positions 0, 1, ..."""
+
+    title: str
+    ylabel: str
+    lines: Sequence[Line]
+    xlabel: str = "time [s]"
+    log_y: bool | None = None
+    markers: bool = False
+    xticklabels: Sequence[str] = ()
 
 
 @dataclass(frozen=True)
@@ -140,9 +166,9 @@ def plot(
     return save(fig, path)
 
 
-def comparison_figure(series: dict, *, title: str = "", units: Units = SI, extra_panels: list = ()):
+def comparison_figure(series: dict, *, title: str = "", units: Units = SI, extra_panels: Sequence[Panel] = ()):
     """Tracking error and control input of several runs overlaid; `series` maps a name to (t, z1, u).
-    `extra_panels` (as `panels_figure`'s) go below."""
+    `extra_panels` go below."""
     plt = _pyplot()
     rows = 2 + len(extra_panels)
     fig, axes = plt.subplots(rows, 1, figsize=(10.0, 3.4 * rows + 0.6), dpi=DPI, layout="constrained")
@@ -186,41 +212,35 @@ def save(fig, path: str | Path) -> Path:
     return path
 
 
-def _spans_decades(lines: list) -> bool:
-    values = np.concatenate([np.ravel(np.asarray(line[2], float)) for line in lines]) if lines else np.zeros(0)
+def _spans_decades(lines: Sequence[Line]) -> bool:
+    values = np.concatenate([np.ravel(np.asarray(line.y, float)) for line in lines]) if lines else np.zeros(0)
     values = values[np.isfinite(values)]
     if not values.size or np.any(values <= 0):
         return False
     return bool(np.log10(values.max() / values.min()) >= LOG_DECADES)
 
 
-def _draw_panel(ax, panel, *, markers: bool) -> None:
-    """One panel: (title, ylabel, lines[, xlabel][, options]). A line is (label, x, y[, style]),
-    `style` keyword arguments of `Axes.plot` (e.g. {"ls": "--"}); options: {"log_y": True/False}
-    (default: log where positive values span a decade), {"markers": True}."""
-    panel_title, ylabel, lines, *rest = panel
-    xlabel = next((r for r in rest if isinstance(r, str)), "time [s]")
-    options = next((r for r in rest if isinstance(r, Mapping)), {})
-    ax.set_xlabel(xlabel)
-    for label, x, y, *style in lines:
-        sparse = markers or options.get("markers", False) or np.size(y) <= SPARSE_POINTS
-        shown = label if len(lines) > 1 else "_nolegend_"  # one series: the axis label names it
+def _draw_panel(ax, panel: Panel, *, markers: bool) -> None:
+    """One `Panel`; `markers` marks every point of every panel of the figure."""
+    ax.set_xlabel(panel.xlabel)
+    for line in panel.lines:
+        sparse = markers or panel.markers or np.size(line.y) <= SPARSE_POINTS
+        shown = line.label if len(panel.lines) > 1 else "_nolegend_"  # one series: the axis label names it
         kwargs = {"lw": 1.0, "ms": 4, "label": shown, **({"marker": "o"} if sparse else {})}
-        kwargs.update(style[0] if style else {})
-        ax.plot(x, y, **kwargs)
-    ticks = options.get("xticklabels")
+        kwargs.update(line.style)
+        ax.plot(line.x, line.y, **kwargs)
+    ticks = panel.xticklabels
     if ticks:
         ax.set_xticks(range(len(ticks)), ticks, rotation=20, fontsize=8)
         ax.set_xlim(-0.5, len(ticks) - 0.5)  # categories: none on the frame
-    log_y = options.get("log_y")
-    if log_y or (log_y is None and _spans_decades(lines)):
+    if panel.log_y or (panel.log_y is None and _spans_decades(panel.lines)):
         ax.set_yscale("log")
-    ax.set_title(panel_title)
-    ax.set_ylabel(ylabel)
+    ax.set_title(panel.title)
+    ax.set_ylabel(panel.ylabel)
 
 
-def panels_figure(panels: list, *, title: str = "", markers: bool = False):
-    """Stacked panels (`_draw_panel`); the x label defaults to time [s]."""
+def panels_figure(panels: Sequence[Panel], *, title: str = "", markers: bool = False):
+    """Stacked panels, one `Panel` each."""
     plt = _pyplot()
     size = (9.0, 2.8 * len(panels) + 0.8)
     fig, axes = plt.subplots(len(panels), 1, figsize=size, dpi=DPI, squeeze=False, layout="constrained")
@@ -230,9 +250,8 @@ def panels_figure(panels: list, *, title: str = "", markers: bool = False):
     return fig
 
 
-def plot_panels(path: str | Path, panels: list, *, title: str = "", markers: bool = False) -> Path:
-    """Stacked line plots: `panels` is a list of (title, ylabel, [(label, x, y[, style]), ...]
-    [, xlabel][, options]) (`_draw_panel`); the x label defaults to time [s]."""
+def plot_panels(path: str | Path, panels: Sequence[Panel], *, title: str = "", markers: bool = False) -> Path:
+    """Stacked line plots, one `Panel` each, written to `path`."""
     return save(panels_figure(panels, title=title, markers=markers), path)
 
 
@@ -277,12 +296,13 @@ def recording_figure(rec, *, title: str = ""):
             window = rec.run_properties(runs[0], "metrics").get("e_final_window_s")
             window = window if isinstance(window, (int, float)) and not isinstance(window, bool) else float("nan")
             extra.append(
-                (
+                Panel(
                     f"final error e_F (max |z1| over the last {window:g} s) of each run",
                     f"e_F [{units.position}]",
-                    [("e_F", np.arange(len(runs)), units.position_scale * np.array(e_f, float), {"ls": "none"})],
+                    [Line("e_F", np.arange(len(runs)), units.position_scale * np.array(e_f, float), {"ls": "none"})],
                     "run [name]",
-                    {"markers": True, "xticklabels": [names[p] for p in runs]},
+                    markers=True,
+                    xticklabels=[names[p] for p in runs],
                 )
             )
     adapting = next((p for p in runs if _varies(rec, p + "/adaptation/theta_hat")), None)
@@ -329,7 +349,7 @@ def _require_theta_columns(rec, prefix: str) -> None:
             )
 
 
-def _theta_panels(rec, prefix: str, name: str, units: Units) -> list:
+def _theta_panels(rec, prefix: str, name: str, units: Units) -> list[Panel]:
     _require_theta_columns(rec, prefix)
     t, theta = rec.series[prefix + "/adaptation/theta_hat"]
     true = rec.series.get(prefix + "/adaptation/true")
@@ -338,15 +358,16 @@ def _theta_panels(rec, prefix: str, name: str, units: Units) -> list:
         lines = []
         for i in group:
             color = {"color": THETA_COLORS[i]}
-            lines.append((f"{THETA_NAMES[i]} estimate [{unit}]", t, theta[:, i], color))
+            lines.append(Line(f"{THETA_NAMES[i]} estimate [{unit}]", t, theta[:, i], color))
             if true is not None:
                 flat = np.full(2, true[1][0, i])
-                lines.append((f"{THETA_NAMES[i]} true [{unit}]", t[[0, -1]], flat, {**color, "ls": ":", "marker": ""}))
-        panels.append((f"{name}: estimates of the {what}", f"theta_hat [{unit}]", lines, {"log_y": False}))
+                dotted = {**color, "ls": ":", "marker": ""}
+                lines.append(Line(f"{THETA_NAMES[i]} true [{unit}]", t[[0, -1]], flat, dotted))
+        panels.append(Panel(f"{name}: estimates of the {what}", f"theta_hat [{unit}]", lines, log_y=False))
     return panels
 
 
-def _backstepping_panels(rec, prefix: str, name: str, units: Units) -> list:
+def _backstepping_panels(rec, prefix: str, name: str, units: Units) -> list[Panel]:
     """z1..z4 and the virtual controls against the states they command, one unit per axis: the
     positions (m) on one, the velocities (m/s) on another, in mm and mm/s."""
     scale, p = units.position_scale, units.position
@@ -364,7 +385,7 @@ def _backstepping_panels(rec, prefix: str, name: str, units: Units) -> list:
         for unit, shown in (("[m]", p), ("[m/s]", speed)):
             cols = [j for j, label in enumerate(labels) if label.endswith(unit)]
             if cols:
-                lines = [(labels[j].replace(unit, f"[{shown}]"), t, scale * values[:, j]) for j in cols]
+                lines = [Line(labels[j].replace(unit, f"[{shown}]"), t, scale * values[:, j]) for j in cols]
                 quantity = "positions" if unit == "[m]" else "velocities"
-                panels.append((f"{name}: {what}", f"{quantity} [{shown}]", lines, {"log_y": False}))
+                panels.append(Panel(f"{name}: {what}", f"{quantity} [{shown}]", lines, log_y=False))
     return panels

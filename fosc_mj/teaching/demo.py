@@ -17,6 +17,7 @@ from fosc_mj.registry import Registry
 from fosc_mj.run import compare
 from fosc_mj.run.single import Run
 from fosc_mj.teaching.measures import MM
+from fosc_mj.viz.figures import Panel
 
 
 @dataclass(frozen=True)
@@ -25,7 +26,7 @@ class Built:
     the numbers its note states."""
 
     runs: dict[str, Run]
-    panels: list
+    panels: list[Panel]
     facts: dict
 
 
@@ -45,7 +46,7 @@ class DemoOutput:
     note: str
     facts: dict
     runs: dict[str, Run]
-    panels: list
+    panels: list[Panel]
 
 
 DEMOS: Registry[Demo] = Registry("demo")

@@ -3,10 +3,13 @@ bounds a note may state, and lines of the figures' panels."""
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+
 import numpy as np
 
 from fosc_mj.run.single import Run
 from fosc_mj.scenario import SCENARIOS, Scenario
+from fosc_mj.viz.figures import Line
 
 MM = 1e3  # mm per m: the demos state and draw lengths in mm
 
@@ -42,13 +45,13 @@ def move_period_s(s: Scenario) -> float:
     return s.reference.move_s + s.reference.hold_s
 
 
-def true_line(label: str, unit: str, value: float, t_s: np.ndarray) -> tuple:
+def true_line(label: str, unit: str, value: float, t_s: np.ndarray, style: Mapping | None = None) -> Line:
     """A flat line at a true value, labelled with it (drawn beside its estimate)."""
-    return (f"true {label} = {value:.3g} {unit}", t_s[[0, -1]], np.array([value, value]))
+    return Line(f"true {label} = {value:.3g} {unit}", t_s[[0, -1]], np.array([value, value]), style or {})
 
 
-def errors_mm(runs: dict[str, Run]) -> list:
+def errors_mm(runs: dict[str, Run]) -> list[Line]:
     """Each run's tracking error z1 in mm against time, one line per run."""
-    return [(n, r.result.t_s, MM * r.result.tracking_error_m) for n, r in runs.items()]
+    return [Line(n, r.result.t_s, MM * r.result.tracking_error_m) for n, r in runs.items()]
 
 

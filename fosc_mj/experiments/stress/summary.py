@@ -48,15 +48,15 @@ def summary_figures(rows: list[Row], axes: list[Axis], out: Path) -> list[Path]:
                     x = axis.values.index(x)
                 pts.append((x, ceiling if r.failed else r.e_final_max_m * 1e3))
             pts.sort()
-            lines.append((controller, np.array([p[0] for p in pts]), np.array([p[1] for p in pts])))
-        xs = np.array(sorted({x for _, xv, _ in lines for x in xv}))
+            lines.append(figures.Line(controller, np.array([p[0] for p in pts]), np.array([p[1] for p in pts])))
+        xs = np.array(sorted({x for line in lines for x in line.x}))
         if xs.size:
             style = {"color": "0.5", "ls": "--", "marker": "none"}
-            lines.append(("diverged or failed runs (drawn here)", xs, np.full(xs.size, ceiling), style))
+            lines.append(figures.Line("diverged or failed runs (drawn here)", xs, np.full(xs.size, ceiling), style))
         xlabel = f"{axis.label} [{_axis_unit(axis.label)}]"
         if axis.values and isinstance(axis.values[0], str):
             xlabel = f"{axis.label} [index: " + ", ".join(f"{i} = {v}" for i, v in enumerate(axis.values)) + "]"
-        panel = (f"e_F against {axis.label}", "e_F [mm]", lines, xlabel)
+        panel = figures.Panel(f"e_F against {axis.label}", "e_F [mm]", lines, xlabel)
         paths.append(figures.plot_panels(out / f"stress_{axis.label}.png", [panel], title="stress sweep", markers=True))
     return paths
 

@@ -16,6 +16,7 @@ from fosc_mj.teaching.measures import (
     paper_scenario,
     rms,
 )
+from fosc_mj.viz.figures import Line, Panel
 
 
 def _step2_feedback(s: Scenario, z3: np.ndarray) -> np.ndarray:
@@ -66,36 +67,36 @@ def _backstepping(duration_s, progress) -> Built:
     r = runs["arc"].result
     t = r.t_s
     panels = [
-        (
+        Panel(
             f"output error, the tuned ARC (k3 = {s.arc.k3:g}) and k3 / 4",
             "z1 = y1 - y_d [mm]",
-            [(n, run.result.t_s, MM * run.result.signal("z1")) for n, run in runs.items()],
+            [Line(n, run.result.t_s, MM * run.result.signal("z1")) for n, run in runs.items()],
         ),
-        (
+        Panel(
             "step 1: x3 follows alpha2 (z3 = x3 - alpha2)",
             "position [mm]",
             [
-                ("alpha2 [mm]", t, MM * r.signal("alpha2")),
-                ("x3 = y2 [mm]", t, MM * r.x[:, 2]),
-                ("z3 [mm]", t, MM * r.signal("z3")),
+                Line("alpha2 [mm]", t, MM * r.signal("alpha2")),
+                Line("x3 = y2 [mm]", t, MM * r.x[:, 2]),
+                Line("z3 [mm]", t, MM * r.signal("z3")),
             ],
         ),
-        (
+        Panel(
             "step 2: x4 follows d(alpha2)/dt, not alpha3",
             "velocity [m/s]",
             [
-                ("alpha3 [m/s]", t, r.signal("alpha3")),
-                ("d(alpha2)/dt [m/s]", t, np.gradient(r.signal("alpha2"), t)),
-                ("x4 = y2' [m/s]", t, r.x[:, 3]),
+                Line("alpha3 [m/s]", t, r.signal("alpha3")),
+                Line("d(alpha2)/dt [m/s]", t, np.gradient(r.signal("alpha2"), t)),
+                Line("x4 = y2' [m/s]", t, r.x[:, 3]),
             ],
         ),
-        (
+        Panel(
             "z4 = x4 - alpha3 is step 2's feedback on z3, turned around",
             "velocity [m/s]",
             [
-                ("z4 [m/s]", t, r.signal("z4")),
-                ("k3 z3 - alpha3s2 [m/s]", t, -_step2_feedback(s, r.signal("z3"))),
-                (f"z4, {label} [m/s]", t, runs[label].result.signal("z4")),
+                Line("z4 [m/s]", t, r.signal("z4")),
+                Line("k3 z3 - alpha3s2 [m/s]", t, -_step2_feedback(s, r.signal("z3"))),
+                Line(f"z4, {label} [m/s]", t, runs[label].result.signal("z4")),
             ],
         ),
     ]

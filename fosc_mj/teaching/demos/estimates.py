@@ -14,7 +14,7 @@ from fosc_mj.teaching.measures import (
     true_line,
 )
 from fosc_mj.theta import THETA_NAMES
-from fosc_mj.viz.figures import THETA_COLORS
+from fosc_mj.viz.figures import THETA_COLORS, Line, Panel
 
 ESTIMATORS = {"arc": "ARC", "diarc": "DIARC"}
 ESTIMATE_STYLE = {"arc": "-", "diarc": "-."}  # the true value: dashed, in the estimate's colour
@@ -25,7 +25,7 @@ ESTIMATE_GROUPS = (
 )
 
 
-def _bound_lines(names, unit: str, lower: dict, upper: dict, t_s: np.ndarray) -> list:
+def _bound_lines(names, unit: str, lower: dict, upper: dict, t_s: np.ndarray) -> list[Line]:
     """One grey dotted line per distinct projection bound of `names`, naming the estimates it bounds."""
     by_value: dict[float, list[str]] = {}
     for n in names:
@@ -33,7 +33,7 @@ def _bound_lines(names, unit: str, lower: dict, upper: dict, t_s: np.ndarray) ->
             by_value.setdefault(float(v), []).append(n)
     style = {"color": "0.5", "ls": ":", "marker": ""}
     return [
-        (f"bound of {', '.join(dict.fromkeys(ns))} = {v:g} {unit}", t_s[[0, -1]], np.array([v, v]), style)
+        Line(f"bound of {', '.join(dict.fromkeys(ns))} = {v:g} {unit}", t_s[[0, -1]], np.array([v, v]), style)
         for v, ns in sorted(by_value.items())
     ]
 
@@ -64,7 +64,7 @@ def _estimates(duration_s, progress) -> Built:
             "bounded": sorted((n for n in THETA_NAMES if on_bound[n] > 0), key=lambda n: -on_bound[n]),
         }
     t = runs["arc"].result.t_s
-    panels = [("tracking error", "z1 = y1 - y_d [mm]", errors_mm(runs))]
+    panels = [Panel("tracking error", "z1 = y1 - y_d [mm]", errors_mm(runs))]
     for what, ylabel, unit, names in ESTIMATE_GROUPS:
         lines = []
         for n in names:
@@ -72,16 +72,16 @@ def _estimates(duration_s, progress) -> Built:
             for c, label in ESTIMATORS.items():
                 r = runs[c].result
                 lines.append(
-                    (
+                    Line(
                         f"{n} ({label}) [{unit}]",
                         r.t_s,
                         r.signal(f"theta_hat_{n}"),
                         {"color": color, "ls": ESTIMATE_STYLE[c]},
                     )
                 )
-            lines.append((*true_line(n, unit, true[n], t), {"color": color, "ls": "--", "marker": ""}))
+            lines.append(true_line(n, unit, true[n], t, {"color": color, "ls": "--", "marker": ""}))
         lines += _bound_lines(names, unit, lower, upper, t)
-        panels.append((f"estimates of the {what}", ylabel, lines, {"log_y": False}))
+        panels.append(Panel(f"estimates of the {what}", ylabel, lines, log_y=False))
     return Built(runs, panels, facts)
 
 

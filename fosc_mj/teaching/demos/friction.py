@@ -16,6 +16,7 @@ from fosc_mj.teaching.measures import (
     paper_scenario,
     windows,
 )
+from fosc_mj.viz.figures import Line, Panel
 
 
 def _friction(duration_s, progress) -> Built:
@@ -39,13 +40,13 @@ def _friction(duration_s, progress) -> Built:
     }
     facts["rms_increase_pct"] = 100 * (facts["hard_e_rms_m"] / facts["soft_e_rms_m"] - 1)
     panels = [
-        (
+        Panel(
             f"the controller's smooth sign S_f(v) = tanh(v / {MM * width:g} mm/s) against sign(v)",
             "friction / Ff [1]",
-            [("S_f [1]", v * MM, np.tanh(v / width)), ("sign [1]", v * MM, np.sign(v))],
+            [Line("S_f [1]", v * MM, np.tanh(v / width)), Line("sign [1]", v * MM, np.sign(v))],
             "velocity [mm/s]",
         ),
-        (
+        Panel(
             "ARC's tracking error on MuJoCo's soft frictionloss and on hard stiction",
             "z1 = y1 - y_d [mm]",
             errors_mm(runs),

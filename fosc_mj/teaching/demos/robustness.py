@@ -12,6 +12,7 @@ from fosc_mj.teaching.measures import (
     errors_mm,
     paper_scenario,
 )
+from fosc_mj.viz.figures import Line, Panel
 
 ROBUSTNESS_FACTORS = (1.0, 1.5, 2.0, 2.5, 3.0)
 
@@ -35,17 +36,17 @@ def _robustness(duration_s, progress) -> Built:
         "saturated": [r.metrics["saturation_fraction"] for r in runs.values()],
     }
     panels = [
-        (
+        Panel(
             "ARC's tracking error as the Coulomb friction grows (hard stiction)",
             "z1 = y1 - y_d [mm]",
             errors_mm(runs),
         ),
-        (
+        Panel(
             "final error e_F against the friction factor",
             "e_F [mm]",
             [
-                ("e_F [mm]", np.array(ROBUSTNESS_FACTORS), np.array(e_f)),
-                ("2 x e_F at factor 1 [mm]", np.array(ROBUSTNESS_FACTORS), np.full(len(e_f), 2 * e_f[0])),
+                Line("e_F [mm]", np.array(ROBUSTNESS_FACTORS), np.array(e_f)),
+                Line("2 x e_F at factor 1 [mm]", np.array(ROBUSTNESS_FACTORS), np.full(len(e_f), 2 * e_f[0])),
             ],
             "Coulomb friction factor [1]",
         ),

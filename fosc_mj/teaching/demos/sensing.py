@@ -14,6 +14,7 @@ from fosc_mj.teaching.measures import (
     errors_mm,
     rms,
 )
+from fosc_mj.viz.figures import Line, Panel
 
 
 def sensing_variants(s: Scenario) -> dict[str, Scenario]:
@@ -53,15 +54,15 @@ def _sensing(duration_s, progress) -> Built:
 
     def velocity_error(column):
         return [
-            (label, r.result.t_s, MM * (r.result.x_estimated[:, column] - r.result.x[:, column]))
+            Line(label, r.result.t_s, MM * (r.result.x_estimated[:, column] - r.result.x[:, column]))
             for label, r in estimated.items()
         ]
 
     panels = [
-        ("tracking error", "z1 = y1 - y_d [mm]", errors_mm(runs)),
-        ("velocity estimate error, cart 1 (the free cart)", "y1' estimate - y1' [mm/s]", velocity_error(1)),
-        ("velocity estimate error, cart 2 (the motor's cart)", "y2' estimate - y2' [mm/s]", velocity_error(3)),
-        ("control voltage", "u [V]", [(label, r.result.t_s, r.result.u_v) for label, r in runs.items()]),
+        Panel("tracking error", "z1 = y1 - y_d [mm]", errors_mm(runs)),
+        Panel("velocity estimate error, cart 1 (the free cart)", "y1' estimate - y1' [mm/s]", velocity_error(1)),
+        Panel("velocity estimate error, cart 2 (the motor's cart)", "y2' estimate - y2' [mm/s]", velocity_error(3)),
+        Panel("control voltage", "u [V]", [Line(label, r.result.t_s, r.result.u_v) for label, r in runs.items()]),
     ]
     return Built(runs, panels, facts)
 

@@ -17,6 +17,7 @@ from fosc_mj.teaching.measures import (
     true_line,
 )
 from fosc_mj.theta import THETA_NAMES
+from fosc_mj.viz.figures import Line, Panel
 
 
 def _unmatched(duration_s, progress) -> Built:
@@ -39,15 +40,15 @@ def _unmatched(duration_s, progress) -> Built:
         **{f"{n}_e_final_mm": MM * r.metrics["e_final_max_m"] for n, r in runs.items()},
     }
     panels = [
-        (
+        Panel(
             f"tracking error with a {true:g} N constant force on cart 1 (not in the input channel)",
             "z1 = y1 - y_d [mm]",
             errors_mm(runs),
         ),
-        (
+        Panel(
             "ARC's estimate of Delta_1n beside its true value",
             "Delta_1n [N]",
-            [("Delta1n (ARC) [N]", t, estimate), true_line("Delta1n", "N", true, t)],
+            [Line("Delta1n (ARC) [N]", t, estimate), true_line("Delta1n", "N", true, t)],
         ),
     ]
     return Built(runs, panels, facts)

@@ -18,6 +18,7 @@ from fosc_mj.teaching.measures import (
     windows,
 )
 from fosc_mj.theta import THETA_NAMES
+from fosc_mj.viz.figures import Line, Panel
 
 
 def _why_adapt(duration_s, progress) -> Built:
@@ -53,14 +54,14 @@ def _why_adapt(duration_s, progress) -> Built:
     facts["ff1_error_pct"] = 100 * abs(facts["end"]["Ff1"] - true["Ff1"]) / true["Ff1"]
 
     def estimates(names, unit):
-        lines = [(f"{n} (ARC) [{unit}]", t, theta[n]) for n in names]
+        lines = [Line(f"{n} (ARC) [{unit}]", t, theta[n]) for n in names]
         return lines + [true_line(n, unit, true[n], t) for n in names]
 
     panels = [
-        ("tracking error", "z1 = y1 - y_d [mm]", errors_mm(runs)),
-        ("ARC's viscous-damping estimates (DRC keeps them at 0)", "b [N s/m]", estimates(("b1", "b2"), "N s/m")),
-        ("ARC's Coulomb-friction estimates", "Ff [N]", estimates(("Ff1", "Ff2"), "N")),
-        ("ARC's estimates of the constant disturbances", "Delta_n [N]", estimates(("Delta1n", "Delta2n"), "N")),
+        Panel("tracking error", "z1 = y1 - y_d [mm]", errors_mm(runs)),
+        Panel("ARC's viscous-damping estimates (DRC keeps them at 0)", "b [N s/m]", estimates(("b1", "b2"), "N s/m")),
+        Panel("ARC's Coulomb-friction estimates", "Ff [N]", estimates(("Ff1", "Ff2"), "N")),
+        Panel("ARC's estimates of the constant disturbances", "Delta_n [N]", estimates(("Delta1n", "Delta2n"), "N")),
     ]
     return Built(runs, panels, facts)
 
