@@ -59,3 +59,30 @@ def assert_docs_quote(output: DemoOutput, name: str) -> None:
 
     page = (Path(__file__).resolve().parents[1] / "docs" / "demos.md").read_text()
     assert docs_section(name, output.note) in page, "docs/demos.md is stale: python -m fosc_mj.teaching.demos"
+
+
+def assert_runs_headless(name: str, tmp_path, duration_s: float = 1.0) -> DemoOutput:
+    """Demo `name` runs headless for `duration_s` and leaves a recording that verifies (with its
+    note), a figure 900 px wide and its note as Markdown beside it."""
+    import os
+    import subprocess
+
+    import matplotlib.image
+
+    from fosc_mj.viz import readback
+    from tests.support import RERUN
+
+    output = run_demo(name, out_dir=tmp_path, duration_s=duration_s)
+    env = dict(os.environ, RERUN_ANALYTICS="0")
+    assert subprocess.run([str(RERUN), "rrd", "verify", str(output.recording)], env=env).returncode == 0
+    stats = subprocess.run(
+        [str(RERUN), "rrd", "stats", str(output.recording)], env=env, capture_output=True, text=True
+    ).stdout
+    assert "/explanation" in stats
+    labels = list(output.runs)
+    series = readback.read(output.recording, [f"/{labels[0]}/tracking/error"]).series
+    steps = round(duration_s / output.runs[labels[0]].scenario.control_period_s)
+    assert series[f"/{labels[0]}/tracking/error"][1].shape == (steps, 1)
+    assert matplotlib.image.imread(output.figure).shape[1] == 900
+    assert output.note_file.read_text() == output.note  # its note, as Markdown beside the figure
+    return output

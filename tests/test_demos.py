@@ -7,28 +7,15 @@ import os
 import subprocess
 import sys
 
-import matplotlib.image
 import pytest
 
-from fosc_mj.teaching.demos import DEMOS, run_demo
-from fosc_mj.viz import readback
-from tests.support import RERUN
+from fosc_mj.teaching.demos import DEMOS
+from tests.demo_support import assert_runs_headless
 
 
 @pytest.mark.parametrize("name", list(DEMOS))
 def test_every_demo_runs_headless_and_leaves_a_recording_and_a_figure(name, tmp_path):
-    output = run_demo(name, out_dir=tmp_path, duration_s=1.0)
-    env = dict(os.environ, RERUN_ANALYTICS="0")
-    assert subprocess.run([str(RERUN), "rrd", "verify", str(output.recording)], env=env).returncode == 0
-    stats = subprocess.run(
-        [str(RERUN), "rrd", "stats", str(output.recording)], env=env, capture_output=True, text=True
-    ).stdout
-    assert "/explanation" in stats
-    labels = list(output.runs)
-    series = readback.read(output.recording, [f"/{labels[0]}/tracking/error"]).series
-    assert series[f"/{labels[0]}/tracking/error"][1].shape == (1000, 1)
-    assert matplotlib.image.imread(output.figure).shape[1] == 900
-    assert output.note_file.read_text() == output.note  # its note, as Markdown beside the figure
+    assert_runs_headless(name, tmp_path)
 
 
 def test_demo_list_and_unknown_demo():

@@ -1,6 +1,6 @@
-"""Registries: a controller and an effect registered from outside the package work through every
-command (run, compare, stress, the environment, the listings); the built-in registrations say
-what the code does."""
+"""Registries: a controller, an effect and a demo registered from outside the package work through
+every command (run, compare, stress, demo, the environment, the listings) with no file of the
+package edited; the built-in registrations say what the code does."""
 
 from __future__ import annotations
 
@@ -22,6 +22,7 @@ from fosc_mj.run.single import run_scenario
 from fosc_mj.scenario import SCENARIOS, apply_settings, from_dict, to_dict
 from fosc_mj.sim import native
 from fosc_mj.sim.metrics import METRIC_KEYS
+from fosc_mj.teaching.demos import DEMOS, SHIPPED, Built, Demo
 
 PAPER = SCENARIOS["paper"]
 
@@ -192,3 +193,42 @@ def test_lyapunov_quantities_come_from_the_registered_gains():
     assert lyapunov_rate(PAPER, "arc") == lyapunov_rate(PAPER, "drc") == (arc.lambda_v, arc.epsilon_v)
     assert lyapunov_rate(PAPER, "arc_paper") is None  # the paper's constant-gain robust terms define no eps_V
     assert lyapunov_rate(PAPER, "pid") is None and lyapunov_rate(PAPER, "lqr") is None
+
+
+# --- a demo registered from outside: one module's worth of code, no file of the package edited
+
+
+def _toy_demo_build(duration_s, progress):
+    from fosc_mj.teaching.measures import MM, errors_mm, paper_scenario
+    from fosc_mj.viz.figures import Panel
+
+    s = paper_scenario(duration_s)
+    runs = {name: run_scenario(s, name, progress=progress) for name in ("arc", "pid")}
+    facts = {name: MM * run.metrics["e_rms_m"] for name, run in runs.items()}
+    return Built(runs, [Panel("tracking error", "z1 = y1 - y_d [mm]", errors_mm(runs))], facts)
+
+
+def _toy_demo_note(facts: dict) -> str:
+    return f"# ARC against PID\n\n- RMS z1: ARC {facts['arc']:.3f} mm, PID {facts['pid']:.3f} mm.\n"
+
+
+TOY_DEMO = Demo("toy_versus", "ARC against PID on the paper's experiment (test)", _toy_demo_note, _toy_demo_build)
+
+
+def test_a_registered_demo_is_listed_run_and_checked_like_the_shipped_ones(tmp_path, capsys):
+    from tests.demo_support import assert_note_printed_and_written, assert_one_unit_per_axis, assert_runs_headless
+
+    with DEMOS.registered(TOY_DEMO):
+        assert cli.main(["demo", "--list"]) == 0
+        listed = [line.split()[0] for line in capsys.readouterr().out.splitlines()]
+        assert listed == [*SHIPPED, "toy_versus"]
+        assert cli.main(["demo", "toy_versus", "--duration-s", "0.5", "--out", str(tmp_path / "cli")]) == 0
+        printed = capsys.readouterr().out
+        assert "# ARC against PID" in printed and (tmp_path / "cli" / "demo_toy_versus.rrd").is_file()
+        output = assert_runs_headless("toy_versus", tmp_path / "api", duration_s=0.5)
+        assert_note_printed_and_written(output)
+        assert_one_unit_per_axis(output)
+        errors = {name: run.result.tracking_error_m for name, run in output.runs.items()}
+        rms_mm = {name: 1e3 * float(np.sqrt(np.mean(e**2))) for name, e in errors.items()}
+        assert output.facts == pytest.approx(rms_mm, rel=1e-12)  # the note's numbers are the runs'
+    assert "toy_versus" not in DEMOS and list(DEMOS) == list(SHIPPED)
