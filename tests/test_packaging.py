@@ -35,6 +35,15 @@ def test_wheel_maps_controllers_and_viz_under_the_package(wheel):
     assert "fosc_mj/viz/__init__.py" in names
     assert "fosc_mj/models/floating_oscillator.xml" in names
     assert "fosc_mj/sim/native_loop.c" in names  # the compiled loop's source, built on first use
+    assert not top_level & {"benchmarks", "research", "tests"}  # what the repo runs, not what users import
+    # every package of the source tree is in the wheel (setuptools lists them by hand)
+    for init in [*REPO.glob("fosc_mj/**/__init__.py"), *REPO.glob("controllers/**/__init__.py")]:
+        relative = init.relative_to(REPO).as_posix()
+        shipped = relative if relative.startswith("fosc_mj/") else f"fosc_mj/{relative}"
+        assert shipped in names, f"{relative} is not in the wheel: list its package in pyproject.toml"
+    for init in REPO.glob("viz/**/__init__.py"):
+        assert f"fosc_mj/{init.relative_to(REPO).as_posix()}" in names
+    assert "fosc_mj/scenario/studies/pid_ideal.toml" in names  # the shipped studies' gains
 
 
 @pytest.mark.slow

@@ -42,7 +42,7 @@ def add_parser(sub: argparse._SubParsersAction, raw: type[argparse.HelpFormatter
 def execute(args: argparse.Namespace) -> int:
     from fosc_mj.experiments import report
 
-    names = report.engine.check_names(args.names)
+    names = report.regenerate.check_names(args.names)
     if args.fast:
         names = [n for n in names or report.TABLES if not report.TABLES[n].slow]
     workers = (os.cpu_count() or 1) if args.workers is None else args.workers
@@ -90,6 +90,6 @@ def execute(args: argparse.Namespace) -> int:
 def _pages(root: str, report) -> dict[str, list[str]]:
     pages: dict[str, list[str]] = {}
     for path in report.documents(root):
-        for block in report.find_blocks(report.engine.read_page(path), str(path)):
+        for block in report.find_blocks(report.regenerate.read_page(path), str(path)):
             pages.setdefault(block.name, []).append(str(path))
     return pages

@@ -17,7 +17,7 @@ them (`documents`, `refresh`).
 """
 
 from fosc_mj.experiments.report.blocks import Block, find_blocks, replace_blocks
-from fosc_mj.experiments.report.engine import documents, generate, refresh
+from fosc_mj.experiments.report.regenerate import documents, generate, refresh
 from fosc_mj.experiments.report.tables import TABLES
 
 __all__ = ["TABLES", "Block", "documents", "find_blocks", "generate", "refresh", "replace_blocks"]
