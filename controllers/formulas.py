@@ -1,6 +1,6 @@
 """Every formula the sampled controllers evaluate around the generated ARC kernel, written once.
 
-The Python controllers call these functions directly; `fosc_mj.sim.formula_c` translates their
+The Python controllers call these functions directly; `fosc_mj.sim.native.formula_c` translates their
 syntax tree, operation for operation, into the C of the compiled loop. So the two paths run the
 same arithmetic in the same order and agree bit for bit (the C is built with -ffp-contract=off).
 

@@ -1,7 +1,7 @@
 """The formulas of a sampled measurement: an encoder's counts, their backward difference and
 additive Gaussian noise. One definition for the plant's `encoder` and `sensor_noise` effects, the
 measurement stage (`fosc_mj.sim.sensing`) and the estimators; the compiled loop prints the same
-arithmetic from them (`fosc_mj.sim.formula_c`).
+arithmetic from them (`fosc_mj.sim.native.formula_c`).
 """
 
 from __future__ import annotations

@@ -16,6 +16,7 @@ PACKAGES_WITH_ROOMS = (
     "experiments/tune",
     "experiments/report",
     "teaching",
+    "sim/native",
 )
 
 

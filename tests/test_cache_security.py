@@ -42,7 +42,8 @@ def _names() -> tuple[str, str]:
     gains = SHORT.arc
     kernel = f"arc_kernel_{gains.robust}_{gains.compensation}_{arc_derivation.source_fingerprint()}"
     kind = ("arc", gains.robust, gains.compensation)
-    return f"{kernel}.py", f"native_{'_'.join(kind)}_{native._fingerprint(kind, native._compiler())}.so"
+    fingerprint = native.compiler._fingerprint(kind, native.compiler._compiler())
+    return f"{kernel}.py", f"native_{'_'.join(kind)}_{fingerprint}.so"
 
 
 def _plant(folder: Path, marker: Path, *, with_header: bool) -> None:

@@ -22,7 +22,9 @@ from fosc_mj.errors import ConfigError
 from fosc_mj.plant.engine import Plant
 from fosc_mj.run.single import run_scenario
 from fosc_mj.scenario import SCENARIOS, apply_settings, build_controller
-from fosc_mj.sim import formula_c, native, native_layout
+from fosc_mj.sim import native
+from fosc_mj.sim.native import formula_c
+from fosc_mj.sim.native import layout as native_layout
 from fosc_mj.sim.simulation import Simulation, control_callback
 
 BUFFERS = ("t_s", "x", "ref", "u_command_v", "u_v", "signals")
@@ -447,9 +449,11 @@ def test_every_arc_variant_samples_bit_for_bit_alike_on_both_paths(gains, adapt)
 def test_the_hand_written_loop_holds_no_controller_formula_and_no_code_definition():
     loop = native.SOURCE.read_text()
     assert loop.count("/*GENERATED*/") == 1
-    for name in ("theta", "xi", "integral", "gain", "ff", "consts", "lower", "upper", "aw_rate_per_s", "typedef"):
-        assert not re.search(rf"\b{name}\b", loop), f"native_loop.c computes with {name}: generate it instead"
-    assert not re.search(r"enum\s*{", loop)
+    for path in (native.SOURCE, *native.codegen.HAND_WRITTEN):
+        text = path.read_text()
+        for name in ("theta", "xi", "integral", "gain", "ff", "consts", "lower", "upper", "aw_rate_per_s", "typedef"):
+            assert not re.search(rf"\b{name}\b", text), f"{path.name} computes with {name}: generate it instead"
+        assert not re.search(r"enum\s*{", text) and "#define" not in text, path.name  # codes and sizes: layout's
     root = Path(__file__).resolve().parents[1]
     for folder in ("fosc_mj", "controllers", "viz", "tests"):
         for path in (root / folder).rglob("*"):

@@ -34,7 +34,7 @@ def test_wheel_maps_controllers_and_viz_under_the_package(wheel):
     assert "fosc_mj/controllers/__init__.py" in names
     assert "fosc_mj/viz/__init__.py" in names
     assert "fosc_mj/models/floating_oscillator.xml" in names
-    assert "fosc_mj/sim/native_loop.c" in names  # the compiled loop's source, built on first use
+    assert "fosc_mj/sim/native/loop.c" in names  # the compiled loop's source, built on first use
     assert not top_level & {"benchmarks", "research", "tests"}  # what the repo runs, not what users import
     # every package of the source tree is in the wheel (setuptools lists them by hand)
     for init in [*REPO.glob("fosc_mj/**/__init__.py"), *REPO.glob("controllers/**/__init__.py")]:

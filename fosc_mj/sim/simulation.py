@@ -23,7 +23,7 @@ import numpy as np
 from fosc_mj.controllers.base import Controller, Reference, State
 from fosc_mj.errors import ConfigError, FoscError, require
 from fosc_mj.plant.engine import Plant
-from fosc_mj.sim.native_layout import ENGINE_WARNINGS, Stop
+from fosc_mj.sim.native.layout import ENGINE_WARNINGS, Stop
 from fosc_mj.sim.result import SimulationResult
 
 # Beyond |y| > limit or |y'| > 10 limit / s the run is called diverged: the testbed's rail is ~1 m.

@@ -17,7 +17,7 @@ from fosc_mj.plant.effects.base import CartForce, Effect, Parameter, Params
 ONSET_TOLERANCE_S = 1e-9
 
 
-# A formula (fosc_mj.sim.formula_c prints it into the compiled loop, operation for operation).
+# A formula (fosc_mj.sim.native.formula_c prints it into the compiled loop, operation for operation).
 def disturbance_force(t: float, amplitude: float, frequency: float, start: float, begin: float, end: float) -> float:
     """The `disturbance` effect's force (N, toward +x) at time t: a step (frequency 0) or a sinusoid
     from `start`, on while begin <= t < end (the start and end with the clock's tolerance)."""

@@ -1,4 +1,4 @@
-/* The native control loop of fosc_mj (see fosc_mj/sim/native.py): a MuJoCo `mjcb_control` in C.
+/* The native control loop of fosc_mj (see fosc_mj/sim/native/__init__.py): a MuJoCo `mjcb_control` in C.
  *
  * It does what Simulation._callback does in Python, so that both paths give the same numbers:
  * take one sample per control period (the clock and RK4-stage logic below), read x from
@@ -8,9 +8,11 @@
  * result buffers. The reference comes as a table at the sample instants.
  *
  * Everything the controller computes is generated and put where GENERATED stands: the context
- * struct and codes (fosc_mj.sim.native_layout), the formulas (fosc_mj.controllers.formulas, printed
- * by fosc_mj.sim.formula_c), the sympy ARC kernel (fosc_mj.controllers.arc_derivation) and the
- * arc_sample / linear_sample functions that bind them to the context by name (fosc_mj.sim.native).
+ * struct, codes and sizes (fosc_mj.sim.native.layout), the formulas (fosc_mj.controllers.formulas,
+ * printed by fosc_mj.sim.native.formula_c), the sympy ARC kernel (fosc_mj.controllers.arc_derivation)
+ * and the arc_sample / linear_sample functions that bind them to the context by name
+ * (fosc_mj.sim.native.codegen); then the hand-written measurement stage (sensing.c), loop effects
+ * (loop_effects.c) and plant force (force.c).
  *
  * Compiled without fast-math and with -ffp-contract=off: every operation rounds as in Python.
  */
