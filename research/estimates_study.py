@@ -26,8 +26,8 @@ import numpy as np
 from fosc_mj.controllers.arc import ArcGains, ThetaBounds
 from fosc_mj.run.single import Run, run_scenario
 from fosc_mj.scenario import SCENARIOS, Scenario, apply_settings
+from fosc_mj.scenario.variants import stiction_variants
 from fosc_mj.theta import THETA_NAMES
-from research.testbed_search import plants
 
 # ARC on the plant where the design model is exact (Theorem 2's check in tests/test_theorems.py,
 # DIARC's in tests/test_diarc.py): measured-state compensation, bounded tanh robust terms, S_f of
@@ -67,7 +67,7 @@ def scaled(scenario: Scenario, gamma_scale: float, stiction: str = "soft") -> Sc
     `hard_stiction` effect, even where the scenario has it built in) or hard."""
     gamma = list(scenario.arc.gamma)
     gamma[3:] = [g * gamma_scale for g in gamma[3:]]
-    return plants(apply_settings(scenario, [f"arc.gamma={gamma}"]))[stiction]
+    return stiction_variants(apply_settings(scenario, [f"arc.gamma={gamma}"]))[stiction]
 
 
 def desired_cart2_velocity(run: Run) -> np.ndarray:
