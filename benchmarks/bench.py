@@ -148,6 +148,9 @@ def measure(duration_s: float, repeats: int, long_s: float, long_repeats: int) -
         "sweep_parallel_runs_per_s": n_runs / parallel_s,
         "sweep_workers": workers,
         "sweep_scaling": serial_s / parallel_s,
+        # the share of the cores' bare-step limit the sweep reaches: runs/s x (steps x bare-step
+        # time) / workers, 1.0 when each worker does nothing but mj_step
+        "sweep_over_bare_step_limit": (n_runs / parallel_s) * bare_s / workers,
         "cold_fosc_mj_run_s": cold_s,
         "cold_fosc_mj_run_save_s": cold_save_s,
         "cli_run_save_over_cli_run": cold_save_s / cold_s,
@@ -363,6 +366,11 @@ def docs_table(f: dict) -> str:
             f"{f['sweep_serial_runs_per_s']:.1f} / **{f['sweep_parallel_runs_per_s']:.1f} runs/s** "
             f"(scaling {f['sweep_scaling']:.2f})",
             ">= 10 runs/s, >= 1.7x",
+        ),
+        (
+            "the sweep's share of the bare-step limit: runs/s x 20,000 steps x bare step / workers",
+            f"**{f['sweep_over_bare_step_limit']:.2f}**",
+            "(goal >= 0.85)",
         ),
         (
             "a cold `fosc-mj run` of the default scenario, imports included (caches warm)",
