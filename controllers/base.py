@@ -18,7 +18,7 @@ class DesignModel:
 
     The defaults are the paper's testbed as `fosc_mj.plant.params.PlantParams()` gives it (its
     docstring states each source); controllers may not import the plant, so the numbers are
-    repeated here and tests/test_model.py holds the two equal. A scenario's controllers get
+    repeated here and tests/plant/test_model.py holds the two equal. A scenario's controllers get
     theirs from its plant (`Scenario.design_model`)."""
 
     m1_kg: float = 1.039

@@ -29,8 +29,8 @@ from fosc_mj.scenario import SCENARIOS, Scenario, apply_settings
 from fosc_mj.scenario.variants import stiction_variants
 from fosc_mj.theta import THETA_NAMES
 
-# ARC on the plant where the design model is exact (Theorem 2's check in tests/test_theorems.py,
-# DIARC's in tests/test_diarc.py): measured-state compensation, bounded tanh robust terms, S_f of
+# ARC on the plant where the design model is exact (Theorem 2's check in tests/controllers/test_theorems.py,
+# DIARC's in tests/controllers/test_diarc.py): measured-state compensation, bounded tanh robust terms, S_f of
 # width DESIGN_EXACT_WIDTH_M_PER_S in plant and controller alike.
 DESIGN_EXACT_WIDTH_M_PER_S = 0.01
 DESIGN_EXACT_ARC = ArcGains(
@@ -117,7 +117,7 @@ def evidence(name: str, gamma_scale: float = 1.0, stiction: str = "soft") -> tup
 
 def exact_plant_estimates(duration_s: float = 20.0) -> tuple[dict[str, float], dict[str, float]]:
     """theta_hat at the end of a run on the plant where the design model is exact (the Theorem 2
-    check of tests/test_theorems.py: frictionloss off, Coulomb friction Ff tanh(v / 0.01) as a
+    check of tests/controllers/test_theorems.py: frictionloss off, Coulomb friction Ff tanh(v / 0.01) as a
     joint force, Delta_n = (0.3, -0.4) N), and the true theta, by name."""
     import math
 

@@ -76,3 +76,16 @@ def test_every_package_with_rooms_of_its_own_has_a_layers_contract():
         modules = {p.stem for p in (REPO / "fosc_mj" / package).glob("*.py") if p.stem != "__init__"}
         modules |= {p.name for p in (REPO / "fosc_mj" / package).iterdir() if (p / "__init__.py").is_file()}
         assert contract.get("exhaustive") == "true" and _layer_names(contract) == modules, package
+
+
+# test folders that are no room of fosc_mj: the top-level environment module and the ground floor,
+# and the repo's own benchmark and research scripts
+TEST_FOLDERS_BESIDE_ROOMS = {"env", "ground_floor", "benchmarks", "research"}
+
+
+def test_the_test_folders_follow_the_rooms():
+    rooms = {p.name for p in (REPO / "fosc_mj").iterdir() if (p / "__init__.py").is_file()} | {"controllers", "viz"}
+    folders = {p.name for p in (REPO / "tests").iterdir() if p.is_dir() and any(p.glob("test_*.py"))}
+    assert folders - rooms <= TEST_FOLDERS_BESIDE_ROOMS, folders - rooms - TEST_FOLDERS_BESIDE_ROOMS
+    untested = rooms - folders - {"models"}
+    assert not untested, f"rooms without a test folder: {sorted(untested)}"

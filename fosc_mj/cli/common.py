@@ -146,7 +146,7 @@ def chain_progress(*callbacks):
 
 
 # Yao's indices as every command names them (metrics JSON key in brackets); docs/glossary.md
-# holds the same lines (tests/test_show.py checks it), with the metrics JSON keys and their units.
+# holds the same lines (tests/cli/test_show.py checks it), with the metrics JSON keys and their units.
 INDICES = (
     ("L2[e]", "sqrt(mean(z1^2)) over the run, z1 = y1 - y_d the tracking error (e_rms_m)"),
     ("e_M", "max |z1| over the run (e_max_m)"),

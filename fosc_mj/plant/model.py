@@ -33,7 +33,7 @@ class EngineOptions:
     `noslip_iterations` = 0 keeps MuJoCo's soft frictionloss (a stuck cart pushed by 1 N below its
     breakaway creeps at ~1e-3 m/s under the default plant); >= 1 makes stiction hard, as on the
     real testbed.
-    Two settings lower the cost without changing the dynamics (tests/test_engine_settings.py):
+    Two settings lower the cost without changing the dynamics (tests/plant/test_engine_settings.py):
     `islands` = False disables constraint-island discovery (`mjDSBL_ISLAND`), about 15-20 % of
     a step for the two frictionloss rows. Without islands Newton stops after one iteration at
     MuJoCo's tolerance 1e-8, off the island solver's answer by up to 1e-7 m over a closed-loop

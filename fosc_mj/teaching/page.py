@@ -13,7 +13,7 @@ first panel), `runs/demo_NAME.png` and `runs/demo_NAME.md` (the note); it prints
 [tutorial notebook](tutorial.ipynb) runs the same demos with their notes inline.
 
 Each section is a demo's note for its default duration, every number in it computed from the
-demo's runs; `tests/test_demo_NAME.py` asserts each claim on that run and that this page quotes
+demo's runs; `tests/teaching/test_demo_NAME.py` asserts each claim on that run and that this page quotes
 the note as the run computes it. Regenerate the page with
 `.venv/bin/python -m fosc_mj.teaching.demos > docs/demos.md`.
 """

@@ -9,7 +9,7 @@
  */
 
 /* The sensor noise: a twin of fosc_mj.plant.sensing.Gaussian (splitmix64, then Box-Muller), held
- * to it draw for draw by tests/test_sensing.py. */
+ * to it draw for draw by tests/plant/test_sensing.py. */
 static double sensing_uniform(fosc_ctx *c) {
   uint64_t z = (c->rng_state += 0x9E3779B97F4A7C15ULL);
   z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ULL;

@@ -3,7 +3,7 @@ headless and writes runs/demo_NAME.rrd (its note as the recording's first panel)
 runs/demo_NAME.png and runs/demo_NAME.md (the note as Markdown). `fosc-mj demo --list` lists them.
 
 Every number a note states is computed from the demo's runs (`facts`, formatted into the note's
-text), and every qualitative claim is asserted on the demo's own run by tests/test_demo_NAME.py.
+text), and every qualitative claim is asserted on the demo's own run by tests/teaching/test_demo_NAME.py.
 `python -m fosc_mj.teaching.demos > docs/demos.md` regenerates the docs page."""
 
 import importlib

@@ -87,7 +87,7 @@ def test_kalman_gain_is_the_steady_state_gain_of_the_riccati_solution(friction):
     p = scipy.linalg.solve_discrete_are(d.ad.T, d.c.T, q, r)
     gain = p @ d.c.T @ np.linalg.inv(d.c @ p @ d.c.T + r)
     # LAPACK's solution is only this close: its small cross-coupling entries move by up to 1e-5
-    # with the CPU's BLAS kernels (the design's own solve: tests/test_portable_linalg.py)
+    # with the CPU's BLAS kernels (the design's own solve: tests/controllers/test_portable_linalg.py)
     np.testing.assert_allclose(d.covariance, p, rtol=1e-4, atol=0)
     np.testing.assert_allclose(d.gain, gain, rtol=1e-4, atol=1e-15)
     # P solves the filter's Riccati equation, and the error dynamics are stable

@@ -4,7 +4,7 @@ The design model (4) is made exact in the engine: MuJoCo's frictionloss is off a
 Coulomb friction is Ff S_f(v), applied as a joint force at every integrator stage; only the
 parameters (b, Ff, Delta_n) are unknown. Theorem 1 adds a bounded time-varying Delta-tilde.
 
-`python -m tests.test_theorems` prints the numbers docs/theorems.md quotes.
+`python -m tests.controllers.test_theorems` prints the numbers docs/theorems.md quotes.
 """
 
 from __future__ import annotations

@@ -18,7 +18,7 @@ from fosc_mj.scenario import SCENARIOS, from_dict, to_dict, to_toml
 from fosc_mj.scenario.annotations import allowed_range, unit_of
 from fosc_mj.sim.metrics import METRIC_KEYS
 
-DOCS = Path(__file__).resolve().parents[1] / "docs" / "glossary.md"
+DOCS = Path(__file__).resolve().parents[2] / "docs" / "glossary.md"
 
 
 @pytest.mark.parametrize("name", ["paper", "wie_bernstein", "sinusoid"])

@@ -454,7 +454,7 @@ def test_the_hand_written_loop_holds_no_controller_formula_and_no_code_definitio
         for name in ("theta", "xi", "integral", "gain", "ff", "consts", "lower", "upper", "aw_rate_per_s", "typedef"):
             assert not re.search(rf"\b{name}\b", text), f"{path.name} computes with {name}: generate it instead"
         assert not re.search(r"enum\s*{", text) and "#define" not in text, path.name  # codes and sizes: layout's
-    root = Path(__file__).resolve().parents[1]
+    root = Path(__file__).resolve().parents[2]
     for folder in ("fosc_mj", "controllers", "viz", "tests"):
         for path in (root / folder).rglob("*"):
             if path.suffix in (".py", ".c"):

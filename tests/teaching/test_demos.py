@@ -1,5 +1,5 @@
 """Every teaching demo runs headless, writes a recording that verifies (with its notes), a figure and
-its note as Markdown; each demo's claims are asserted in tests/test_demo_NAME.py."""
+its note as Markdown; each demo's claims are asserted in tests/teaching/test_demo_NAME.py."""
 
 from __future__ import annotations
 

@@ -14,7 +14,7 @@ from fosc_mj.experiments.report import format as fmt
 from fosc_mj.experiments.report import tables
 from tests.support import ENV, fosc
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 FAST = [name for name, t in report.TABLES.items() if not t.slow]
 SLOW = [name for name, t in report.TABLES.items() if t.slow]
 

@@ -1,7 +1,7 @@
 """DIARC (controllers/diarc.py, controllers/indirect_estimator.py): the estimator's regression,
 RLS, the projection and rate limits, and the targets on the design-exact and the engine plants.
 
-Truth on the design-exact plant of tests/test_theorems.py: b = the plant's damping (2, 3 N s/m),
+Truth on the design-exact plant of tests/controllers/test_theorems.py: b = the plant's damping (2, 3 N s/m),
 Ff = FF on both carts, Delta_n = (0.3, -0.4) N. On `paper` the engine's values are the plant's
 damping and Coulomb levels (the Delta_n are zero).
 """
@@ -27,7 +27,7 @@ from fosc_mj.scenario import SCENARIOS, apply_settings
 from fosc_mj.sim.simulation import Simulation
 from fosc_mj.theta import THETA_NAMES
 from research.estimates_study import DESIGN_EXACT_ARC, DESIGN_EXACT_BOUNDS
-from tests.test_theorems import FF, WIDTH, design_model_plant, smooth_friction
+from tests.controllers.test_theorems import FF, WIDTH, design_model_plant, smooth_friction
 
 THETA = THETA_NAMES
 PLANT = PlantParams()
