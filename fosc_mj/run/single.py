@@ -8,7 +8,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from fosc_mj import machine
-from fosc_mj.catalog import controllers as controller_registry
+from fosc_mj.catalog import controllers as catalog
 from fosc_mj.catalog.controllers import build_controller
 from fosc_mj.errors import SimulationDiverged
 from fosc_mj.plant.builder import build_plant
@@ -49,7 +49,7 @@ class Run:
             "plant": s.plant.as_dict(),
             "engine_plant": s.engine_plant.as_dict(),
             "engine": dataclasses.asdict(s.engine),
-            "gains": controller_registry.gains_of(s, self.controller),
+            "gains": catalog.gains_of(s, self.controller),
             "theta_bounds": dataclasses.asdict(s.theta_bounds),
             "versions": machine.versions(),
             "metrics": dict(self.metrics),
@@ -81,7 +81,7 @@ class Run:
 
 def lyapunov_rate(scenario: Scenario, controller: str) -> tuple[float, float] | None:
     """(lambda_V, eps_V) of Theorem 1 where the controller's registration defines them, else None."""
-    return controller_registry.lyapunov_rate(scenario, controller)
+    return catalog.lyapunov_rate(scenario, controller)
 
 
 def true_theta(scenario: Scenario) -> tuple[float, ...]:

@@ -11,7 +11,7 @@ import dataclasses
 import os
 import re
 
-from fosc_mj.catalog import controllers as controller_registry
+from fosc_mj.catalog import controllers as catalog
 from fosc_mj.controllers.arc import ThetaBounds
 from fosc_mj.errors import ConfigError, unknown_name
 from fosc_mj.names import NAME_RULE, is_safe_name
@@ -41,7 +41,7 @@ def sections() -> dict[str, type]:
         "engine": EngineOptions,
         "theta_bounds": ThetaBounds,
         "sensing": Sensing,
-        **controller_registry.sections(),
+        **catalog.sections(),
     }
 
 

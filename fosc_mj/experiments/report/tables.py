@@ -11,7 +11,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 from fosc_mj.experiments import stress
-from fosc_mj.experiments.report import diarc as diarc_table
+from fosc_mj.experiments.report import diarc
 from fosc_mj.experiments.report.format import diverged, ef, mm, num, pct, rms_ef, stopped, table
 from fosc_mj.experiments.tune.objective import PENALTY_M
 from fosc_mj.plant.effects import EFFECTS
@@ -548,8 +548,8 @@ TABLES: dict[str, Table] = {
         Table(
             "diarc",
             "ARC's and DIARC's final estimates against the engine's, and their tracking",
-            diarc_table.runs,
-            diarc_table.markdown,
+            diarc.runs,
+            diarc.markdown,
         ),
         Table("resolution", "ARC on testbed against the encoder resolution", _resolution_runs, _resolution),
     )
