@@ -17,7 +17,7 @@ chosen by the file's suffix; each axis also gets its own numeric column. Rows ar
 only rows that are runs of the same sweep.
 
 - `axes`: the axis grammar, the points, the scenario at a point (`sensing_axes`: the `sensing.` axes);
-- `sweep`: the runs, on the parallel map (`fosc_mj.experiments.parallel`);
+- `jobs`: the sweep's runs, on the parallel map (`fosc_mj.experiments.parallel`);
 - `table`: `Row` and the CSV/Parquet table (written, resumed);
 - `summary`: the summary lines, the figures, the worst runs' recordings;
 - `doubling`: `--doubling`, where each effect doubles the nominal e_F.
@@ -31,8 +31,8 @@ from fosc_mj.experiments.parallel import MAX_WORKERS
 from fosc_mj.experiments.ray_cluster import untrusted_cluster_warning
 from fosc_mj.experiments.stress.axes import DEFAULT_AXES, MAX_RUNS, SETTINGS, Axis, parse_axis, plan, scenario_at
 from fosc_mj.experiments.stress.doubling import DOUBLING_AXES, doubling_sweep, doubling_table
+from fosc_mj.experiments.stress.jobs import run_jobs, sweep
 from fosc_mj.experiments.stress.summary import summary_figures, summary_lines, worst_recordings
-from fosc_mj.experiments.stress.sweep import run_jobs, sweep
 from fosc_mj.experiments.stress.table import FAILED_METRICS, FIELDS, Row, TableWriter, read_rows, write_table
 
 __all__ = [

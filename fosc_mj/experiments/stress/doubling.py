@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 
 from fosc_mj.experiments.stress.axes import Axis, parse_axis
-from fosc_mj.experiments.stress.sweep import run_jobs
+from fosc_mj.experiments.stress.jobs import run_jobs
 from fosc_mj.experiments.stress.table import Row
 from fosc_mj.scenario import Scenario
 
