@@ -143,7 +143,7 @@ def measure(duration_s: float, repeats: int, long_s: float, long_repeats: int) -
         "scipy_solve_ivp_run_s": peer_s,
         "scipy_rhs_evaluations": peer.rhs_evaluations,
         "scipy_e_rms_m": float(np.sqrt(np.mean(peer.tracking_error_m**2))),
-        "fosc_mj_e_rms_m": ours["e_rms_m"],
+        "fosc_mj_e_rms_m": ours.e_rms_m,
         "sweep_serial_runs_per_s": n_runs / serial_s,
         "sweep_parallel_runs_per_s": n_runs / parallel_s,
         "sweep_workers": workers,

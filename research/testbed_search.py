@@ -96,9 +96,9 @@ def evaluate(
     for name, s in stiction_variants(scenario).items():
         m = run_scenario(s, controller).metrics
         out[name] = m
-        if m["diverged"]:
+        if m.diverged:
             return math.inf, out
-        ratios += [m[k] / v for k, v in TARGETS.items()]
+        ratios += [getattr(m, k) / v for k, v in TARGETS.items()]
         variants = {}  # the e_F-at-most-doubles targets, each against this plant's nominal e_F
         if robust:
             variants[f"{name} x{FRICTION_FACTOR:g} friction"] = rougher(s)
@@ -106,9 +106,9 @@ def evaluate(
             variants[f"{name} at {COARSE_RESOLUTION_M * 1e6:g} um"] = coarser(s)
         for label, variant in variants.items():
             out[label] = changed = run_scenario(variant, controller).metrics
-            if changed["diverged"]:
+            if changed.diverged:
                 return math.inf, out
-            ratios.append(changed["e_final_max_m"] / (2 * m["e_final_max_m"]))
+            ratios.append(changed.e_final_max_m / (2 * m.e_final_max_m))
     return max(ratios) + 0.1 * float(np.mean(ratios)), out
 
 
@@ -146,8 +146,8 @@ def search(
         if score < best_score:
             best, best_score, stale = candidate, score, 0
             summary = "; ".join(
-                f"{p}: rms {m['e_rms_m'] * 1e3:.3f} mm, e_F {m['e_final_max_m'] * 1e3:.3f} mm, "
-                f"c_u {m['c_u']:.3f}, sat {100 * m['saturation_fraction']:.1f} %"
+                f"{p}: rms {m.e_rms_m * 1e3:.3f} mm, e_F {m.e_final_max_m * 1e3:.3f} mm, "
+                f"c_u {m.c_u:.3f}, sat {100 * m.saturation_fraction:.1f} %"
                 for p, m in metrics.items()
             )
             print(f"step {step}: score {score:.3f} ({summary})")
@@ -189,8 +189,8 @@ def main(argv: list[str] | None = None) -> None:
     print(f"full {TESTBED.duration_s:g} s: score {score:.3f}")
     for p, m in metrics.items():
         print(
-            f"  {p}: rms {m['e_rms_m'] * 1e3:.4f} mm, e_F {m['e_final_max_m'] * 1e3:.4f} mm, c_u {m['c_u']:.4f}, "
-            f"sat {100 * m['saturation_fraction']:.2f} %"
+            f"  {p}: rms {m.e_rms_m * 1e3:.4f} mm, e_F {m.e_final_max_m * 1e3:.4f} mm, c_u {m.c_u:.4f}, "
+            f"sat {100 * m.saturation_fraction:.2f} %"
         )
     print("best point:", {k: float(f"{v:.6g}") for k, v in best.items()})
     s = scenario_with_gains(base, best)

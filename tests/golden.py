@@ -53,7 +53,7 @@ EFFECT_DURATION_S = 5.0
 
 
 def _metrics(run) -> dict:
-    values = dict(run.metrics)
+    values = run.metrics.to_dict()
     values.pop("wall_time_s")  # the one metric that measures the machine, not the behaviour
     values["stop_reason"] = run.result.stop_reason or "completed"
     return values

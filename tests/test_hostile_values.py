@@ -68,4 +68,4 @@ def test_a_hostile_value_in_any_field_runs_or_is_one_short_line(field, value):
         message = str(exc)
         assert message and "\n" not in message and len(message) < MAX_MESSAGE_CHARS, (path, value, message)
         return
-    assert run.result.samples >= 0 and isinstance(run.metrics["outcome"], str)
+    assert run.result.samples >= 0 and isinstance(run.metrics.outcome, str)

@@ -189,8 +189,8 @@ def test_same_scenario_and_seed_give_bit_identical_buffers_metrics_and_recording
     a, b = run_scenario(scenario), run_scenario(scenario)
     for name in ("t_s", "x", "ref", "u_v", "u_command_v", "signals"):
         np.testing.assert_array_equal(getattr(a.result, name), getattr(b.result, name))
-    assert {k: v for k, v in a.metrics.items() if k != "wall_time_s"} == {
-        k: v for k, v in b.metrics.items() if k != "wall_time_s"
+    assert {k: v for k, v in a.metrics.to_dict().items() if k != "wall_time_s"} == {
+        k: v for k, v in b.metrics.to_dict().items() if k != "wall_time_s"
     }
     paths = [Path(run.save_recording(tmp_path / f"{i}.rrd")) for i, run in enumerate((a, b))]
     backs = [readback.read(p, ["/control/voltage", "/adaptation/theta_hat"]).series for p in paths]
@@ -248,7 +248,7 @@ def test_the_api_can_raise_simulation_diverged_naming_time_and_state():
         run_scenario(unstable, raise_on_divergence=True)
     error = info.value
     assert error.exit_code == 3 and 0 < error.time_s < 5.0 and len(error.state) == 4
-    assert error.run.metrics["diverged"] is True and error.run.result.samples == error.run.metrics["steps"]
+    assert error.run.metrics.diverged is True and error.run.result.samples == error.run.metrics.steps
 
 
 def _listening_inodes() -> set[str]:

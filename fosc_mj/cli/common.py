@@ -6,9 +6,13 @@ import argparse
 import signal
 import sys
 import time
+from typing import TYPE_CHECKING
 
 from fosc_mj import outputs
 from fosc_mj.scenario import SCENARIOS
+
+if TYPE_CHECKING:
+    from fosc_mj.sim.metrics import Metrics
 
 EXIT_OK, EXIT_BAD_INPUT, EXIT_DIVERGED = 0, 2, 3
 INTERRUPT_EXIT = {signal.SIGINT: 130, signal.SIGTERM: 143}
@@ -164,17 +168,17 @@ INDICES = (
 GLOSSARY = "glossary (docs/glossary.md):\n" + "\n".join(f"  {term:10s} {meaning}" for term, meaning in INDICES)
 
 
-def format_metrics(scenario: str, controller: str, m: dict, *, has_estimates: bool = True) -> str:
+def format_metrics(scenario: str, controller: str, m: Metrics, *, has_estimates: bool = True) -> str:
     """The summary line of a run, in the glossary's names, with `metric_warnings` at its end; the
     theta_hat line only for a controller that estimates theta."""
     mm = 1e3
-    bounds = f"theta_hat in bounds: {m['theta_hat_in_bounds']}, " if has_estimates else ""
+    bounds = f"theta_hat in bounds: {m.theta_hat_in_bounds}, " if has_estimates else ""
     line = (
-        f"{scenario} / {controller}: L2[e] {m['e_rms_m'] * mm:.4f} mm, e_M {m['e_max_m'] * mm:.4f} mm, "
-        f"e_F (last {m['e_final_window_s']:g} s) {m['e_final_max_m'] * mm:.4f} mm, "
-        f"L2[u] {m['u_rms_v']:.3f} V, u_M {m['u_max_v']:.3f} V, c_u {m['c_u']:.4f}, "
-        f"saturated {100 * m['saturation_fraction']:.1f} %, outcome {m['outcome']}, {bounds}"
-        f"{m['steps']} steps in {m['wall_time_s']:.3g} s"
+        f"{scenario} / {controller}: L2[e] {m.e_rms_m * mm:.4f} mm, e_M {m.e_max_m * mm:.4f} mm, "
+        f"e_F (last {m.e_final_window_s:g} s) {m.e_final_max_m * mm:.4f} mm, "
+        f"L2[u] {m.u_rms_v:.3f} V, u_M {m.u_max_v:.3f} V, c_u {m.c_u:.4f}, "
+        f"saturated {100 * m.saturation_fraction:.1f} %, outcome {m.outcome}, {bounds}"
+        f"{m.steps} steps in {m.wall_time_s:.3g} s"
     )
     from fosc_mj.run.compare import metric_warnings
 

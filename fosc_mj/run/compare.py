@@ -14,7 +14,7 @@ from fosc_mj.catalog.controllers import CONTROLLERS
 from fosc_mj.errors import ConfigError, unknown_name
 from fosc_mj.run.single import Run, lyapunov_rate, run_scenario, theta_reference
 from fosc_mj.scenario import Scenario
-from fosc_mj.sim.metrics import METRIC_KEYS
+from fosc_mj.sim.metrics import METRIC_KEYS, Metrics
 
 DEFAULT_CONTROLLERS = ("arc", "drc", "pid", "lqr")
 # (metric key, column title, scale, format); lower is better for every one of them
@@ -32,21 +32,21 @@ COLUMNS = (
 SATURATION_WARNING_FRACTION = 0.2
 
 
-def metric_warnings(m: dict) -> list[str]:
+def metric_warnings(m: Metrics) -> list[str]:
     """Where an index of the metrics `m` misleads: e_F of a run no longer than its final window is
     e_M; a run saturated over SATURATION_WARNING_FRACTION of the time, or not tracking."""
     notes = []
-    window, sim_time = m.get("e_final_window_s"), m.get("sim_time_s")
-    if isinstance(window, (int, float)) and isinstance(sim_time, (int, float)) and sim_time <= window:
+    window, sim_time = m.e_final_window_s, m.sim_time_s
+    if sim_time <= window:
         notes.append(f"e_F is e_M: the run ({sim_time:g} s) is not longer than the final window ({window:g} s)")
-    saturation = m.get("saturation_fraction")
-    if isinstance(saturation, float) and saturation > SATURATION_WARNING_FRACTION:
+    saturation = m.saturation_fraction
+    if saturation > SATURATION_WARNING_FRACTION:
         notes.append(
             f"saturated {100 * saturation:.0f} % of the time (over {100 * SATURATION_WARNING_FRACTION:.0f} %): "
             "the voltage limit, not the controller, shapes these indices"
         )
-    if m.get("outcome") in ("limit_cycle", "diverged"):
-        notes.append(f"outcome {m['outcome']}: the control did not settle into tracking")
+    if m.outcome in ("limit_cycle", "diverged"):
+        notes.append(f"outcome {m.outcome}: the control did not settle into tracking")
     return notes
 
 
@@ -74,15 +74,15 @@ def rows(runs: dict[str, Run]) -> list[dict]:
     """One object per controller: `controller` plus the run metrics JSON keys."""
     extra = ("settling_time_s",)
     return [
-        {"controller": name, **{k: run.metrics[k] for k in (*METRIC_KEYS, *extra) if k in run.metrics}}
+        {"controller": name, **{k: v for k, v in run.metrics.to_dict().items() if k in (*METRIC_KEYS, *extra)}}
         for name, run in runs.items()
     ]
 
 
-def meets_spec(row: dict, spec_s: float) -> bool:
+def meets_spec(m: Metrics, spec_s: float) -> bool:
     """Settled (within the scenario's band, for good) no later than `spec_s` and did not diverge."""
-    ts = row.get("settling_time_s", float("nan"))
-    return not row["diverged"] and ts == ts and ts <= spec_s
+    ts = m.settling_time_s if m.settling_time_s is not None else float("nan")
+    return not m.diverged and ts == ts and ts <= spec_s
 
 
 def markdown(runs: dict[str, Run], *, color: bool = False) -> str:
@@ -96,7 +96,7 @@ def markdown(runs: dict[str, Run], *, color: bool = False) -> str:
     if settling:
         titles += ["settle s", f"<= {spec_s:g} s"]
     body = []
-    for r in table:
+    for r, run in zip(table, runs.values(), strict=True):
         cells = [r["controller"]]
         for key, _, scale, fmt in COLUMNS:
             text = fmt.format(r[key] * scale)
@@ -106,7 +106,7 @@ def markdown(runs: dict[str, Run], *, color: bool = False) -> str:
         cells.append(r["outcome"])
         if settling:
             ts = r["settling_time_s"]
-            cells += ["never" if ts != ts else f"{ts:.2f}", "yes" if meets_spec(r, spec_s) else "no"]
+            cells += ["never" if ts != ts else f"{ts:.2f}", "yes" if meets_spec(run.metrics, spec_s) else "no"]
         body.append(cells)
     widths = [max(len(_plain(c)) for c in col) for col in zip(titles, *body, strict=True)]
 
@@ -114,12 +114,12 @@ def markdown(runs: dict[str, Run], *, color: bool = False) -> str:
         return "| " + " | ".join(c + " " * (w - len(_plain(c))) for c, w in zip(cells, widths, strict=True)) + " |"
 
     rule = "|" + "|".join("-" * (w + 2) for w in widths) + "|"
-    return "\n".join([line(titles), rule, *(line(c) for c in body), *footer(table)])
+    return "\n".join([line(titles), rule, *(line(c) for c in body), *footer(runs)])
 
 
-def footer(table: list[dict]) -> list[str]:
-    """Below the table: each row's `metric_warnings`, one line each."""
-    return [f"{r['controller']}: warning: {note}" for r in table for note in metric_warnings(r)]
+def footer(runs: dict[str, Run]) -> list[str]:
+    """Below the table: each run's `metric_warnings`, one line each."""
+    return [f"{name}: warning: {note}" for name, run in runs.items() for note in metric_warnings(run.metrics)]
 
 
 def _plain(text: str) -> str:

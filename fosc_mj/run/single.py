@@ -15,6 +15,7 @@ from fosc_mj.plant.builder import build_plant
 from fosc_mj.plant.effects import LoopEffects
 from fosc_mj.scenario import Scenario, to_dict
 from fosc_mj.sim import metrics
+from fosc_mj.sim.metrics import Metrics
 from fosc_mj.sim.result import SimulationResult
 from fosc_mj.sim.sensing import SensingStage
 from fosc_mj.sim.simulation import ControllerFault, Simulation
@@ -25,7 +26,7 @@ class Run:
     scenario: Scenario
     controller: str
     result: SimulationResult
-    metrics: dict
+    metrics: Metrics
 
     def provenance(self) -> dict[str, dict]:
         """Everything needed to understand and reproduce the run, grouped for the recording."""
@@ -52,7 +53,7 @@ class Run:
             "gains": catalog.gains_of(s, self.controller),
             "theta_bounds": dataclasses.asdict(s.theta_bounds),
             "versions": machine.versions(),
-            "metrics": dict(self.metrics),
+            "metrics": self.metrics.to_dict(),
         }
 
     def save_recording(self, path: str | Path) -> Path:
@@ -146,7 +147,7 @@ def run_scenario(
     return run
 
 
-def _metrics(scenario: Scenario, result: SimulationResult) -> dict:
+def _metrics(scenario: Scenario, result: SimulationResult) -> Metrics:
     bounds = scenario.theta_bounds
     return metrics.compute(
         result,

@@ -19,8 +19,11 @@ LQR-I); DRC records its held estimates, so it has both.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
+from collections.abc import Mapping
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -143,14 +146,77 @@ def settling_time(t_s: np.ndarray, e: np.ndarray, band: float) -> float:
     return float(t_s[last + 1]) if last + 1 < t_s.size else math.nan
 
 
+@dataclass(frozen=True)
+class Metrics:
+    """Yao's indices of one run and how it ended (the module doc), each field named with its SI
+    unit; the fields are the metrics JSON's keys (`to_dict`, `from_dict`), which are a contract.
+    `settling_time_s` is None where no settling band was given (NaN: given, never settled);
+    `error` says what a run that raised said (`failed`), else None, and is in no JSON."""
+
+    e_rms_m: float
+    e_max_m: float
+    e_final_max_m: float
+    e_final_window_s: float
+    u_rms_v: float
+    u_max_v: float
+    c_u: float
+    saturation_fraction: float
+    v_est_rms_cart1_m_per_s: float
+    v_est_rms_cart2_m_per_s: float
+    theta_hat_in_bounds: bool
+    theta_hat_final: list[float] | None
+    theta_at_bound_fraction: list[float] | None
+    diverged: bool
+    outcome: str
+    steps: int
+    sim_time_s: float
+    wall_time_s: float
+    settling_time_s: float | None = None
+    error: str | None = None
+
+    def to_dict(self) -> dict[str, object]:
+        """The metrics in `METRIC_KEYS` order, then `settling_time_s` where a band was given."""
+        out = {key: getattr(self, key) for key in METRIC_KEYS}
+        if self.settling_time_s is not None:
+            out["settling_time_s"] = self.settling_time_s
+        return out
+
+    @classmethod
+    def from_dict(cls, values: Mapping[str, object]) -> Metrics:
+        """The metrics of a `to_dict` (or of a metrics JSON, whose nulls are NaN again)."""
+        def number(key: str) -> object:
+            value = values[key]
+            return math.nan if value is None and key not in _NULLABLE else value
+
+        fields = {key: number(key) for key in METRIC_KEYS}
+        if "settling_time_s" in values:
+            settling = values["settling_time_s"]
+            fields["settling_time_s"] = math.nan if settling is None else settling
+        return cls(**fields)
+
+    @classmethod
+    def failed(cls, error: str, *, final_window_s: float = math.nan) -> Metrics:
+        """A run that raised `error` before it had metrics: diverged, every index NaN."""
+        nan = math.nan
+        return cls(nan, nan, nan, final_window_s, nan, nan, nan, nan, nan, nan, True, None, None, True, "diverged",
+                   0, 0.0, nan, error=error)  # fmt: skip
+
+    def without_wall_time(self) -> Metrics:
+        """The same metrics with `wall_time_s` NaN: what measures the machine, not the run."""
+        return dataclasses.replace(self, wall_time_s=math.nan)
+
+
+_NULLABLE = ("theta_hat_final", "theta_at_bound_fraction")  # None, not a number, when there is none
+
+
 def compute(
     result: SimulationResult,
     *,
     final_window_s: float = 5.0,
     theta_bounds: tuple | None = None,
     settling_band_m: float = 0.0,
-) -> dict[str, float | bool | int]:
-    """The metrics dict, keys in `METRIC_KEYS` order (plus `settling_time_s` when a band is given)."""
+) -> Metrics:
+    """The run's metrics (`settling_time_s` only where a band is given)."""
     e, u = result.tracking_error_m, result.u_v
     in_bounds = theta_hat_in_bounds(result, *theta_bounds) if theta_bounds else True
     sim_time = float(result.t_s[-1] + result.control_period_s) if result.samples else 0.0
@@ -179,18 +245,18 @@ def compute(
     }
     if settling_band_m > 0:
         values["settling_time_s"] = settling_time(result.t_s, e, settling_band_m)
-    return values
+    return Metrics(**values)
 
 
-def write_json(metrics: dict, path: str | Path) -> Path:
+def write_json(metrics: Metrics, path: str | Path) -> Path:
     """Write the metrics JSON whole (a temporary file moved into place), or a one-line error."""
     return outputs.write_text(path, json.dumps(document(metrics), indent=2) + "\n", label="metrics")
 
 
-def document(metrics: dict) -> dict:
-    """The metrics JSON: the metrics (`jsonable`), then `versions`, the libraries and BLAS kernels
-    of the process that computed them (`fosc_mj.machine.versions`)."""
-    return {**jsonable(metrics), "versions": versions()}
+def document(metrics: Metrics) -> dict:
+    """The metrics JSON: the metrics (`Metrics.to_dict`, `jsonable`), then `versions`, the libraries
+    and BLAS kernels of the process that computed them (`fosc_mj.machine.versions`)."""
+    return {**jsonable(metrics.to_dict()), "versions": versions()}
 
 
 def jsonable(metrics: dict) -> dict:

@@ -75,9 +75,9 @@ def summary_lines(output: DemoOutput) -> list[str]:
     lines = []
     for label, run in output.runs.items():
         m = run.metrics
-        e_f = m["e_final_max_m"] * MM
+        e_f = m.e_final_max_m * MM
         lines.append(
-            f"{label:20s} L2[e] {m['e_rms_m'] * MM:.4f} mm, e_F {e_f:.4f} mm" + (" (diverged)" if m["diverged"] else "")
+            f"{label:20s} L2[e] {m.e_rms_m * MM:.4f} mm, e_F {e_f:.4f} mm" + (" (diverged)" if m.diverged else "")
         )
     return [*lines, "", *output.note.rstrip("\n").splitlines()]
 

@@ -204,7 +204,7 @@ def _toy_demo_build(duration_s, progress):
 
     s = paper_scenario(duration_s)
     runs = {name: run_scenario(s, name, progress=progress) for name in ("arc", "pid")}
-    facts = {name: MM * run.metrics["e_rms_m"] for name, run in runs.items()}
+    facts = {name: MM * run.metrics.e_rms_m for name, run in runs.items()}
     return Built(runs, [Panel("tracking error", "z1 = y1 - y_d [mm]", errors_mm(runs))], facts)
 
 

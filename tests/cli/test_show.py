@@ -85,16 +85,17 @@ def test_summary_line_names_and_warnings(capsys):
     # a voltage limit far below what the move needs: saturated most of the time
     plant = SCENARIOS["paper"].plant.with_overrides(voltage_limit_v=0.5)
     starved = run_scenario(SCENARIOS["paper"].replace(duration_s=6.0, plant=plant), "arc")
-    share = starved.metrics["saturation_fraction"]
+    share = starved.metrics.saturation_fraction
     assert share > compare.SATURATION_WARNING_FRACTION
     line = format_metrics("paper", "arc", starved.metrics)
     assert f"warning: saturated {100 * share:.0f} % of the time (over 20 %)" in line
     assert "theta_hat in bounds" in line and "e_F is e_M" not in line
-    if starved.metrics["outcome"] != "tracking":
-        assert f"outcome {starved.metrics['outcome']}: the control did not settle" in line
+    if starved.metrics.outcome != "tracking":
+        assert f"outcome {starved.metrics.outcome}: the control did not settle" in line
     table = compare.markdown({"arc": starved})
     assert table.splitlines()[-1].startswith("arc: warning: ")
-    assert compare.metric_warnings({**starved.metrics, "saturation_fraction": 0.0, "outcome": "limit_cycle"}) == [
+    cycling = dataclasses.replace(starved.metrics, saturation_fraction=0.0, outcome="limit_cycle")
+    assert compare.metric_warnings(cycling) == [
         "outcome limit_cycle: the control did not settle into tracking"
     ]
 

@@ -206,23 +206,23 @@ def paper_runs():
 @pytest.mark.parametrize("case", ["paper/soft", "paper/hard"])
 def test_on_paper_b_and_ff_end_within_20_percent_and_no_estimate_sits_on_a_bound(paper_runs, case):
     metrics = paper_runs[case]["diarc"].metrics
-    final = dict(zip(THETA, metrics["theta_hat_final"], strict=True))
+    final = dict(zip(THETA, metrics.theta_hat_final, strict=True))
     errors = {n: (final[n] - truth) / truth for n, truth in PAPER_TRUTH.items()}
     assert all(abs(e) < 0.20 for e in errors.values()), errors
-    assert max(metrics["theta_at_bound_fraction"]) <= 0.05, metrics["theta_at_bound_fraction"]
+    assert max(metrics.theta_at_bound_fraction) <= 0.05, metrics.theta_at_bound_fraction
 
 
 @pytest.mark.parametrize("case", ["paper/soft", "paper/hard", "testbed"])
 def test_the_final_tracking_error_is_no_worse_than_arcs(paper_runs, case):
     arc, diarc = (paper_runs[case][c].metrics for c in ("arc", "diarc"))
-    assert diarc["outcome"] == "tracking"
-    assert diarc["e_final_max_m"] <= 1.1 * arc["e_final_max_m"], (diarc["e_final_max_m"], arc["e_final_max_m"])
+    assert diarc.outcome == "tracking"
+    assert diarc.e_final_max_m <= 1.1 * arc.e_final_max_m, (diarc.e_final_max_m, arc.e_final_max_m)
 
 
 @pytest.mark.parametrize("case", ["paper/soft", "paper/hard", "testbed"])
 def test_the_rms_tracking_error_is_no_worse_than_arcs(paper_runs, case):
     arc, diarc = (paper_runs[case][c].metrics for c in ("arc", "diarc"))
-    assert diarc["e_rms_m"] <= 1.1 * arc["e_rms_m"], (diarc["e_rms_m"], arc["e_rms_m"])
+    assert diarc.e_rms_m <= 1.1 * arc.e_rms_m, (diarc.e_rms_m, arc.e_rms_m)
 
 
 # --- registration, gains, metrics -----------------------------------------------------------------
@@ -244,10 +244,10 @@ def test_metrics_carry_the_final_estimates_and_none_for_controllers_without_them
     scenario = SCENARIOS["paper"].replace(duration_s=0.5)
     diarc = run_scenario(scenario, "diarc")
     theta = theta_of(diarc.result)
-    assert diarc.metrics["theta_hat_final"] == [float(v) for v in theta[-1]]
-    assert len(diarc.metrics["theta_at_bound_fraction"]) == 6
+    assert diarc.metrics.theta_hat_final == [float(v) for v in theta[-1]]
+    assert len(diarc.metrics.theta_at_bound_fraction) == 6
     pid = run_scenario(scenario, "pid").metrics
-    assert pid["theta_hat_final"] is None and pid["theta_at_bound_fraction"] is None
+    assert pid.theta_hat_final is None and pid.theta_at_bound_fraction is None
 
 
 @pytest.mark.parametrize("name", list(SCENARIOS))
@@ -266,4 +266,4 @@ def test_compare_arc_and_diarc_runs_on_every_registered_scenario(name, capsys):
         theta = np.array(row["theta_hat_final"])  # projected: inside the scenario's bounds
         assert np.all(theta >= np.array(bounds.lower)) and np.all(theta <= np.array(bounds.upper))
         again = run_scenario(SCENARIOS[name].replace(duration_s=2.0), row["controller"]).metrics
-        assert row["e_rms_m"] == again["e_rms_m"] and row["theta_hat_final"] == again["theta_hat_final"]
+        assert row["e_rms_m"] == again.e_rms_m and row["theta_hat_final"] == again.theta_hat_final

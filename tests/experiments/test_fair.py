@@ -28,7 +28,7 @@ def _cases():
 @pytest.mark.parametrize("scenario", list(_cases()))
 def test_no_baseline_limit_cycles_or_diverges_on_a_registered_scenario(scenario, controller):
     m = run_scenario(scenario, controller).metrics
-    assert m["outcome"] == "tracking", (m["outcome"], m["saturation_fraction"])
+    assert m.outcome == "tracking", (m.outcome, m.saturation_fraction)
 
 
 def test_every_shipped_study_had_the_same_budget_and_objective():

@@ -3,6 +3,7 @@ drift; the blocks are found, replaced and checked as the command line does it.""
 
 from __future__ import annotations
 
+import dataclasses
 import os
 from pathlib import Path
 
@@ -12,7 +13,7 @@ from fosc_mj.errors import ConfigError
 from fosc_mj.experiments import report
 from fosc_mj.experiments.report import format as fmt
 from fosc_mj.experiments.report import tables
-from tests.support import ENV, fosc
+from tests.support import ENV, fosc, make_metrics
 
 ROOT = Path(__file__).resolve().parents[2]
 FAST = [name for name, t in report.TABLES.items() if not t.slow]
@@ -54,10 +55,11 @@ def test_the_docs_show_what_the_slow_tables_give(name):
 
 
 def test_the_paper_arc_sentence_comes_from_the_outcome():
-    base = {"e_rms_m": 2e-4, "e_final_max_m": 3e-4, "saturation_fraction": 0.5, "sim_time_s": 20.0}
-    cycle = tables._arc_paper({p: {**base, "outcome": "limit_cycle"} for p in ("soft", "hard")})
+    base = make_metrics(e_rms_m=2e-4, e_final_max_m=3e-4, saturation_fraction=0.5, sim_time_s=20.0)
+    cycle = tables._arc_paper({p: dataclasses.replace(base, outcome="limit_cycle") for p in ("soft", "hard")})
     assert "falls into a +-6 V saturation limit cycle (50.0 % saturated) with soft and hard stiction" in cycle
-    mixed = tables._arc_paper({"soft": {**base, "outcome": "tracking"}, "hard": {**base, "outcome": "diverged"}})
+    soft, hard = (dataclasses.replace(base, outcome=o) for o in ("tracking", "diverged"))
+    mixed = tables._arc_paper({"soft": soft, "hard": hard})
     assert "tracks (RMS z1 0.200 mm, e_F 0.300 mm) with soft stiction and diverged at 20 s with hard" in mixed
     assert "limit cycle" not in mixed
 
@@ -71,10 +73,11 @@ def test_cells_write_three_digits_and_label_outcomes():
         "1040",
         "0",
     ]
-    m = {"e_rms_m": 1e-4, "e_final_max_m": 9e-5, "saturation_fraction": 0.2, "sim_time_s": 14.46}
-    assert fmt.rms_ef({**m, "outcome": "tracking"}) == "0.100 / 0.090 (20 % saturated)"
-    assert fmt.rms_ef({**m, "outcome": "limit_cycle"}) == "0.100 / 0.090 (limit cycle)"
-    assert fmt.rms_ef({**m, "outcome": "diverged"}) == "diverged at 14.5 s"
+    m = make_metrics(e_rms_m=1e-4, e_final_max_m=9e-5, saturation_fraction=0.2, sim_time_s=14.46)
+    assert fmt.rms_ef(dataclasses.replace(m, outcome="tracking")) == "0.100 / 0.090 (20 % saturated)"
+    assert fmt.rms_ef(dataclasses.replace(m, outcome="limit_cycle")) == "0.100 / 0.090 (limit cycle)"
+    assert fmt.rms_ef(dataclasses.replace(m, outcome="diverged")) == "diverged at 14.5 s"
+    assert fmt.rms_ef(dataclasses.replace(m.failed("a fault"), outcome="diverged")) == "failed: a fault"
 
 
 def test_blocks_are_replaced_in_place_and_a_broken_block_is_one_line():

@@ -330,7 +330,7 @@ def test_a_sensing_axis_sweep_gives_the_single_runs_of_the_same_settings():
         sensing = dataclasses.replace(testbed.sensing, counts_per_m_cart1=1 / res, counts_per_m_cart2=1 / res)
         single = run_scenario(testbed.replace(sensing=sensing), "arc").metrics
         assert {k: v for k, v in row.metrics.items() if k != "wall_time_s"} == {
-            k: single[k] for k in row.metrics if k != "wall_time_s"
+            k: single.to_dict()[k] for k in row.metrics if k != "wall_time_s"
         }
     # a coarser count reaches the estimate: its velocity error grows, and so does the tracking error
     coarse, fine = rows[1].metrics, rows[0].metrics

@@ -19,6 +19,7 @@ from fosc_mj.experiments.tune.objective import PENALTY_M, Objective
 from fosc_mj.experiments.tune.study import TuneConfig, best_gains, evaluate
 from fosc_mj.run.single import run_scenario
 from fosc_mj.scenario import SCENARIOS, load_toml
+from tests.support import make_metrics
 
 DURATION_S = 1.0  # short runs: each trial is two 1 s simulations
 
@@ -50,7 +51,7 @@ def test_the_objective_is_the_worst_and_the_mean_over_cases_of_rms_plus_final_er
     assert mean == pytest.approx(sum(scores) / 2, rel=1e-12)
 
 
-FEASIBLE = {"e_rms_m": 1e-4, "e_final_max_m": 2e-4, "saturation_fraction": 0.01, "c_u": 0.05, "outcome": "tracking"}
+FEASIBLE = make_metrics(e_rms_m=1e-4, e_final_max_m=2e-4, saturation_fraction=0.01, c_u=0.05, outcome="tracking")
 
 
 @pytest.mark.parametrize(
@@ -65,10 +66,10 @@ FEASIBLE = {"e_rms_m": 1e-4, "e_final_max_m": 2e-4, "saturation_fraction": 0.01,
 def test_a_limit_cycling_diverging_over_saturated_or_chattering_case_makes_the_trial_infeasible(change):
     objective = Objective(max_saturation=0.1, max_c_u=0.3)
     good, _ = objective.score([FEASIBLE, FEASIBLE])
-    value, violation = objective.score([FEASIBLE, {**FEASIBLE, **change}])
+    value, violation = objective.score([FEASIBLE, dataclasses.replace(FEASIBLE, **change)])
     assert violation > 0 and value >= PENALTY_M > good
     if "saturation_fraction" in change:  # graded: further over the limit is worse
-        assert objective.violation([{**FEASIBLE, "saturation_fraction": 0.9}]) > violation
+        assert objective.violation([dataclasses.replace(FEASIBLE, saturation_fraction=0.9)]) > violation
     failed, _ = objective.score([FEASIBLE, None])  # a case that could not run
     assert failed >= PENALTY_M
 
@@ -78,7 +79,7 @@ def test_the_papers_arc_limit_cycling_with_its_untuned_gains_is_infeasible():
 
     config = TuneConfig("arc_paper", (SCENARIOS["paper"].replace(arc_paper=PAPER_ARC_UNTUNED),))
     cases = evaluate(config, config.space.apply(config.shipped, {}))
-    assert {m["outcome"] for m in cases.values()} == {"limit_cycle"}
+    assert {m.outcome for m in cases.values()} == {"limit_cycle"}
     value, violation = config.objective.score(list(cases.values()))
     assert value >= PENALTY_M and violation >= 2
 

@@ -79,7 +79,7 @@ def fresh_caches(monkeypatch):
 def _run_arc() -> None:
     run = run_scenario(SHORT, "arc")
     assert run.result.extras["controller_path"] == "native"
-    assert run.metrics["steps"] > 0
+    assert run.metrics.steps > 0
 
 
 def test_files_planted_in_a_world_writable_cache_never_run(tmp_path, fresh_caches):

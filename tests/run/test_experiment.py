@@ -32,27 +32,27 @@ def hard():
 
 def test_arc_meets_the_precision_targets_on_the_default_experiment(soft):
     arc = soft["arc"]
-    assert arc["e_rms_m"] <= 0.12 * MM
-    assert arc["e_final_max_m"] <= 0.3 * MM and arc["e_final_window_s"] == 5.0
-    assert arc["u_max_v"] <= 6.0
-    assert arc["theta_hat_in_bounds"] and not arc["diverged"]
+    assert arc.e_rms_m <= 0.12 * MM
+    assert arc.e_final_max_m <= 0.3 * MM and arc.e_final_window_s == 5.0
+    assert arc.u_max_v <= 6.0
+    assert arc.theta_hat_in_bounds and not arc.diverged
 
 
 @pytest.mark.parametrize("baseline", ["drc", "pid", "lqr"])
 def test_arc_beats_every_baseline_on_rms_and_final_error(soft, baseline):
-    assert soft["arc"]["e_rms_m"] < soft[baseline]["e_rms_m"]
-    assert soft["arc"]["e_final_max_m"] < soft[baseline]["e_final_max_m"]
+    assert soft["arc"].e_rms_m < soft[baseline].e_rms_m
+    assert soft["arc"].e_final_max_m < soft[baseline].e_final_max_m
 
 
 def test_arc_stays_precise_under_hard_stiction(soft, hard):
     arc = hard["arc"]
     # no +-6 V limit cycle (that saturates most of the time): the full 6 V only in bursts at reversals
-    assert not arc["diverged"] and arc["saturation_fraction"] < 0.05
+    assert not arc.diverged and arc.saturation_fraction < 0.05
     assert hard["arc_longest_saturation_s"] < 0.1
-    assert arc["e_final_max_m"] <= 0.3 * MM
-    assert arc["e_max_m"] <= 1.0 * MM  # the whole run, the first move included (theta_hat from zero)
-    assert arc["e_rms_m"] <= 1.2 * soft["arc"]["e_rms_m"]
-    assert arc["e_final_max_m"] < hard["lqr"]["e_final_max_m"]
+    assert arc.e_final_max_m <= 0.3 * MM
+    assert arc.e_max_m <= 1.0 * MM  # the whole run, the first move included (theta_hat from zero)
+    assert arc.e_rms_m <= 1.2 * soft["arc"].e_rms_m
+    assert arc.e_final_max_m < hard["lqr"].e_final_max_m
 
 
 def test_the_paper_arc_as_written_limit_cycles_untuned_and_tracks_with_its_studied_gains(soft):
@@ -62,6 +62,6 @@ def test_the_paper_arc_as_written_limit_cycles_untuned_and_tracks_with_its_studi
     from fosc_mj.scenario.tuned import PAPER_ARC_UNTUNED
 
     untuned = run_scenario(Scenario().replace(arc_paper=PAPER_ARC_UNTUNED), "arc_paper").metrics
-    assert untuned["outcome"] == "limit_cycle" and untuned["saturation_fraction"] > 0.5
-    assert soft["arc_paper"]["outcome"] == "tracking"
-    assert soft["arc_paper"]["e_rms_m"] > 10 * soft["arc"]["e_rms_m"]
+    assert untuned.outcome == "limit_cycle" and untuned.saturation_fraction > 0.5
+    assert soft["arc_paper"].outcome == "tracking"
+    assert soft["arc_paper"].e_rms_m > 10 * soft["arc"].e_rms_m

@@ -27,7 +27,8 @@ def test_every_registered_scenario_runs_with_finite_signals_and_metrics(name, co
     for buffer in (r.x, r.ref, r.u_v, r.u_command_v, r.signals):
         assert np.all(np.isfinite(buffer))
     # settling_time_s is nan by design for a 1 s run that has not settled yet
-    assert all(math.isfinite(v) for k, v in run.metrics.items() if isinstance(v, float) and k != "settling_time_s")
+    values = run.metrics.to_dict()
+    assert all(math.isfinite(v) for k, v in values.items() if isinstance(v, float) and k != "settling_time_s")
 
 
 def test_a_scenario_written_to_toml_and_read_back_runs_identically(tmp_path):
@@ -38,8 +39,8 @@ def test_a_scenario_written_to_toml_and_read_back_runs_identically(tmp_path):
     assert loaded == original
     a, b = run_scenario(original), run_scenario(loaded)
     np.testing.assert_array_equal(a.result.x, b.result.x)
-    assert {k: v for k, v in a.metrics.items() if k != "wall_time_s"} == {
-        k: v for k, v in b.metrics.items() if k != "wall_time_s"
+    assert {k: v for k, v in a.metrics.to_dict().items() if k != "wall_time_s"} == {
+        k: v for k, v in b.metrics.to_dict().items() if k != "wall_time_s"
     }
 
 
@@ -66,12 +67,12 @@ def test_compare_ranks_arc_first_and_equals_separate_runs(tmp_path):
     assert min(table, key=lambda r: r["e_rms_m"])["controller"] == "arc"
     assert min(table, key=lambda r: r["e_final_max_m"])["controller"] == "arc"
     alone = run_scenario(scenario, "lqr").metrics
-    assert {k: v for k, v in alone.items() if k != "wall_time_s"} == {
-        k: v for k, v in runs["lqr"].metrics.items() if k != "wall_time_s"
+    assert {k: v for k, v in alone.to_dict().items() if k != "wall_time_s"} == {
+        k: v for k, v in runs["lqr"].metrics.to_dict().items() if k != "wall_time_s"
     }
     csv_rows = list(csv.DictReader(compare.write_table(runs, tmp_path / "t.csv").open()))
     assert [r["controller"] for r in csv_rows] == list(compare.DEFAULT_CONTROLLERS)
-    assert float(csv_rows[0]["e_rms_m"]) == runs["arc"].metrics["e_rms_m"]
+    assert float(csv_rows[0]["e_rms_m"]) == runs["arc"].metrics.e_rms_m
     text = compare.markdown(runs)
     assert text.splitlines()[0].startswith("| controller | L2[e] mm")
     assert len(text.splitlines()) == 2 + len(runs)
@@ -84,7 +85,7 @@ def test_compare_cli_json_is_a_list_with_the_metrics_keys(tmp_path):
     assert result.returncode == 0, result.stderr
     table = json.loads(result.stdout)
     assert [r["controller"] for r in table] == ["arc", "lqr"]
-    assert set(table[0]) == {"controller", *run_scenario(SCENARIOS["paper"].replace(duration_s=0.01)).metrics}
+    assert set(table[0]) == {"controller", *run_scenario(SCENARIOS["paper"].replace(duration_s=0.01)).metrics.to_dict()}
     assert (tmp_path / "all.rrd").stat().st_size > 0 and (tmp_path / "all.png").stat().st_size > 0
 
 
@@ -120,7 +121,7 @@ def test_wie_bernstein_settling_specification(name):
     """Settle within 0.1 m in 15 s after a unit impulse, for k = 1, 0.5, 2 (controllers assume k = 1)."""
     scenario = SCENARIOS[name]
     runs = compare.compare(scenario, compare.DEFAULT_CONTROLLERS)
-    verdict = {r["controller"]: compare.meets_spec(r, scenario.settling_spec_s) for r in compare.rows(runs)}
+    verdict = {name: compare.meets_spec(run.metrics, scenario.settling_spec_s) for name, run in runs.items()}
     assert verdict == {"arc": True, "drc": True, "lqr": True, "pid": False}
-    assert all(r.metrics["u_max_v"] <= 1.0 for r in runs.values())
+    assert all(r.metrics.u_max_v <= 1.0 for r in runs.values())
     assert "<= 15 s" in compare.markdown(runs).splitlines()[0]

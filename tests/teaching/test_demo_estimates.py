@@ -58,7 +58,7 @@ def test_l2e_and_e_f_of_both(demo):
         r = demo.runs[name].result
         l2e = 1e3 * rms(r.tracking_error_m)
         e_f = 1e3 * np.max(np.abs(r.tracking_error_m[r.t_s > r.t_s[-1] - window]))
-        assert r.t_s[-1] > 19.0 and demo.runs[name].metrics["outcome"] == "tracking"
+        assert r.t_s[-1] > 19.0 and demo.runs[name].metrics.outcome == "tracking"
         parts.append((f"{label} {l2e:.4f} mm", f"{label} {e_f:.4f} mm"))
     (a_l2, a_f), (d_l2, d_f) = parts
     assert f"- L2[e]: {a_l2}, {d_l2}; e_F (the largest |z1| over the last {window:g} s): {a_f}, {d_f}." in demo.note

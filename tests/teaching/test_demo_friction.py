@@ -57,8 +57,8 @@ def test_in_the_holds_cart1_sticks_on_the_hard_plant_and_creeps_on_the_soft_one(
 
 def test_neither_falls_into_a_limit_cycle(demo):
     for r in demo.runs.values():
-        assert r.metrics["outcome"] == "tracking"
-        assert r.metrics["saturation_fraction"] < 0.05
+        assert r.metrics.outcome == "tracking"
+        assert r.metrics.saturation_fraction < 0.05
     assert "outcome: soft tracking, hard tracking" in demo.note
 
 

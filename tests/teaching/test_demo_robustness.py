@@ -38,7 +38,7 @@ def test_the_friction_is_scaled_and_nothing_else(demo):
 def test_e_final_grows_with_the_factor_and_first_doubles_at_2x(demo):
     factors = [float(label.removeprefix("friction_x")) for label in demo.runs]
     e_f = [_e_final_mm(run) for run in demo.runs.values()]
-    assert e_f == pytest.approx([1e3 * run.metrics["e_final_max_m"] for run in demo.runs.values()], rel=1e-12)
+    assert e_f == pytest.approx([1e3 * run.metrics.e_final_max_m for run in demo.runs.values()], rel=1e-12)
     assert all(a < b for a, b in zip(e_f, e_f[1:], strict=False))
     first = next(f for f, e in zip(factors, e_f, strict=True) if e >= 2 * e_f[0])
     assert first == 2.0 and e_f[factors.index(1.5)] < 1.5 * e_f[0]
@@ -48,7 +48,7 @@ def test_e_final_grows_with_the_factor_and_first_doubles_at_2x(demo):
 
 
 def test_every_run_still_tracks(demo):
-    assert [run.metrics["outcome"] for run in demo.runs.values()] == ["tracking"] * 5
+    assert [run.metrics.outcome for run in demo.runs.values()] == ["tracking"] * 5
 
 
 def test_the_docs_page_quotes_this_note(demo):

@@ -44,7 +44,7 @@ def test_the_backward_difference_estimates_velocity_far_worse_than_the_kalman_fi
     for column, cart in ((1, 1), (3, 2)):
         d, k = _velocity_error_rms(diff, column), _velocity_error_rms(kalman, column)
         assert d > 5 * k
-        assert d == pytest.approx(diff.metrics[f"v_est_rms_cart{cart}_m_per_s"], rel=1e-12)
+        assert d == pytest.approx(getattr(diff.metrics, f"v_est_rms_cart{cart}_m_per_s"), rel=1e-12)
     # one count per period is 22.75 mm/s: the difference's error is of that size
     resolution_mm_s = 1e3 / diff.scenario.sensing.counts_per_m_cart1 / diff.scenario.control_period_s
     err = 1e3 * np.abs(diff.result.x_estimated[:, 3] - diff.result.x[:, 3])
@@ -53,17 +53,17 @@ def test_the_backward_difference_estimates_velocity_far_worse_than_the_kalman_fi
 
 def test_on_the_difference_arc_saturates_into_a_limit_cycle(demo):
     diff, exact = demo.runs["encoder_difference"], demo.runs["exact"]
-    assert diff.metrics["outcome"] == "limit_cycle" and exact.metrics["outcome"] == "tracking"
-    assert diff.metrics["saturation_fraction"] > 0.3 > 10 * exact.metrics["saturation_fraction"]
+    assert diff.metrics.outcome == "limit_cycle" and exact.metrics.outcome == "tracking"
+    assert diff.metrics.saturation_fraction > 0.3 > 10 * exact.metrics.saturation_fraction
     assert rms(diff.result.u_v) > 2 * rms(exact.result.u_v)
     assert rms(diff.result.tracking_error_m) > 10 * rms(exact.result.tracking_error_m)
-    assert f"saturated {100 * diff.metrics['saturation_fraction']:.0f} % of the time" in demo.note
+    assert f"saturated {100 * diff.metrics.saturation_fraction:.0f} % of the time" in demo.note
 
 
 def test_with_the_kalman_filter_arc_tracks_within_ten_percent_of_exact_sensing(demo):
     kalman, exact = demo.runs["encoder_kalman"], demo.runs["exact"]
     ratio = rms(kalman.result.tracking_error_m) / rms(exact.result.tracking_error_m)
-    assert abs(ratio - 1) < 0.1 and kalman.metrics["outcome"] == "tracking"
+    assert abs(ratio - 1) < 0.1 and kalman.metrics.outcome == "tracking"
     assert f"within {100 * abs(ratio - 1):.0f} % of exact sensing's" in demo.note
 
 

@@ -47,7 +47,7 @@ def test_delta1n_moves_with_each_move_around_the_true_value_without_settling(dem
 def test_arc_tracks_best_then_lqr_then_drc(demo):
     e = {n: rms(run.result.tracking_error_m) for n, run in demo.runs.items()}
     assert e["arc"] < e["lqr"] < e["drc"]
-    f = {n: run.metrics["e_final_max_m"] for n, run in demo.runs.items()}
+    f = {n: run.metrics.e_final_max_m for n, run in demo.runs.items()}
     assert f["arc"] < f["lqr"] < f["drc"]
     assert f"RMS z1: ARC {1e3 * e['arc']:.3f} mm, LQR {1e3 * e['lqr']:.3f} mm, DRC {1e3 * e['drc']:.3f} mm" in demo.note
 

@@ -119,7 +119,7 @@ def test_plot_command_draws_a_run_a_comparison_and_every_demo_recording(tmp_path
     # the recorded error is what the runs computed, in mm
     np.testing.assert_allclose(errors.get_lines()[1].get_ydata(), 1e3 * runs["drc"].result.tracking_error_m)
     e_f = next(ax for ax in cmp_fig.axes if ax.get_ylabel().startswith("e_F"))
-    expected = [1e3 * runs[n].metrics["e_final_max_m"] for n in ("arc", "drc", "lqr")]
+    expected = [1e3 * runs[n].metrics.e_final_max_m for n in ("arc", "drc", "lqr")]
     np.testing.assert_allclose(e_f.get_lines()[0].get_ydata(), expected)
 
 

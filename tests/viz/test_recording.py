@@ -50,7 +50,7 @@ def test_provenance_properties_describe_the_run(recorded):
     props = readback.read(path).properties
     assert props["plant:mass_cart1_kg"] == 1.039
     assert props["scenario:controller"] == "arc"
-    assert props["metrics:e_rms_m"] == run.metrics["e_rms_m"]
+    assert props["metrics:e_rms_m"] == run.metrics.e_rms_m
     assert "kernels: " in props["versions:blas_numpy"]  # the BLAS and the kernels it chose for this CPU
     for key in ("versions:fosc_mj", "versions:mujoco", "versions:rerun_sdk", "gains:k1", "engine:integrator"):
         assert key in props
@@ -70,7 +70,7 @@ def test_from_recording_reproduces_the_metrics_exactly(recorded, tmp_path):
     cmd = [sys.executable, "-m", "fosc_mj", "run", "--from-recording", str(path), "--metrics", str(out), "--quiet"]
     subprocess.run(cmd, check=True, env=ENV, timeout=300)
     again = json.loads(out.read_text())
-    for key, value in run.metrics.items():
+    for key, value in run.metrics.to_dict().items():
         if key != "wall_time_s":
             assert again[key] == value, key
 

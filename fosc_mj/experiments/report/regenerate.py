@@ -14,9 +14,7 @@ from fosc_mj.experiments.report.blocks import find_blocks, replace_blocks
 from fosc_mj.experiments.report.tables import FIGURES, TABLES, Job
 from fosc_mj.inputs import read_bounded
 from fosc_mj.scenario import to_dict
-
-# metrics that differ from run to run of the same settings: never in a table
-UNSTABLE = ("wall_time_s",)
+from fosc_mj.sim.metrics import Metrics
 
 
 def _key(job: Job) -> str:
@@ -24,16 +22,16 @@ def _key(job: Job) -> str:
     return json.dumps({"controller": controller, "scenario": to_dict(scenario)}, sort_keys=True)
 
 
-def _metrics(job: Job) -> dict:
-    """The run's metrics (no wall time); a run that raised is `{"error": ...}` with outcome diverged."""
+def _metrics(job: Job) -> Metrics:
+    """The run's metrics without its wall time (no table holds one); a run that raised is
+    `Metrics.failed` (outcome diverged, its message in `error`)."""
     from fosc_mj.run.single import run_scenario
 
     scenario, controller = job
     try:
-        metrics = run_scenario(scenario, controller).metrics
+        return run_scenario(scenario, controller).metrics.without_wall_time()
     except FoscError as exc:
-        return {"error": str(exc), "diverged": True, "outcome": "diverged"}
-    return {k: v for k, v in metrics.items() if k not in UNSTABLE}
+        return Metrics.failed(str(exc), final_window_s=scenario.final_window_s)
 
 
 def check_names(names: Iterable[str]) -> list[str]:
@@ -63,7 +61,7 @@ def generate(
         for job in runs.values():
             jobs.setdefault(_key(job), job)
     keys = list(jobs)
-    results: dict[str, dict] = {}
+    results: dict[str, Metrics] = {}
     with contextlib.closing(parallel_map(_metrics, list(jobs.values()), workers=workers)) as mapped:
         for i, (key, metrics) in enumerate(zip(keys, mapped, strict=True), start=1):
             results[key] = metrics

@@ -26,6 +26,7 @@ from fosc_mj.scenario.variants import (
     stiction_variants,
 )
 from fosc_mj.scenario.variants import TESTBED_TARGETS as TARGETS
+from fosc_mj.sim.metrics import SCALAR_METRIC_KEYS, Metrics
 
 Job = tuple[Scenario, str]  # a scenario and the controller to run on it
 ALL = ("arc", "drc", "pid", "lqr", "arc_paper", "diarc")
@@ -59,27 +60,27 @@ def _headline(m: dict) -> str:
         ("hard", "e_max_m", "max z1 hard"),
     ]
     best = {
-        (p, k): min(m[c, p][k] for c in ALL if not diverged(m[c, p])) for p, k, _ in columns
+        (p, k): min(getattr(m[c, p], k) for c in ALL if not diverged(m[c, p])) for p, k, _ in columns
     }  # the best of each column is bold
     rows = []
     for c in ALL:
         row = [c]
         for p, k, _ in columns:
-            text = "diverged" if diverged(m[c, p]) else f"{mm(m[c, p][k])} mm"
-            row.append(f"**{text}**" if m[c, p][k] == best[p, k] and not diverged(m[c, p]) else text)
-        row.append(f"{pct(m[c, 'soft']['saturation_fraction'])} / {pct(m[c, 'hard']['saturation_fraction'])}")
-        row.append(" / ".join(m[c, p]["outcome"] for p in STICTIONS))
+            text = "diverged" if diverged(m[c, p]) else f"{mm(getattr(m[c, p], k))} mm"
+            row.append(f"**{text}**" if getattr(m[c, p], k) == best[p, k] and not diverged(m[c, p]) else text)
+        row.append(f"{pct(m[c, 'soft'].saturation_fraction)} / {pct(m[c, 'hard'].saturation_fraction)}")
+        row.append(" / ".join(m[c, p].outcome for p in STICTIONS))
         rows.append(row)
     header = ["controller", *(t for _, _, t in columns), "saturated % soft / hard", "outcome soft / hard"]
     return table(header, rows)
 
 
 def _verdict(m: dict, volts: float) -> str:
-    if m["outcome"] == "limit_cycle":
-        return f"falls into a +-{volts:g} V saturation limit cycle ({pct(m['saturation_fraction'])} % saturated)"
-    if m["outcome"] == "diverged":
+    if m.outcome == "limit_cycle":
+        return f"falls into a +-{volts:g} V saturation limit cycle ({pct(m.saturation_fraction)} % saturated)"
+    if m.outcome == "diverged":
         return stopped(m)
-    return f"tracks (RMS z1 {mm(m['e_rms_m'])} mm, e_F {mm(m['e_final_max_m'])} mm)"
+    return f"tracks (RMS z1 {mm(m.e_rms_m)} mm, e_F {mm(m.e_final_max_m)} mm)"
 
 
 def _arc_paper_runs() -> dict:
@@ -163,7 +164,7 @@ def _wie_runs() -> dict:
 def _settling(m: dict) -> str:
     if diverged(m):
         return stopped(m)
-    ts = m["settling_time_s"]
+    ts = m.settling_time_s
     return "never" if ts != ts else f"{ts:.2f} s"
 
 
@@ -217,11 +218,19 @@ def _doubling_runs() -> dict:
     return runs
 
 
+def _row(run: int, controller: str, point: dict, metrics: Metrics) -> stress.Row:
+    """A doubling run as the sweep's table holds it: its scalar metrics, or what it raised."""
+    if metrics.error is not None:
+        return stress.Row(run, controller, point, metrics.error, dict(stress.FAILED_METRICS))
+    scalars = {k: v for k, v in metrics.to_dict().items() if k in SCALAR_METRIC_KEYS}
+    return stress.Row(run, controller, point, "", scalars)
+
+
 def _doubling(m: dict) -> str:
     axes = [stress.parse_axis(text) for text in stress.DOUBLING_AXES]
     points = _doubling_points()
     rows = [
-        stress.Row(i, c, points[i], m[i, c].get("error", ""), m[i, c])
+        _row(i, c, points[i], m[i, c])
         for i in range(len(points))
         for c in DOUBLING_CONTROLLERS
     ]
@@ -230,7 +239,7 @@ def _doubling(m: dict) -> str:
         ["effect axis", *DOUBLING_CONTROLLERS],
         [[f"`{e['axis']}`", *(e[c] for c in DOUBLING_CONTROLLERS)] for e in entries],
     )
-    nominal = ", ".join(f"{c} {mm(m[0, c]['e_final_max_m'])}" for c in DOUBLING_CONTROLLERS)
+    nominal = ", ".join(f"{c} {mm(m[0, c].e_final_max_m)}" for c in DOUBLING_CONTROLLERS)
     failed = ", ".join(
         f"{c} {sum(r.failed for r in rows if r.controller == c and r.point)}" for c in DOUBLING_CONTROLLERS
     )
@@ -278,12 +287,12 @@ def _sensing_cells(m: dict) -> list[str]:
     if diverged(m):
         return [stopped(m), "", "", "", "", "diverged"]
     return [
-        mm(m["e_rms_m"]),
-        mm(m["e_final_max_m"]),
-        f"{m['c_u']:.3f}",
-        pct(m["saturation_fraction"]),
-        f"{m['v_est_rms_cart1_m_per_s'] * 1e3:.3f} / {m['v_est_rms_cart2_m_per_s'] * 1e3:.3f}",
-        m["outcome"],
+        mm(m.e_rms_m),
+        mm(m.e_final_max_m),
+        f"{m.c_u:.3f}",
+        pct(m.saturation_fraction),
+        f"{m.v_est_rms_cart1_m_per_s * 1e3:.3f} / {m.v_est_rms_cart2_m_per_s * 1e3:.3f}",
+        m.outcome,
     ]
 
 
@@ -345,7 +354,7 @@ def _friction(m: dict) -> str:
         for p in STICTIONS:
             for c in FRICTION_CONTROLLERS:
                 run, nominal = m[f, p, c], m[1.0, p, c]
-                ratio = "" if diverged(run) else f" ({run['e_final_max_m'] / nominal['e_final_max_m']:.2f}x)"
+                ratio = "" if diverged(run) else f" ({run.e_final_max_m / nominal.e_final_max_m:.2f}x)"
                 row.append(ef(run) + ratio)
         rows.append(row)
     header = ["Coulomb friction factor", *(f"{c} e_F, {p}" for p in STICTIONS for c in FRICTION_CONTROLLERS)]
@@ -376,7 +385,7 @@ def _ahead(m: dict, p: str) -> tuple[str, bool]:
         if diverged(other):
             notes.append(f"{c} diverges")
             continue
-        ok = ok and arc["e_rms_m"] < other["e_rms_m"] and arc["e_final_max_m"] < other["e_final_max_m"]
+        ok = ok and arc.e_rms_m < other.e_rms_m and arc.e_final_max_m < other.e_final_max_m
     text = ("yes" if ok else "no") + (f" ({', '.join(notes)})" if notes else "")
     return text, ok and not diverged(arc)
 
@@ -385,7 +394,7 @@ def _targets(m: dict) -> str:
     rows, stiction = [], STICTIONS
     for key, limit in TARGETS.items():
         label, scale = TARGET_LABELS[key]
-        values = [m[p, "arc"][key] for p in stiction]
+        values = [getattr(m[p, "arc"], key) for p in stiction]
         met = all(v <= limit and not diverged(m[p, "arc"]) for v, p in zip(values, stiction, strict=True))
         rows.append([label.format(f"{limit * scale:g}"), *(num(v * scale) for v in values), "yes" if met else "**no**"])
     ahead = [_ahead(m, p) for p in stiction]
@@ -400,8 +409,8 @@ def _targets(m: dict) -> str:
         ("coarse", f"e_F at most doubles at {COARSE_RESOLUTION_M * 1e6:g} um per count"),
         ("rough", f"e_F at most doubles with {FRICTION_FACTOR:g}x Coulomb friction"),
     ):
-        ratios = [m[p, key]["e_final_max_m"] / m[p, "arc"]["e_final_max_m"] for p in stiction]
-        cells = [f"{mm(m[p, key]['e_final_max_m'])} ({r:.2f}x)" for p, r in zip(stiction, ratios, strict=True)]
+        ratios = [m[p, key].e_final_max_m / m[p, "arc"].e_final_max_m for p in stiction]
+        cells = [f"{mm(m[p, key].e_final_max_m)} ({r:.2f}x)" for p, r in zip(stiction, ratios, strict=True)]
         met = all(r <= 2 and not diverged(m[p, key]) for r, p in zip(ratios, stiction, strict=True))
         rows.append([label, *cells, "yes" if met else "**no**"])
     return table(["target (ARC on testbed)", "soft", "hard", "met"], rows)
@@ -468,7 +477,7 @@ def resolution_figure(m: dict, path) -> object:
     fig, axes = plt.subplots(len(panels), 1, figsize=(8.0, 8.0), dpi=100, sharex=True)
     for ax, (ylabel, key) in zip(axes, panels, strict=True):
         for p in STICTIONS:
-            ax.plot(x, [m[r, p][key] * 1e3 for r in RESOLUTIONS_M], "o-", ms=4, lw=1.0, label=f"{p} stiction")
+            ax.plot(x, [getattr(m[r, p], key) * 1e3 for r in RESOLUTIONS_M], "o-", ms=4, lw=1.0, label=f"{p} stiction")
         ax.set_xscale("log")
         ax.set_ylabel(ylabel, fontsize=9)
         ax.set_ylim(bottom=0)

@@ -21,7 +21,7 @@ def _one(job: tuple) -> Row:
         run = run_scenario(scenario_at(base, point), controller)
         if run.result.interrupted:  # Ctrl-C landed inside this run: stop the sweep, drop the partial row
             raise KeyboardInterrupt
-        metrics = {k: run.metrics[k] for k in METRIC_KEYS if k in run.metrics}
+        metrics = {k: v for k, v in run.metrics.to_dict().items() if k in METRIC_KEYS}
         return Row(index, controller, dict(point), "", metrics)
     except FoscError as exc:
         return Row(index, controller, dict(point), str(exc), dict(FAILED_METRICS))

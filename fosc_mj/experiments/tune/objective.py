@@ -19,24 +19,25 @@ limit is exceeded, still steers the sampler towards the feasible region while no
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 from fosc_mj.errors import ConfigError, unknown_name
+from fosc_mj.sim.metrics import Metrics
 
 PENALTY_M = 1000.0  # score of an infeasible trial, plus its violation (m; any feasible score is far below)
 FAILED_CASE_VIOLATION = 10.0  # a case whose controller could not run at all (e.g. an unstable Riccati design)
 
 
-def _tracking_error(m: Mapping) -> float:
-    return float(m["e_rms_m"]) + float(m["e_final_max_m"])
+def _tracking_error(m: Metrics) -> float:
+    return float(m.e_rms_m) + float(m.e_final_max_m)
 
 
-OBJECTIVES: dict[str, tuple[str, Callable[[Sequence[Mapping]], float]]] = {
+OBJECTIVES: dict[str, tuple[str, Callable[[Sequence[Metrics]], float]]] = {
     "worst": ("the largest, over the cases, of RMS z1 + e_F (m)", lambda ms: max(map(_tracking_error, ms))),
     "mean": ("the mean, over the cases, of RMS z1 + e_F (m)", lambda ms: sum(map(_tracking_error, ms)) / len(ms)),
-    "worst_rms": ("the largest RMS z1 over the cases (m)", lambda ms: max(float(m["e_rms_m"]) for m in ms)),
-    "worst_final": ("the largest e_F over the cases (m)", lambda ms: max(float(m["e_final_max_m"]) for m in ms)),
+    "worst_rms": ("the largest RMS z1 over the cases (m)", lambda ms: max(float(m.e_rms_m) for m in ms)),
+    "worst_final": ("the largest e_F over the cases (m)", lambda ms: max(float(m.e_final_max_m) for m in ms)),
 }
 DEFAULT_MAX_SATURATION = 0.10  # the shipped ARC runs 1.4-1.9 % saturated on `paper`; a limit cycle about 90 %
 DEFAULT_MAX_C_U = 0.30  # the shipped ARC reaches 0.26 on `testbed` (sensor noise); limit cycles sit near 0.13
@@ -62,7 +63,7 @@ class Objective:
             f"{self.max_saturation:g}, c_u <= {self.max_c_u:g} in every case; infeasible: {PENALTY_M:g} + violation"
         )
 
-    def violation(self, cases: Sequence[Mapping | None]) -> float:
+    def violation(self, cases: Sequence[Metrics | None]) -> float:
         """0 for a feasible trial; otherwise the sum over the cases of 1 per outcome other than
         `tracking`, the relative excess of saturation and of c_u over their limits, and
         `FAILED_CASE_VIOLATION` for a case that could not run (None)."""
@@ -71,13 +72,13 @@ class Objective:
             if m is None:
                 total += FAILED_CASE_VIOLATION
                 continue
-            total += 0.0 if m["outcome"] == "tracking" else 1.0
-            total += max(0.0, float(m["saturation_fraction"]) - self.max_saturation) / self.max_saturation
-            c_u = float(m["c_u"])
+            total += 0.0 if m.outcome == "tracking" else 1.0
+            total += max(0.0, float(m.saturation_fraction) - self.max_saturation) / self.max_saturation
+            c_u = float(m.c_u)
             total += max(0.0, c_u - self.max_c_u) / self.max_c_u if math.isfinite(c_u) else 1.0
         return total
 
-    def score(self, cases: Sequence[Mapping | None]) -> tuple[float, float]:
+    def score(self, cases: Sequence[Metrics | None]) -> tuple[float, float]:
         """(value, violation): the objective of a feasible trial, PENALTY_M + violation otherwise."""
         violation = self.violation(cases)
         if violation > 0:

@@ -38,6 +38,7 @@ from fosc_mj.names import NAME_MAX_CHARS, require_name
 from fosc_mj.orphans import exit_with_parent
 from fosc_mj.scenario import Scenario
 from fosc_mj.scenario.variants import STICTIONS, with_stiction
+from fosc_mj.sim.metrics import Metrics
 
 DEFAULT_STORAGE = "sqlite:///fosc-mj-tune.db"
 SAMPLERS = ("tpe", "cmaes")
@@ -120,11 +121,11 @@ class TuneConfig:
         return name
 
 
-def evaluate(config: TuneConfig, gains: object) -> dict[str, dict | None]:
+def evaluate(config: TuneConfig, gains: object) -> dict[str, Metrics | None]:
     """The metrics of every case run with `gains` (None for a case whose controller cannot run)."""
     from fosc_mj.run.single import run_scenario
 
-    out: dict[str, dict | None] = {}
+    out: dict[str, Metrics | None] = {}
     for label, scenario in config.cases():
         try:
             run = run_scenario(scenario.replace(**{config.spec.gains_field: gains}), config.controller)
@@ -160,10 +161,12 @@ def objective_function(config: TuneConfig, running: Callable = contextlib.nullco
     return objective
 
 
-def _summary(m: dict | None) -> dict | None:
+def _summary(m: Metrics | None) -> dict | None:
+    """A case's metrics as the trial stores them (JSON: NaN as null)."""
     if m is None:
         return None
-    return {k: (m[k] if isinstance(m[k], str) or math.isfinite(m[k]) else None) for k in CASE_KEYS}
+    values = m.to_dict()
+    return {k: (values[k] if isinstance(values[k], str) or math.isfinite(values[k]) else None) for k in CASE_KEYS}
 
 
 # --- sampler -----------------------------------------------------------------------------------------

@@ -45,18 +45,18 @@ def _estimates(duration_s, progress) -> Built:
     true, lower, upper = (
         {n: float(v) for n, v in zip(THETA_NAMES, ref[k], strict=True)} for k in ("true", "lower", "upper")
     )
-    facts = {"true": true, "lower": lower, "upper": upper, "window_s": runs["arc"].metrics["e_final_window_s"]}
+    facts = {"true": true, "lower": lower, "upper": upper, "window_s": runs["arc"].metrics.e_final_window_s}
     for name, run in runs.items():
         m = run.metrics
-        end = dict(zip(THETA_NAMES, m["theta_hat_final"], strict=True))
-        on_bound = dict(zip(THETA_NAMES, m["theta_at_bound_fraction"], strict=True))
+        end = dict(zip(THETA_NAMES, m.theta_hat_final, strict=True))
+        on_bound = dict(zip(THETA_NAMES, m.theta_at_bound_fraction, strict=True))
         # a nonzero true value's miss in per cent of it, a zero one's in N
         miss_pct = {n: 100 * abs(end[n] - true[n]) / abs(true[n]) for n in THETA_NAMES if true[n] != 0}
         miss_n = {n: abs(end[n] - true[n]) for n in THETA_NAMES if true[n] == 0}
         worst_pct, worst_n = max(miss_pct, key=miss_pct.get), max(miss_n, key=miss_n.get)
         facts[name] = {
-            "l2e_mm": MM * m["e_rms_m"],
-            "e_final_mm": MM * m["e_final_max_m"],
+            "l2e_mm": MM * m.e_rms_m,
+            "e_final_mm": MM * m.e_final_max_m,
             "end": end,
             "on_bound": on_bound,
             "worst_pct": (worst_pct, miss_pct[worst_pct]),

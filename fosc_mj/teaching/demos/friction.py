@@ -31,9 +31,9 @@ def _friction(duration_s, progress) -> Built:
     peaks = {n: [MM * float(np.max(np.abs(r.result.tracking_error_m[m]))) for m in parts] for n, r in runs.items()}
     facts = {
         "width_mm_per_s": MM * width,
-        **{f"{n}_{k}": r.metrics[k] for n, r in runs.items() for k in ("e_rms_m", "e_max_m", "e_final_max_m")},
-        **{f"{n}_saturated": r.metrics["saturation_fraction"] for n, r in runs.items()},
-        **{f"{n}_outcome": r.metrics["outcome"] for n, r in runs.items()},
+        **{f"{n}_{k}": getattr(r.metrics, k) for n, r in runs.items() for k in ("e_rms_m", "e_max_m", "e_final_max_m")},
+        **{f"{n}_saturated": r.metrics.saturation_fraction for n, r in runs.items()},
+        **{f"{n}_outcome": r.metrics.outcome for n, r in runs.items()},
         "windows": len(parts),
         "hard_peak_higher": sum(h > s_ for h, s_ in zip(peaks["hard"], peaks["soft"], strict=True)),
         "hold_drift_mm": {n: MM * _hold_drift_m(r.result, s) for n, r in runs.items()},

@@ -25,15 +25,15 @@ def _robustness(duration_s, progress) -> Built:
             coulomb_cart1_n=s.plant.coulomb_cart1_n * f, coulomb_cart2_n=s.plant.coulomb_cart2_n * f
         )
         runs[f"friction_x{f:g}"] = run_scenario(s.replace(plant=p), "arc", progress=progress)
-    e_f = [MM * r.metrics["e_final_max_m"] for r in runs.values()]
+    e_f = [MM * r.metrics.e_final_max_m for r in runs.values()]
     doubled = [f for f, e in zip(ROBUSTNESS_FACTORS, e_f, strict=True) if e >= 2 * e_f[0]]
     facts = {
         "factors": list(ROBUSTNESS_FACTORS),
         "e_final_mm": e_f,
         "final_window_s": s.final_window_s,
         "first_doubled": doubled[0] if doubled else None,
-        "outcomes": [r.metrics["outcome"] for r in runs.values()],
-        "saturated": [r.metrics["saturation_fraction"] for r in runs.values()],
+        "outcomes": [r.metrics.outcome for r in runs.values()],
+        "saturated": [r.metrics.saturation_fraction for r in runs.values()],
     }
     panels = [
         Panel(

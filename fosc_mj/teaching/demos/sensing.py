@@ -37,13 +37,13 @@ def _sensing(duration_s, progress) -> Built:
         "resolution_um": 1e6 / s.sensing.counts_per_m_cart1,
         **{
             label: {
-                "e_rms_mm": MM * r.metrics["e_rms_m"],
-                "e_final_mm": MM * r.metrics["e_final_max_m"],
-                "u_rms_v": r.metrics["u_rms_v"],
-                "saturated": r.metrics["saturation_fraction"],
-                "outcome": r.metrics["outcome"],
-                "v1_mm_s": MM * r.metrics["v_est_rms_cart1_m_per_s"],
-                "v2_mm_s": MM * r.metrics["v_est_rms_cart2_m_per_s"],
+                "e_rms_mm": MM * r.metrics.e_rms_m,
+                "e_final_mm": MM * r.metrics.e_final_max_m,
+                "u_rms_v": r.metrics.u_rms_v,
+                "saturated": r.metrics.saturation_fraction,
+                "outcome": r.metrics.outcome,
+                "v1_mm_s": MM * r.metrics.v_est_rms_cart1_m_per_s,
+                "v2_mm_s": MM * r.metrics.v_est_rms_cart2_m_per_s,
                 "u_step_rms_v": rms(np.diff(r.result.u_v)),  # sample-to-sample change: chatter
             }
             for label, r in runs.items()

@@ -36,8 +36,8 @@ def _unmatched(duration_s, progress) -> Built:
         "high_n": float(np.max(estimate[after])),
         "late_mean_n": float(np.mean(estimate[late])),
         "late_from_s": s.duration_s / 2,
-        **{f"{n}_rms_mm": MM * r.metrics["e_rms_m"] for n, r in runs.items()},
-        **{f"{n}_e_final_mm": MM * r.metrics["e_final_max_m"] for n, r in runs.items()},
+        **{f"{n}_rms_mm": MM * r.metrics.e_rms_m for n, r in runs.items()},
+        **{f"{n}_e_final_mm": MM * r.metrics.e_final_max_m for n, r in runs.items()},
     }
     panels = [
         Panel(

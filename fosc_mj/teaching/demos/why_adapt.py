@@ -36,8 +36,8 @@ def _why_adapt(duration_s, progress) -> Built:
     drc_w = [MM * rms(drc.tracking_error_m[m]) for m in parts]
     on_bound = {n: float(np.mean((theta[n] <= lower[n]) | (theta[n] >= upper[n]))) for n in THETA_NAMES}
     facts = {
-        "arc_rms_mm": MM * runs["arc"].metrics["e_rms_m"],
-        "drc_rms_mm": MM * runs["drc"].metrics["e_rms_m"],
+        "arc_rms_mm": MM * runs["arc"].metrics.e_rms_m,
+        "drc_rms_mm": MM * runs["drc"].metrics.e_rms_m,
         "period_s": move_period_s(s),
         "arc_window_rms_mm": arc_w,
         "drc_window_rms_mm": drc_w,
