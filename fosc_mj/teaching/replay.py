@@ -21,10 +21,16 @@ SIZE_PX = (640, 360)
 CAMERA = "side_view"
 
 
+GL_OFF = ("disable", "disabled", "off", "false", "0")  # MUJOCO_GL values that name no backend
+
+
 def gl_backend() -> str:
-    """MUJOCO_GL if set; else glfw with a display, EGL or OSMesa (whichever library exists) without."""
-    if os.environ.get("MUJOCO_GL"):
-        return os.environ["MUJOCO_GL"].lower()
+    """MUJOCO_GL if it names a backend; else glfw with a display, EGL or OSMesa (whichever library
+    exists) without. MUJOCO_GL=disable (what fosc_mj.env sets for dm_control when nothing was set)
+    turns MuJoCo's own renderer off, not a video's: it chooses as unset does."""
+    choice = os.environ.get("MUJOCO_GL", "").strip().lower()
+    if choice and choice not in GL_OFF:
+        return choice
     if os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"):
         return "glfw"
     for backend, library in (("egl", "EGL"), ("osmesa", "OSMesa")):

@@ -51,6 +51,29 @@ def test_demo_video(tmp_path):
     assert len(video.read_frames(path)) == 10
 
 
+def test_mujoco_gl_disable_leaves_the_video_its_own_backend(tmp_path, monkeypatch):
+    """MUJOCO_GL=disable (what importing fosc_mj.env sets for dm_control) turns MuJoCo's renderer
+    off, not a video's: the backend is chosen as if it were unset, and the video renders."""
+    from fosc_mj.teaching import replay
+
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    monkeypatch.delenv("MUJOCO_GL", raising=False)
+    unset = replay.gl_backend()
+    for off in ("disable", "OFF", "0"):
+        monkeypatch.setenv("MUJOCO_GL", off)
+        assert replay.gl_backend() == unset in ("egl", "osmesa")
+    monkeypatch.setenv("MUJOCO_GL", "osmesa")
+    assert replay.gl_backend() == "osmesa"  # a named backend is kept
+    reason = _renders()
+    if reason:
+        pytest.skip(reason)
+    path = tmp_path / "disabled.mp4"
+    done = fosc("run", "--duration-s", "0.2", "--video", str(path), env=HEADLESS | {"MUJOCO_GL": "disable"})
+    assert done.returncode == 0, done.stderr
+    assert len(video.read_frames(path)) == 10
+
+
 def test_a_bad_suffix_is_one_line_before_any_run(capsys):
     assert cli.main(["run", "--video", "out.avi"]) == 2
     err = capsys.readouterr().err.strip()
