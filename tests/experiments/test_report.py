@@ -12,7 +12,7 @@ import pytest
 from fosc_mj.errors import ConfigError
 from fosc_mj.experiments import report
 from fosc_mj.experiments.report import format as fmt
-from fosc_mj.experiments.report import tables
+from fosc_mj.experiments.report import results
 from tests.support import ENV, fosc, make_metrics
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -56,10 +56,10 @@ def test_the_docs_show_what_the_slow_tables_give(name):
 
 def test_the_paper_arc_sentence_comes_from_the_outcome():
     base = make_metrics(e_rms_m=2e-4, e_final_max_m=3e-4, saturation_fraction=0.5, sim_time_s=20.0)
-    cycle = tables._arc_paper({p: dataclasses.replace(base, outcome="limit_cycle") for p in ("soft", "hard")})
+    cycle = results._arc_paper({p: dataclasses.replace(base, outcome="limit_cycle") for p in ("soft", "hard")})
     assert "falls into a +-6 V saturation limit cycle (50.0 % saturated) with soft and hard stiction" in cycle
     soft, hard = (dataclasses.replace(base, outcome=o) for o in ("tracking", "diverged"))
-    mixed = tables._arc_paper({"soft": soft, "hard": hard})
+    mixed = results._arc_paper({"soft": soft, "hard": hard})
     assert "tracks (RMS z1 0.200 mm, e_F 0.300 mm) with soft stiction and diverged at 20 s with hard" in mixed
     assert "limit cycle" not in mixed
 

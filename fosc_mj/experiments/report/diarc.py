@@ -1,9 +1,10 @@
-"""The table of docs/diarc.md: ARC's and DIARC's final estimates against the engine's values, and
+"""The table of docs/diarc.md (`TABLES`): ARC's and DIARC's final estimates against the engine's values, and
 their tracking, on `paper` (soft and hard stiction) and `testbed` (`fosc-mj report diarc`).
 """
 
 from __future__ import annotations
 
+from fosc_mj.experiments.report.table import Table
 from fosc_mj.run.single import true_theta
 from fosc_mj.scenario import SCENARIOS, Scenario
 from fosc_mj.scenario.variants import with_stiction
@@ -42,3 +43,13 @@ def markdown(metrics: dict[tuple[str, str], Metrics]) -> str:
                 f"| {m.e_rms_m * 1e6:.1f} | {m.e_final_max_m * 1e6:.1f} |"
             )
     return "\n".join(lines)
+
+
+TABLES = (
+    Table(
+        "diarc",
+        "ARC's and DIARC's final estimates against the engine's, and their tracking",
+        runs,
+        markdown,
+    ),
+)

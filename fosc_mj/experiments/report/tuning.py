@@ -1,0 +1,39 @@
+"""The table of docs/tuning.md: the shipped tuning studies, their cases, trials and best values."""
+
+from __future__ import annotations
+
+from fosc_mj.experiments.report.format import mm, num, table
+from fosc_mj.experiments.report.table import Table, no_runs
+from fosc_mj.experiments.tune.objective import PENALTY_M
+
+
+def _studies(m: dict) -> str:
+    """Each study's provenance, read from its fragment's header (no runs), applied ones first."""
+    from fosc_mj.scenario.studied import provenance, shipped_studies, unapplied_studies
+
+    rows = []
+    for name, applied in [*((n, True) for n in shipped_studies()), *((n, False) for n in unapplied_studies())]:
+        p = provenance(name)
+        value = float(p["best value"].split()[0])
+        labels = [case.split("/") for case in p["cases"].split(", ")]
+        scenarios = ", ".join(dict.fromkeys(s for s, _ in labels))
+        plants = ", ".join(dict.fromkeys(k for _, k in labels))
+        feasible = value < PENALTY_M
+        # Wie-Bernstein is normalised (m1 = m2 = k = 1): its lengths have no unit
+        best = f"{num(value)} (normalised)" if "wie_bernstein" in scenarios else f"{mm(value)} mm"
+        rows.append(
+            [
+                f"`{name}`",
+                p["controller"],
+                f"{scenarios} ({plants})",
+                p["trials"].split()[0],
+                p["best trial"],
+                best if feasible else "none feasible",
+                "yes" if applied else f"no: {p['not applied']}",
+            ]
+        )
+    header = ["study", "controller", "cases", "trials", "best trial", "best worst-case RMS z1 + e_F", "applied"]
+    return table(header, rows)
+
+
+TABLES = (Table("studies", "the shipped tuning studies: cases, trials, best trial and value", no_runs, _studies),)
