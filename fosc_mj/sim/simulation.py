@@ -347,10 +347,7 @@ class Simulation:
         ctx.qpos[:], ctx.qvel[:], ctx.motor = (i1, i2), (j1, j2), self._motor
         ctx.timestep_s, ctx.limit_v, ctx.last_call_s = h, self._limit, -math.inf
         ctx.state_limit[:] = self.limits
-        ctx.times_s, ctx.ref = native.pointer(times), native.pointer(result.ref)
-        ctx.t_out, ctx.x_out = native.pointer(result.t_s), native.pointer(result.x)
-        ctx.ucmd_out, ctx.u_out = native.pointer(result.u_command_v), native.pointer(result.u_v)
-        ctx.sig_out = native.pointer(result.signals)
+        native.bind_result(ctx, result, times)
         if self._native_force is not None:
             p = self.plant.params
             native.configure_force(ctx, self._native_force, (p.disturbance_cart1_n, p.disturbance_cart2_n))
@@ -358,9 +355,6 @@ class Simulation:
         self._loop_draws = native.configure_loop(ctx, self.loop, n) if self.loop is not None else None
         if self.sensing is not None:
             native.configure_sensing(ctx, self.sensing)
-            ctx.ymeas_out = native.pointer(result.y_measured)
-        if result.x_estimated is not None:
-            ctx.xest_out = native.pointer(result.x_estimated)
         chunk = self.progress_every if self.progress is not None else max(1, round(1.0 / self.control_period_s))
         outer = lib.fosc_set_context(ctypes.addressof(ctx))
         done = issued = 0  # periods sampled by the callback, periods stepped

@@ -466,3 +466,14 @@ def test_arc_reads_the_kernel_outputs_by_name():
 
     assert not re.search(r"out\[\d", Path(arc.__file__).read_text())
     assert all(getattr(arc_derivation.OUT, n) == i for i, n in enumerate(arc_derivation.OUTPUTS))
+
+
+def test_every_output_pointer_of_the_context_is_bound_to_a_result_buffer_by_name():
+    import dataclasses
+
+    from fosc_mj.sim.result import SimulationResult
+
+    outputs = {f.name for f in native_layout.FIELDS if f.name.endswith("_out")}
+    assert set(native.RESULT_BUFFERS) == outputs  # none left NULL by forgetting it
+    buffers = {f.name for f in dataclasses.fields(SimulationResult)}
+    assert set(native.RESULT_BUFFERS.values()) <= buffers

@@ -113,6 +113,29 @@ def configure_sensing(ctx: Context, stage) -> None:
         ctx.estimator = int(Estimator.IDEAL)
 
 
+# the context's output pointers -> the SimulationResult buffer each writes, bound by name (a buffer
+# the run does not keep, None, leaves its pointer NULL: the loop writes it only with sensing)
+RESULT_BUFFERS = {
+    "t_out": "t_s",
+    "x_out": "x",
+    "ucmd_out": "u_command_v",
+    "u_out": "u_v",
+    "sig_out": "signals",
+    "ymeas_out": "y_measured",
+    "xest_out": "x_estimated",
+}
+
+
+def bind_result(ctx: Context, result: object, times_s: np.ndarray) -> None:
+    """Point the context at the sample instants `times_s` (their reference `result.ref`) and at
+    every buffer of `result` the loop fills (`RESULT_BUFFERS`)."""
+    ctx.times_s, ctx.ref = pointer(times_s), pointer(result.ref)
+    for field, name in RESULT_BUFFERS.items():
+        buffer = getattr(result, name)
+        if buffer is not None:
+            setattr(ctx, field, pointer(buffer))
+
+
 def _set(ctx: Context, where: tuple[str, int | None], value: float) -> None:
     name, index = where
     if index is None:
