@@ -37,9 +37,10 @@ def pool_context():
     return multiprocessing.get_context(method)
 
 
-def check_workers(workers: object) -> int | None:
-    """`workers` if it is None (every core) or an integer in [1, MAX_WORKERS], else a one-line error."""
-    if workers is None:
+def check_workers(workers: object, *, required: bool = False) -> int | None:
+    """`workers` if it is None (every core; refused where `required`) or an integer in
+    [1, MAX_WORKERS], else a one-line error."""
+    if workers is None and not required:
         return None
     if isinstance(workers, bool) or not isinstance(workers, int) or not 1 <= workers <= MAX_WORKERS:
         raise ConfigError(f"--workers {workers!r} is invalid; allowed: an integer in [1, {MAX_WORKERS}]")

@@ -14,7 +14,7 @@ from fosc_mj.catalog.controllers import CONTROLLERS
 from fosc_mj.errors import ConfigError, unknown_name
 from fosc_mj.run.single import Run, lyapunov_rate, run_scenario, theta_reference
 from fosc_mj.scenario import Scenario
-from fosc_mj.sim.metrics import METRIC_KEYS, Metrics
+from fosc_mj.sim.metrics import Metrics
 
 DEFAULT_CONTROLLERS = ("arc", "drc", "pid", "lqr")
 # (metric key, column title, scale, format); lower is better for every one of them
@@ -72,11 +72,7 @@ def compare(scenario: Scenario, controllers: tuple[str, ...], progress=None) -> 
 
 def rows(runs: dict[str, Run]) -> list[dict]:
     """One object per controller: `controller` plus the run metrics JSON keys."""
-    extra = ("settling_time_s",)
-    return [
-        {"controller": name, **{k: v for k, v in run.metrics.to_dict().items() if k in (*METRIC_KEYS, *extra)}}
-        for name, run in runs.items()
-    ]
+    return [{"controller": name, **run.metrics.to_dict()} for name, run in runs.items()]
 
 
 def meets_spec(m: Metrics, spec_s: float) -> bool:

@@ -181,6 +181,10 @@ class Metrics:
             out["settling_time_s"] = self.settling_time_s
         return out
 
+    def scalars(self) -> dict[str, object]:
+        """The metrics a table column holds, one value each (`SCALAR_METRIC_KEYS`, in order)."""
+        return {key: getattr(self, key) for key in SCALAR_METRIC_KEYS}
+
     @classmethod
     def from_dict(cls, values: Mapping[str, object]) -> Metrics:
         """The metrics of a `to_dict` (or of a metrics JSON, whose nulls are NaN again)."""

@@ -7,7 +7,7 @@ from fosc_mj.experiments import stress
 from fosc_mj.experiments.report.format import ef, mm, rms_ef, table
 from fosc_mj.experiments.report.table import PAPER, Table
 from fosc_mj.plant.effects import EFFECTS
-from fosc_mj.sim.metrics import SCALAR_METRIC_KEYS, Metrics
+from fosc_mj.sim.metrics import Metrics
 
 # --- effects, doubling, sampling, stiction stiffness ------------------------------------------
 
@@ -50,8 +50,7 @@ def _row(run: int, controller: str, point: dict, metrics: Metrics) -> stress.Row
     """A doubling run as the sweep's table holds it: its scalar metrics, or what it raised."""
     if metrics.error is not None:
         return stress.Row(run, controller, point, metrics.error, dict(stress.FAILED_METRICS))
-    scalars = {k: v for k, v in metrics.to_dict().items() if k in SCALAR_METRIC_KEYS}
-    return stress.Row(run, controller, point, "", scalars)
+    return stress.Row(run, controller, point, "", metrics.scalars())
 
 
 def _doubling(m: dict) -> str:

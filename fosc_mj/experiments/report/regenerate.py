@@ -9,7 +9,7 @@ from pathlib import Path
 
 from fosc_mj import outputs
 from fosc_mj.errors import ConfigError, FoscError, unknown_name
-from fosc_mj.experiments.parallel import MAX_WORKERS, check_workers, parallel_map
+from fosc_mj.experiments.parallel import check_workers, parallel_map
 from fosc_mj.experiments.report.blocks import find_blocks, replace_blocks
 from fosc_mj.experiments.report.tables import FIGURES, TABLES, Job
 from fosc_mj.inputs import read_bounded
@@ -52,9 +52,7 @@ def generate(
     """name -> the table's Markdown, for every name; each distinct run once, on `workers` processes.
     With `figures` (a folder), a table that draws a figure (`FIGURES`) writes FOLDER/NAME.png."""
     names = check_names(names)
-    if workers is None:  # every core is the map's default; a report's is one worker
-        raise ConfigError(f"--workers None is invalid; allowed: an integer in [1, {MAX_WORKERS}]")
-    check_workers(workers)
+    check_workers(workers, required=True)  # every core is the map's default; a report's is one worker
     wanted = {name: TABLES[name].runs() for name in names}
     jobs: dict[str, Job] = {}
     for runs in wanted.values():

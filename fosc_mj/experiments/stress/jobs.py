@@ -10,7 +10,6 @@ from fosc_mj.experiments.parallel import parallel_map
 from fosc_mj.experiments.stress.axes import MAX_RUNS, Axis, check_points, plan, scenario_at
 from fosc_mj.experiments.stress.table import FAILED_METRICS, Row
 from fosc_mj.scenario import Scenario
-from fosc_mj.sim.metrics import SCALAR_METRIC_KEYS as METRIC_KEYS  # a table column holds one value
 
 
 def _one(job: tuple) -> Row:
@@ -21,8 +20,7 @@ def _one(job: tuple) -> Row:
         run = run_scenario(scenario_at(base, point), controller)
         if run.result.interrupted:  # Ctrl-C landed inside this run: stop the sweep, drop the partial row
             raise KeyboardInterrupt
-        metrics = {k: v for k, v in run.metrics.to_dict().items() if k in METRIC_KEYS}
-        return Row(index, controller, dict(point), "", metrics)
+        return Row(index, controller, dict(point), "", run.metrics.scalars())
     except FoscError as exc:
         return Row(index, controller, dict(point), str(exc), dict(FAILED_METRICS))
     except Exception as exc:  # a sweep records what broke and goes on
