@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from fosc_mj.plant.model import EngineOptions
 from fosc_mj.run.single import run_scenario
 from fosc_mj.scenario import Scenario
+from fosc_mj.scenario.variants import with_stiction
 
 MM = 1e-3
 
@@ -20,7 +20,7 @@ def soft():
 
 @pytest.fixture(scope="module")
 def hard():
-    scenario = Scenario().replace(engine=EngineOptions(noslip_iterations=1))
+    scenario = with_stiction(Scenario(), "hard")
     runs = {name: run_scenario(scenario, name) for name in ("arc", "lqr")}
     metrics = {name: run.metrics for name, run in runs.items()}
     u = runs["arc"].result.u_v

@@ -12,6 +12,7 @@ measurement stage, the loop effects, the plant's force) holds no controller quan
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
 
 from fosc_mj.controllers import arc_derivation
@@ -99,39 +100,54 @@ def _linear_sample_c(formulas: dict[str, formula_c.Formula]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _arc_sample_c(robust: str, formulas: dict[str, formula_c.Formula]) -> str:
-    """`arc_sample`: the kernel's arguments, the kernel, then `formulas.arc_step` bound by name (a
-    kernel output, else a kernel argument, else the context), the signals and the state updates."""
-    names = arc_derivation.arguments(robust)
+def _kernel_lines(
+    names: tuple[str, ...], formulas: dict[str, formula_c.Formula], theta: Callable[[str], str | None] = lambda n: None
+) -> list[str]:
+    """The kernel's arguments `a[]` by name (the state, x4 through `arc_kernel_x4`, theta_hat, where
+    `theta(name)` gives no other value, the reference, then the constants), then the kernel call."""
     varying = arc_derivation.STATE + arc_derivation.THETA + arc_derivation.REFERENCE
     x4 = formulas["arc_kernel_x4"]
-    lines = [
-        "static double arc_sample(fosc_ctx *c, const double *x_in, const double *r, double *sig) {",
-        "  double a[A_COUNT], o[O_COUNT], s[arc_step__COUNT];",
-    ]
+    lines = []
     for i, name in enumerate(names):
         if name == "x4":
             value = formula_c.call(x4, {"x4": "x_in[3]", "xi": "c->xi"}.__getitem__)
         elif name in arc_derivation.STATE:
             value = f"x_in[{arc_derivation.STATE.index(name)}]"
         elif name in arc_derivation.THETA:
-            value = f"c->theta[{arc_derivation.THETA.index(name)}]"
+            value = theta(name) or f"c->theta[{arc_derivation.THETA.index(name)}]"
         elif name in arc_derivation.REFERENCE:
             value = f"r[{arc_derivation.REFERENCE.index(name)}]"
         else:
             value = f"c->consts[{i - len(varying)}]"
         lines.append(f"  a[A_{name}] = {value};")
     lines.append("  arc_kernel(a, o);")
+    return lines
+
+
+def _step_binding(names: tuple[str, ...], context: dict[str, tuple[str, int | None]]) -> Callable[[str], str]:
+    """A step formula's parameters by name: a kernel output, else a kernel argument, else the context."""
 
     def bind(name: str) -> str:
         if name in arc_derivation.OUTPUTS:
             return f"o[O_{name}]"
         if name in names:
             return f"a[A_{name}]"
-        return _field(_ARC_CONTEXT[name])
+        return _field(context[name])
 
+    return bind
+
+
+def _arc_sample_c(robust: str, formulas: dict[str, formula_c.Formula]) -> str:
+    """`arc_sample`: the kernel's arguments, the kernel, then `formulas.arc_step` bound by name (a
+    kernel output, else a kernel argument, else the context), the signals and the state updates."""
+    names = arc_derivation.arguments(robust)
+    lines = [
+        "static double arc_sample(fosc_ctx *c, const double *x_in, const double *r, double *sig) {",
+        "  double a[A_COUNT], o[O_COUNT], s[arc_step__COUNT];",
+        *_kernel_lines(names, formulas),
+    ]
     step = formulas["arc_step"]
-    lines.append(f"  {formula_c.call(step, bind, 's')};")
+    lines.append(f"  {formula_c.call(step, _step_binding(names, _ARC_CONTEXT), 's')};")
     sources = {"kernel": "o[O_{}]", "step": "s[arc_step__{}]", "theta": "a[A_{}]"}  # theta: before the update
     lines += [f"  sig[{j}] = {sources[kind].format(n)};" for j, (kind, n) in enumerate(signal_sources())]
     lines += [f"  {_field(_ARC_RESULTS[n])} = s[arc_step__{n}];" for n in step.outputs if n in _ARC_RESULTS]
@@ -146,7 +162,6 @@ def _diarc_sample_c(robust: str, formulas: dict[str, formula_c.Formula]) -> str:
     (`offset`), then `formulas.diarc_step` bound like `arc_step`, the signals and the state updates;
     the order of `DiarcController.sample`."""
     names = arc_derivation.arguments(robust)
-    varying = arc_derivation.STATE + arc_derivation.THETA + arc_derivation.REFERENCE
     known, cart, step = formulas["diarc_known"], formulas["diarc_cart"], formulas["diarc_step"]
     lines = [
         "static double diarc_sample(fosc_ctx *c, const double *x_in, const double *r, double *sig) {",
@@ -175,33 +190,16 @@ def _diarc_sample_c(robust: str, formulas: dict[str, formula_c.Formula]) -> str:
         lines += [f"  c->theta[{3 * j + i}] = e[{j}][diarc_cart__{outputs[12 + i]}];" for i in range(3)]
         lines.append(f"  c->est_moving[{j}] = e[{j}][diarc_cart__{outputs[15]}];")
     lines += ["  for (int i = 0; i < 4; i++) c->est_last_x[i] = x_in[i];", "  c->est_first = 0;"]
-    x4, offset = formulas["arc_kernel_x4"], formulas["offset"]
-    for i, name in enumerate(names):
-        if name == "x4":
-            value = formula_c.call(x4, {"x4": "x_in[3]", "xi": "c->xi"}.__getitem__)
-        elif name in arc_derivation.STATE:
-            value = f"x_in[{arc_derivation.STATE.index(name)}]"
-        elif name in ("th3", "th6"):  # Delta_n plus d_c
-            j = 0 if name == "th3" else 1
-            bind = {"value": f"c->theta[{3 * j + 2}]", "extra": f"c->dc[{j}]"}
-            value = formula_c.call(offset, bind.__getitem__)
-        elif name in arc_derivation.THETA:
-            value = f"c->theta[{arc_derivation.THETA.index(name)}]"
-        elif name in arc_derivation.REFERENCE:
-            value = f"r[{arc_derivation.REFERENCE.index(name)}]"
-        else:
-            value = f"c->consts[{i - len(varying)}]"
-        lines.append(f"  a[A_{name}] = {value};")
-    lines.append("  arc_kernel(a, o);")
+    offset = formulas["offset"]
 
-    def bind(name: str) -> str:
-        if name in arc_derivation.OUTPUTS:
-            return f"o[O_{name}]"
-        if name in names:
-            return f"a[A_{name}]"
-        return _field(_DIARC_CONTEXT[name])
+    def delta_plus_dc(name: str) -> str | None:  # Delta_n plus d_c; the other estimates as they are
+        if name not in ("th3", "th6"):
+            return None
+        j = 0 if name == "th3" else 1
+        return formula_c.call(offset, {"value": f"c->theta[{3 * j + 2}]", "extra": f"c->dc[{j}]"}.__getitem__)
 
-    lines.append(f"  {formula_c.call(step, bind, 's')};")
+    lines += _kernel_lines(names, formulas, delta_plus_dc)
+    lines.append(f"  {formula_c.call(step, _step_binding(names, _DIARC_CONTEXT), 's')};")
     signals = [f"o[O_{n}]" for n in DIARC_KERNEL_SIGNALS] + ["s[diarc_step__v4]"]
     signals += [f"c->theta[{i}]" for i in range(6)] + ["c->dc[0]", "c->dc[1]"]  # d_c before its update
     signals += [f"e[{j}][diarc_cart__err]" for j in range(2)]
