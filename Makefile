@@ -9,7 +9,7 @@ UV_HOME := .uv
 UV := $(UV_HOME)/bin/uv
 SYNC := UV_PROJECT_ENVIRONMENT=$(VENV) UV_PYTHON_DOWNLOADS=never $(UV) sync --locked --python $(PYTHON)
 
-.PHONY: install demo test lint bench clean docs lock
+.PHONY: install demo test lint bench clean docs docs-serve lock
 
 $(UV): uv-bootstrap.txt
 	test -x $(UV_HOME)/bin/python || $(PYTHON) -m venv $(UV_HOME)
@@ -40,9 +40,15 @@ clean:
 bench: $(STAMP)
 	$(BIN)/python -m benchmarks.bench --json runs/bench.json
 
-# the documentation site (mkdocs, material theme) into site/; --strict fails on any warning
+# the documentation site (mkdocs, material theme) into site/; --strict fails on any warning. The
+# demo figures are drawn first (docs/generated/), the notebook executes while the site builds.
+# Open site/index.html, or `make docs-serve` for http://127.0.0.1:8000
 docs: $(STAMP)
-	NO_MKDOCS_2_WARNING=1 $(BIN)/mkdocs build --strict
+	RERUN_ANALYTICS=0 $(BIN)/python -m fosc_mj.teaching.demos --figures docs > /dev/null
+	RERUN_ANALYTICS=0 NO_MKDOCS_2_WARNING=1 $(BIN)/mkdocs build --strict
+
+docs-serve: docs
+	$(BIN)/python -m http.server --bind 127.0.0.1 --directory site 8000
 
 # after a change of the dependency ranges in pyproject.toml: re-resolve uv.lock (then commit it)
 lock: $(UV)

@@ -2,6 +2,8 @@ site_name: fosc-mj
 site_description: Bin Yao's adaptive robust control of the floating oscillator, validated in MuJoCo
 docs_dir: docs
 site_dir: site
+# page.html, not page/: the site opens from site/index.html on disk as well as served
+use_directory_urls: false
 repo_name: fosc-mj
 
 theme:
@@ -21,9 +23,11 @@ markdown_extensions:
 
 plugins:
   - search
-  # renders docs/tutorial.ipynb as it is committed; the test suite executes it (tests/test_tutorial.py)
+  # executes docs/tutorial.ipynb at build time, so the page shows its figures; the notebook
+  # writes its runs into a temporary folder (tests/test_tutorial.py)
   - mkdocs-jupyter:
-      execute: false
+      execute: true
+      allow_errors: false
       include_source: true
 
 validation:

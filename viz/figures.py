@@ -19,9 +19,11 @@ from fosc_mj import outputs
 from fosc_mj.errors import ConfigError
 from fosc_mj.theta import THETA_NAMES
 
+from . import palette
+
 # theta = (b1, Ff1, Delta1n, b2, Ff2, Delta2n): two quantities, so two axes
 THETA_DAMPING, THETA_FORCES = (0, 3), (1, 2, 4, 5)
-THETA_COLORS = ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown")
+THETA_COLORS = tuple(palette.hex_color(c) for c in palette.THETA)  # tab10, as the recordings
 SIZE_IN = (10.0, 12.0)
 DPI = 100
 FORMATS = ("png", "pdf", "svg")
@@ -173,9 +175,11 @@ def comparison_figure(series: dict, *, title: str = "", units: Units = SI, extra
     rows = 2 + len(extra_panels)
     fig, axes = plt.subplots(rows, 1, figsize=(10.0, 3.4 * rows + 0.6), dpi=DPI, layout="constrained")
     ax_e, ax_u = axes[0], axes[1]
+    colors = palette.run_colors(series)  # each run in the colour its recording draws it in
     for name, (t, e, u) in series.items():
-        ax_e.plot(t, units.position_scale * e, lw=0.9, label=name)
-        ax_u.plot(t, u, lw=0.7, label=name)
+        color = palette.hex_color(colors[name])
+        ax_e.plot(t, units.position_scale * e, lw=0.9, label=name, color=color)
+        ax_u.plot(t, u, lw=0.7, label=name, color=color)
     ax_e.set_ylabel(f"z1 = y1 - y_d [{units.position}]")
     ax_e.set_title("tracking error")
     ax_u.set_ylabel(f"u [{units.control}]")
@@ -279,6 +283,7 @@ def recording_figure(rec, *, title: str = ""):
     if runs == [""]:
         _require_theta_columns(rec, "")
         t, (position, voltage, theta, true) = _aligned(rec, "", PLOTTED[:4])
+        position = position / _length_scale(rec, "")
         true_values = tuple(true[0]) if true is not None else None
         return run_figure(
             t, position[:, 0], position[:, 1], voltage[:, 0], theta, theta_true=true_values, title=title, units=units
@@ -288,6 +293,7 @@ def recording_figure(rec, *, title: str = ""):
         name = prefix.strip("/")
         names[prefix] = name
         t, (position, voltage) = _aligned(rec, prefix, PLOTTED[:2])
+        position = position / _length_scale(rec, prefix)
         series[name] = (t, position[:, 1] - position[:, 0], voltage[:, 0])
     extra = []
     if len(runs) > 1:
@@ -312,6 +318,12 @@ def recording_figure(rec, *, title: str = ""):
     if (demo or len(runs) == 1) and runs[0] + "/backstepping/z" in rec.series:
         extra += _backstepping_panels(rec, runs[0], names[runs[0]], units)
     return comparison_figure(series, title=title, units=units, extra_panels=extra)
+
+
+def _length_scale(rec, prefix: str) -> float:
+    """The recording's lengths per metre: 1000 where its legend says mm, 1 for one in metres."""
+    names = rec.names.get(prefix + "/tracking/position") or []
+    return 1e3 if names and names[0].endswith("[mm]") else 1.0
 
 
 def _varies(rec, entity: str) -> bool:
@@ -382,10 +394,11 @@ def _backstepping_panels(rec, prefix: str, name: str, units: Units) -> list[Pane
             continue
         t, values = rec.series[prefix + entity]
         labels = rec.names.get(prefix + entity) or [f"column {j}" for j in range(values.shape[1])]
-        for unit, shown in (("[m]", p), ("[m/s]", speed)):
+        # a recording holds these in mm and mm/s (in m and m/s before)
+        for unit, shown, per_m in (("[mm]", p, 1e3), ("[m]", p, 1.0), ("[mm/s]", speed, 1e3), ("[m/s]", speed, 1.0)):
             cols = [j for j, label in enumerate(labels) if label.endswith(unit)]
             if cols:
-                lines = [Line(labels[j].replace(unit, f"[{shown}]"), t, scale * values[:, j]) for j in cols]
-                quantity = "positions" if unit == "[m]" else "velocities"
+                lines = [Line(labels[j].replace(unit, f"[{shown}]"), t, scale / per_m * values[:, j]) for j in cols]
+                quantity = "positions" if unit in ("[m]", "[mm]") else "velocities"
                 panels.append(Panel(f"{name}: {what}", f"{quantity} [{shown}]", lines, log_y=False))
     return panels

@@ -21,6 +21,7 @@ import rerun as rr
 from fosc_mj import outputs
 from fosc_mj.sim.result import SimulationResult
 
+from . import palette
 from .blueprint import blueprint
 
 TIMELINE = "sim_time"
@@ -29,17 +30,22 @@ SCENE_RATE_HZ = 50.0  # the 3D scene is sampled at <= 60 Hz: a student sees the 
 # than the rows beyond about 10^5 rows per chunk, and the chunks are encoded while the next is built
 CHUNK_ROWS = 20_000
 
+MM = 1e3  # lengths go out in mm (and speeds of the backstepping steps in mm/s), as the PNGs draw them
+
 # entity -> (signal names, colours); units are in the names shown in the legend
 SERIES = {
-    "/tracking/position": (("y_d [m]", "y1 [m]", "y2 [m]"), ((120, 120, 120), (31, 119, 180), (255, 127, 14))),
-    "/tracking/error": (("z1 = y1 - y_d [m]",), ((214, 39, 40),)),
+    "/tracking/position": (("y_d [mm]", "y1 [mm]", "y2 [mm]"), ((120, 120, 120), (31, 119, 180), (255, 127, 14))),
+    "/tracking/error": (("z1 = y1 - y_d [mm]",), ((214, 39, 40),)),
     "/states/velocity": (("y1' [m/s]", "y2' [m/s]"), ((31, 119, 180), (255, 127, 14))),
     "/reference/derivatives": (
         ("y_d' [m/s]", "y_d'' [m/s^2]", "y_d''' [m/s^3]", "y_d'''' [m/s^4]"),
         ((44, 160, 44), (148, 103, 189), (140, 86, 75), (227, 119, 194)),
     ),
-    "/control/voltage": (("u applied [V]", "u commanded [V]"), ((0, 0, 0), (188, 189, 34))),
+    "/control/voltage": (("u applied [V]", "u commanded [V]"), (palette.BLACK, palette.lighter(palette.TAB10[8], 0.2))),
 }
+# the applied voltage is drawn wide, the commanded one thin on top in a lighter shade: where they
+# agree both stay visible, and where the limit cuts the command the thin line leaves the wide one
+VOLTAGE_WIDTHS = (3.0, 1.0)
 
 
 def write(
@@ -98,20 +104,25 @@ def send_rows(
     geometry: Mapping[str, float],
     first: bool,
     prefix: str = "",
+    color: palette.RGB | None = None,
 ) -> None:
     """Send samples [start, end) of every series and of the 3D scene; `first` also sends the legends.
-    `prefix` puts the run under its own entity subtree (several runs in one recording)."""
+    `prefix` puts the run under its own entity subtree (several runs in one recording), drawn in
+    `color` with its name in the legend of the panels that hold every run."""
     if end <= start:
         return
-    _send_series(rec, result, slice(start, end), lyapunov, first, prefix)
+    _send_series(rec, result, slice(start, end), lyapunov, first, prefix, color)
     _send_scene(rec, result, start, end, geometry, prefix)
 
 
-def send_all(rec: rr.RecordingStream, result: SimulationResult, *, lyapunov, geometry, prefix: str = "") -> None:
+def send_all(
+    rec: rr.RecordingStream, result: SimulationResult, *, lyapunov, geometry, prefix: str = "", color=None
+) -> None:
     """Send every sample of `result`, legends included, in chunks of at most CHUNK_ROWS rows."""
     for start in range(0, result.samples, CHUNK_ROWS):
         end = min(start + CHUNK_ROWS, result.samples)
-        send_rows(rec, result, start, end, lyapunov=lyapunov, geometry=geometry, first=start == 0, prefix=prefix)
+        options = dict(lyapunov=lyapunov, geometry=geometry, first=start == 0, prefix=prefix, color=color)
+        send_rows(rec, result, start, end, **options)
 
 
 def send_final(rec, result: SimulationResult, properties, theta_reference, prefix: str = "") -> None:
@@ -121,17 +132,14 @@ def send_final(rec, result: SimulationResult, properties, theta_reference, prefi
     if theta_cols and result.samples:
         labels = [n.removeprefix("theta_hat_") for n in theta_cols]
         ends = np.array([result.t_s[0], result.t_s[-1]])
+        run = prefix.strip("/")
         for key, values in (theta_reference or {}).items():
             flat = np.tile(np.asarray(values, float), (ends.size, 1))
             columns = [flat[:, j] for j in range(flat.shape[1])]
-            _columns(
-                rec,
-                f"{prefix}/adaptation/{key}",
-                _Times(ends),
-                columns,
-                [f"{label} {key}" for label in labels],
-                first=True,
-            )
+            # the true value in its component's colour, the bounds grey
+            colors = list(palette.THETA[: len(labels)]) if key == "true" else [palette.REFERENCE] * len(labels)
+            names = [f"{run} {label} {key}".strip() for label in labels]
+            _columns(rec, f"{prefix}/adaptation/{key}", _Times(ends), columns, names, colors, first=True)
 
 
 def _send_properties(rec: rr.RecordingStream, properties: Mapping[str, Mapping[str, object]], prefix: str = "") -> None:
@@ -167,10 +175,13 @@ class Series:
     `series(result, lyapunov)` lists the entities a run has; an entity added there is written by
     both writers (whole file and streamed) with one `send_columns` per chunk."""
 
-    __slots__ = ("entity", "names", "colors", "columns")
+    __slots__ = ("entity", "names", "colors", "columns", "widths")
 
-    def __init__(self, entity: str, names, colors, columns: Callable[[SimulationResult, slice], Sequence[np.ndarray]]):
+    Columns = Callable[[SimulationResult, slice], Sequence[np.ndarray]]
+
+    def __init__(self, entity: str, names, colors, columns: Columns, widths=None):
         self.entity, self.names, self.colors, self.columns = entity, tuple(names), colors, columns
+        self.widths = widths
 
 
 def sensing_series(result: SimulationResult) -> list[Series]:
@@ -215,20 +226,29 @@ def sensing_series(result: SimulationResult) -> list[Series]:
     return out
 
 
-def series(result: SimulationResult, lyapunov: tuple[float, float] | None) -> list[Series]:
-    """Every time-series entity of `result`'s recording, in the order they are written."""
+def series(
+    result: SimulationResult, lyapunov: tuple[float, float] | None, run: str = "", color: palette.RGB | None = None
+) -> list[Series]:
+    """Every time-series entity of `result`'s recording, in the order they are written. A run of
+    several (`run`, its name, drawn in `color`) names itself in the legends of its z1, u and
+    theta_hat, the panels that hold every run."""
 
     def fixed(entity: str, columns) -> Series:
         names, colors = SERIES[entity]
         return Series(entity, names, colors, columns)
 
     out = [
-        fixed("/tracking/position", lambda r, s: (r.ref[s, 0], r.x[s, 0], r.x[s, 2])),
-        fixed("/tracking/error", lambda r, s: (r.x[s, 0] - r.ref[s, 0],)),
+        fixed("/tracking/position", lambda r, s: (MM * r.ref[s, 0], MM * r.x[s, 0], MM * r.x[s, 2])),
+        fixed("/tracking/error", lambda r, s: (MM * (r.x[s, 0] - r.ref[s, 0]),)),
         fixed("/states/velocity", lambda r, s: (r.x[s, 1], r.x[s, 3])),
         fixed("/reference/derivatives", lambda r, s: tuple(r.ref[s, j] for j in range(1, 5))),
         fixed("/control/voltage", lambda r, s: (r.u_v[s], r.u_command_v[s])),
     ]
+    out[-1].widths = VOLTAGE_WIDTHS
+    if color is not None:
+        out[1].names, out[1].colors = (f"z1 {run} [mm]",), (color,)
+        out[-1].names = (f"u applied {run} [V]", f"u commanded {run} [V]")
+        out[-1].colors = (color, palette.lighter(color))
     names = result.signal_names
 
     def signals(*wanted: str):
@@ -237,16 +257,24 @@ def series(result: SimulationResult, lyapunov: tuple[float, float] | None) -> li
 
     z = [n for n in ("z1", "z2", "z3", "z4") if n in names]
     if z:
-        units = {"z1": "m", "z2": "m/s", "z3": "m", "z4": "m/s"}
-        out.append(Series("/backstepping/z", [f"{n} [{units[n]}]" for n in z], None, signals(*z)))
+        units = {"z1": "mm", "z2": "mm/s", "z3": "mm", "z4": "mm/s"}
+        in_mm = signals(*z)
+        out.append(
+            Series(
+                "/backstepping/z",
+                [f"{n} [{units[n]}]" for n in z],
+                palette.TAB10[: len(z)],
+                lambda r, s: tuple(MM * c for c in in_mm(r, s)),
+            )
+        )
     if "alpha2" in names:
         a2, a3 = names.index("alpha2"), names.index("alpha3")
         out.append(
             Series(
                 "/backstepping/virtual_controls",
-                ["alpha2 [m]", "x3 = y2 [m]", "alpha3 [m/s]", "x4 [m/s]"],
-                None,
-                lambda r, s: (r.signals[s, a2], r.x[s, 2], r.signals[s, a3], r.x[s, 3]),
+                ["alpha2 [mm]", "x3 = y2 [mm]", "alpha3 [mm/s]", "x4 [mm/s]"],
+                palette.TAB10[:4],
+                lambda r, s: (MM * r.signals[s, a2], MM * r.x[s, 2], MM * r.signals[s, a3], MM * r.x[s, 3]),
             )
         )
     if "ua" in names:
@@ -257,8 +285,8 @@ def series(result: SimulationResult, lyapunov: tuple[float, float] | None) -> li
         out += sensing_series(result)
     theta_cols = [n for n in names if n.startswith("theta_hat_")]
     if theta_cols:
-        labels = [n.removeprefix("theta_hat_") for n in theta_cols]
-        out.append(Series("/adaptation/theta_hat", labels, None, signals(*theta_cols)))
+        labels = [f"{run} {n.removeprefix('theta_hat_')}".strip() for n in theta_cols]
+        out.append(Series("/adaptation/theta_hat", labels, palette.THETA[: len(labels)], signals(*theta_cols)))
     if "V4" in names:
         v4 = names.index("V4")
         if lyapunov is not None and result.samples:
@@ -271,9 +299,9 @@ def series(result: SimulationResult, lyapunov: tuple[float, float] | None) -> li
                 decay = np.array([math.exp(-lam * (t - t0)) for t in r.t_s[s].tolist()])
                 return r.signals[s, v4], decay * v0 + eps_v / lam * (1 - decay)
 
-            out.append(Series("/lyapunov/V4", ["V4", "Theorem 1 bound"], None, bound))
+            out.append(Series("/lyapunov/V4", ["V4", "Theorem 1 bound"], (palette.TAB10[0], palette.REFERENCE), bound))
         else:
-            out.append(Series("/lyapunov/V4", ["V4"], None, lambda r, s: (r.signals[s, v4],)))
+            out.append(Series("/lyapunov/V4", ["V4"], (palette.TAB10[0],), lambda r, s: (r.signals[s, v4],)))
     return out
 
 
@@ -347,16 +375,19 @@ def _scalars(columns: Sequence[np.ndarray], rows: int) -> rr.ComponentColumn:
     return rr.ComponentColumn(rr.Scalars.descriptor_scalars(), _Arrow(flat), offsets=_offsets(rows, width))
 
 
-def _columns(rec, entity: str, times: _Times, columns: Sequence[np.ndarray], names, colors=None, *, first: bool):
+def _columns(
+    rec, entity: str, times: _Times, columns: Sequence[np.ndarray], names, colors=None, widths=None, *, first: bool
+):
     if first:  # legends are static: logged once, never per chunk
-        rec.log(entity, rr.SeriesLines(names=list(names), colors=colors), static=True)
+        rec.log(entity, rr.SeriesLines(names=list(names), colors=colors, widths=widths), static=True)
     rec.send_columns(entity, indexes=[times], columns=[_scalars(columns, times.rows)])
 
 
-def _send_series(rec, result: SimulationResult, rows: slice, lyapunov, first: bool, prefix: str) -> None:
+def _send_series(rec, result: SimulationResult, rows: slice, lyapunov, first: bool, prefix: str, color=None) -> None:
     times = _Times(result.t_s[rows])  # converted once, shared by every entity
-    for s in series(result, lyapunov):
-        _columns(rec, prefix + s.entity, times, s.columns(result, rows), s.names, s.colors, first=first)
+    for s in series(result, lyapunov, prefix.strip("/"), color):
+        columns = s.columns(result, rows)
+        _columns(rec, prefix + s.entity, times, columns, s.names, s.colors, s.widths, first=first)
 
 
 _SPRING_RGBA = 0x33B34DFF  # (51, 179, 77), opaque: the packing of rerun's Color component
@@ -416,10 +447,11 @@ def write_many(
         try:
             if explanation:
                 rec.log("/explanation", rr.TextDocument(explanation, media_type="text/markdown"), static=True)
+            colors = palette.run_colors(runs)
             for name, (result, properties, lyapunov, theta_reference) in runs.items():
                 prefix = f"/{name}"
                 send_static(rec, {}, prefix)
-                send_all(rec, result, lyapunov=lyapunov, geometry={}, prefix=prefix)
+                send_all(rec, result, lyapunov=lyapunov, geometry={}, prefix=prefix, color=colors[name])
                 send_final(rec, result, properties, theta_reference, prefix)
         finally:
             rec.flush()

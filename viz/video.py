@@ -3,7 +3,8 @@
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+import functools
+from collections.abc import Callable, Iterable
 from fractions import Fraction
 from pathlib import Path
 
@@ -14,6 +15,9 @@ from fosc_mj.errors import ConfigError
 
 SUFFIXES = (".mp4",)
 CODEC = "libx264"  # in PyAV's wheels; yuv420p plays in every browser and player
+# x264's "veryfast" preset: a third of "medium"'s encoding time per frame, and flat-coloured carts
+# on a dark ground compress as well either way
+PRESET = "veryfast"
 
 
 def check_path(path: str | Path) -> Path:
@@ -24,13 +28,21 @@ def check_path(path: str | Path) -> Path:
     return path
 
 
+@functools.lru_cache(maxsize=4)
+def _font(size: int):
+    """PIL's default font at `size` px: loaded once, not for every frame (a third of a frame's cost)."""
+    from PIL import ImageFont
+
+    return ImageFont.load_default(size=size)
+
+
 def caption(frame: np.ndarray, lines: list[str]) -> np.ndarray:
     """`frame` (h, w, 3) uint8 with `lines` written in its top-left corner on a dark band."""
-    from PIL import Image, ImageDraw, ImageFont
+    from PIL import Image, ImageDraw
 
     image = Image.fromarray(frame)
     draw = ImageDraw.Draw(image)
-    font = ImageFont.load_default(size=max(12, frame.shape[0] // 24))
+    font = _font(max(12, frame.shape[0] // 24))
     y = 6
     for line in lines:
         left, top, right, bottom = draw.textbbox((8, y), line, font=font)
@@ -40,26 +52,47 @@ def caption(frame: np.ndarray, lines: list[str]) -> np.ndarray:
     return np.asarray(image)
 
 
-def write(path: str | Path, frames: Iterable[tuple[np.ndarray, list[str]]], rate_hz: float) -> Path:
-    """Encode (frame, caption lines) pairs at `rate_hz` to the MP4 `path`, written whole or not at all."""
+def write(
+    path: str | Path,
+    frames: Iterable[tuple[np.ndarray, list[str]]],
+    rate_hz: float,
+    progress: Callable[[int], None] | None = None,
+) -> Path:
+    """Encode (frame, caption lines) pairs at `rate_hz` to the MP4 `path`, written whole or not at
+    all; `progress(frames so far)` after each frame. Ctrl-C ends the video at the last whole frame:
+    the file is finished and moved into place with the frames so far, then KeyboardInterrupt goes on
+    (its message says how many frames the file holds)."""
     import av
 
     path = check_path(path)
+    written = 0
+    interrupted = False
     with outputs.atomic(path, label="video") as tmp:
         with av.open(str(tmp), mode="w", format="mp4") as container:
             stream = None
-            for frame, lines in frames:
-                if stream is None:
-                    stream = container.add_stream(CODEC, rate=Fraction(rate_hz).limit_denominator(1000))
-                    stream.height, stream.width = (frame.shape[0] // 2) * 2, (frame.shape[1] // 2) * 2
-                    stream.pix_fmt = "yuv420p"
-                image = caption(np.ascontiguousarray(frame[: stream.height, : stream.width]), lines)
-                for packet in stream.encode(av.VideoFrame.from_ndarray(image, format="rgb24")):
-                    container.mux(packet)
+            try:
+                for frame, lines in frames:
+                    if stream is None:
+                        stream = container.add_stream(CODEC, rate=Fraction(rate_hz).limit_denominator(1000))
+                        stream.height, stream.width = (frame.shape[0] // 2) * 2, (frame.shape[1] // 2) * 2
+                        stream.pix_fmt = "yuv420p"
+                        stream.options = {"preset": PRESET}
+                    image = caption(np.ascontiguousarray(frame[: stream.height, : stream.width]), lines)
+                    for packet in stream.encode(av.VideoFrame.from_ndarray(image, format="rgb24")):
+                        container.mux(packet)
+                    written += 1
+                    if progress is not None:
+                        progress(written)
+            except KeyboardInterrupt:
+                interrupted = True
             if stream is None:
+                if interrupted:
+                    raise KeyboardInterrupt("the video had no frame yet")
                 raise ConfigError(f"--video {str(path)!r}: the run has no samples to show; allowed: a run of > 0 s")
             for packet in stream.encode():
                 container.mux(packet)
+    if interrupted:
+        raise KeyboardInterrupt(f"the video {str(path)!r} holds the first {written} frames")
     return path
 
 

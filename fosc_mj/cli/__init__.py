@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import re
 import signal
 import sys
 import warnings
@@ -31,7 +32,7 @@ from fosc_mj.cli.common import (
     received_signal,
     terminate,
 )
-from fosc_mj.errors import FoscError
+from fosc_mj.errors import FoscError, unknown_name
 from fosc_mj.outputs import os_error_in
 
 # command name -> its module (add_parser, execute), in the order `fosc-mj --help` lists them
@@ -51,9 +52,24 @@ COMMANDS = {
 }
 
 
+# argparse's message for a value outside `choices=` (quoted or not, by Python version)
+_INVALID_CHOICE = re.compile(
+    r"^argument (?P<arg>[^:]+): invalid choice: '?(?P<value>.*?)'? \(choose from (?P<valid>.*)\)$"
+)
+
+
+def _with_suggestion(message: str) -> str:
+    """argparse's invalid-choice message as the project's unknown-name one, with its closest choice."""
+    match = _INVALID_CHOICE.match(message)
+    if match is None:
+        return message
+    valid = [v.strip().strip("'") for v in match["valid"].split(",")]
+    return f"argument {match['arg']}: {unknown_name('choice', match['value'], valid)}"
+
+
 class _Parser(argparse.ArgumentParser):
     def error(self, message: str) -> None:  # argparse's usage dump -> one line, exit 2
-        self.exit(EXIT_BAD_INPUT, f"fosc-mj: error: {message}\n")
+        self.exit(EXIT_BAD_INPUT, f"fosc-mj: error: {_with_suggestion(message)}\n")
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -6,6 +6,7 @@ import argparse
 import signal
 import sys
 import time
+import warnings
 from typing import TYPE_CHECKING
 
 from fosc_mj import outputs
@@ -87,6 +88,7 @@ def add_scenario_arguments(p: argparse.ArgumentParser, *, effects: bool = True) 
 
 def scenario_from_args(args: argparse.Namespace):
     from fosc_mj.scenario import apply_settings, resolve
+    from fosc_mj.scenario.plausibility import implausible
 
     scenario = resolve(args.scenario or "paper")
     scenario = apply_settings(scenario, args.set)
@@ -98,7 +100,10 @@ def scenario_from_args(args: argparse.Namespace):
         changes["duration_s"] = args.duration_s
     if args.seed is not None:
         changes["seed"] = args.seed
-    return scenario.replace(**changes) if changes else scenario
+    scenario = scenario.replace(**changes) if changes else scenario
+    for line in implausible(scenario):  # valid, so it runs; the likely slip is said first
+        warnings.warn(line, stacklevel=2)
+    return scenario
 
 
 def parse_effects(items: list[str]) -> dict:
@@ -184,3 +189,48 @@ def format_metrics(scenario: str, controller: str, m: Metrics, *, has_estimates:
 
     notes = metric_warnings(m)
     return line + "".join(f"; warning: {note}" for note in notes)
+
+
+def installed_command(name: str) -> str:
+    """How the user types `name` (a console script installed beside this Python, e.g. rerun):
+    the bare name where the shell finds this one, else its path (relative to here when below)."""
+    import os
+    import shutil
+    from pathlib import Path
+
+    beside = Path(sys.executable).with_name(name)
+    found = shutil.which(name)
+    if found and Path(found).resolve() == beside.resolve():
+        return name
+    try:
+        relative = os.path.relpath(beside)
+    except ValueError:  # another drive
+        return str(beside)
+    return str(beside) if relative.startswith("..") else relative
+
+
+def render_video(path, scenario, result, *, label: str, quiet: bool = False) -> None:
+    """The MP4 of a finished run, with a progress bar on a terminal; Ctrl-C stops it at the last
+    whole frame, says what the file holds, and goes on as an interrupt (exit 130)."""
+    from fosc_mj.teaching.replay import frame_count, write_video
+
+    total = frame_count(result)
+    start = time.perf_counter()
+    shown = sys.stderr.isatty() and not quiet
+
+    def progress(done: int) -> None:
+        if shown and (done % 10 == 0 or done == total):
+            rate = done / max(time.perf_counter() - start, 1e-9)
+            bar = "#" * int(30 * done / total)
+            sys.stderr.write(f"\rvideo      [{bar:30s}] {done}/{total} frames  {rate:5.1f} frames/s")
+            sys.stderr.flush()
+
+    try:
+        write_video(path, scenario, result, label=label, progress=progress)
+    except KeyboardInterrupt as exc:
+        if shown:
+            sys.stderr.write("\n")
+        print(f"fosc-mj: video stopped: {exc}" if str(exc) else "fosc-mj: video stopped", file=sys.stderr)
+        raise
+    if shown:
+        sys.stderr.write("\r" + " " * 80 + "\r")

@@ -12,6 +12,8 @@ from fosc_mj.cli.common import (
     GLOSSARY,
     VIDEO_SUFFIXES,
     format_metrics,
+    installed_command,
+    render_video,
     report_written,
 )
 from fosc_mj.errors import ConfigError, FoscError
@@ -70,10 +72,8 @@ def execute(args: argparse.Namespace) -> int:
         if viewer is not None:  # closed here: a window still open at interpreter exit crashes GLFW
             _close_viewer(viewer, set(threading.enumerate()) - threads)
     if video:
-        from fosc_mj.teaching.replay import write_video
-
         label, first = next(iter(output.runs.items()))
-        write_video(video, first.scenario, first.result, label=f"demo {args.name}: {label}")
+        render_video(video, first.scenario, first.result, label=f"demo {args.name}: {label}", quiet=args.quiet)
     if not args.quiet:
         print(f"demo {args.name}: {DEMOS[args.name].summary}")
         for label, run in output.runs.items():  # the glossary's names (demos.summary_lines says RMS z1)
@@ -82,7 +82,8 @@ def execute(args: argparse.Namespace) -> int:
         print(output.note.rstrip("\n"))
         print()
         if outputs.written(output.recording):
-            print(f"recording written to {output.recording} (open it with: rerun {output.recording})")
+            viewer = installed_command("rerun")
+            print(f"recording written to {output.recording} (open it with: {viewer} {output.recording})")
         report_written((("figure", output.figure), ("note", output.note_file), ("video", video)))
     return EXIT_OK
 

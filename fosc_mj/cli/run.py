@@ -26,6 +26,7 @@ from fosc_mj.cli.common import (
     format_metrics,
     output_path,
     received_signal,
+    render_video,
     report_written,
     scenario_from_args,
 )
@@ -185,10 +186,9 @@ def execute(args: argparse.Namespace) -> int:
             metrics.write_json(run.metrics, args.metrics)
         if args.plot:
             run.save_figure(args.plot)
-        if args.video:
-            from fosc_mj.teaching.replay import write_video
-
-            write_video(args.video, scenario, run.result, label=f"{scenario.name} / {scenario.controller}")
+    if args.video:  # minutes of rendering, stopped by Ctrl-C within a frame: the frames so far are kept
+        label = f"{scenario.name} / {scenario.controller}"
+        render_video(args.video, scenario, run.result, label=label, quiet=args.quiet)
     if args.json:
         print(json.dumps(metrics.document(run.metrics), indent=2))
     elif not args.quiet:

@@ -44,7 +44,7 @@ def add_parser(sub: argparse._SubParsersAction, raw: type[argparse.HelpFormatter
     stress.add_argument("--samples", type=int, default=16, help="Monte-Carlo draws (default 16; grids use all points)")
     stress.add_argument("--controllers", default="arc,drc,lqr", help="comma list (default: arc,drc,lqr)")
     stress.add_argument("--workers", type=int, help="processes, or Ray CPUs of a local cluster (default: all cores)")
-    stress.add_argument("--out", default=".", metavar="DIR", help="output folder (default: the current directory)")
+    stress.add_argument("--out", default="runs/stress", metavar="DIR", help="output folder (default: runs/stress)")
     stress.add_argument("--resume", action="store_true", help="keep the rows of an earlier sweep in DIR, run the rest")
     stress.add_argument(
         "--format", choices=("csv", "parquet"), default="csv", help="the results table: stress_results.csv or .parquet"

@@ -178,18 +178,19 @@ def _from_start(scenarios: list, controller: str, study: str | None) -> list:
     from fosc_mj.scenario.studied import provenance, shipped_studies, unapplied_studies
     from fosc_mj.scenario.tuned import STUDY_STARTS
 
-    known = [*shipped_studies(), *unapplied_studies()]
+    known = sorted({*shipped_studies(), *unapplied_studies(), *STUDY_STARTS})
     if study not in known:
         allowed = ", ".join(known)
         raise ConfigError(f"--from-start with --study {study!r} is invalid; allowed: a shipped study ({allowed})")
-    if provenance(study).get("controller") != controller:
-        raise ConfigError(
-            f"--from-start: study {study!r} tuned {provenance(study).get('controller')}; allowed: that controller"
-        )
+    spec = CONTROLLERS[controller]
     start = STUDY_STARTS.get(study)
+    ran = study in shipped_studies() or study in unapplied_studies()
+    tuned = provenance(study).get("controller") if ran else None
+    if ran and tuned != controller or not ran and not isinstance(start, spec.gains_type):
+        shown = tuned or type(start).__name__
+        raise ConfigError(f"--from-start: study {study!r} tuned {shown}; allowed: that controller")
     if start is None:  # not applied: the scenarios hold where it started
         return scenarios
-    spec = CONTROLLERS[controller]
     return [spec.with_gains(s, start) for s in scenarios]
 
 
@@ -294,6 +295,16 @@ def resume_command(args: argparse.Namespace, name: str, trials: int) -> str:
     return shlex.join([*words, "--resume", "--trials", str(trials)])
 
 
+def _dashboard_argument(storage: str) -> str:
+    """The storage as optuna-dashboard takes it, with no password: a journal as its file's path."""
+    import shlex
+
+    from fosc_mj.experiments.tune.study import shown_storage
+
+    shown = shown_storage(storage)
+    return shlex.quote(shown.removeprefix("journal:") if shown.startswith("journal:") else shown)
+
+
 def report(study, config, args, name: str, output: str | None, figure: str | None) -> None:
     import optuna
 
@@ -346,3 +357,4 @@ def report(study, config, args, name: str, output: str | None, figure: str | Non
         )
     print("gains: " + fragment.set_arguments(spec.gains_field, gains, config.space.keys))
     report_written((("best gains", output), ("figure", figure)))
+    print(f"look at every trial: optuna-dashboard {_dashboard_argument(args.storage)} (the fosc-mj[dashboard] extra)")

@@ -2,9 +2,13 @@
 
 from __future__ import annotations
 
+import shutil
 from pathlib import Path
 
 from fosc_mj.teaching.demo import DEMOS, run_demo
+
+# where `make docs` puts each demo's figure, relative to docs/ (generated, not committed)
+FIGURES_DIR = Path("generated") / "demos"
 
 DOCS_PAGE_HEADER = """# Teaching demos
 
@@ -15,19 +19,30 @@ first panel), `runs/demo_NAME.png` and `runs/demo_NAME.md` (the note); it prints
 Each section is a demo's note for its default duration, every number in it computed from the
 demo's runs; `tests/teaching/test_demo_NAME.py` asserts each claim on that run and that this page quotes
 the note as the run computes it. Regenerate the page with
-`.venv/bin/python -m fosc_mj.teaching.demos > docs/demos.md`.
+`.venv/bin/python -m fosc_mj.teaching.demos > docs/demos.md`; `make docs` draws the figures.
 """
 
 
 def docs_section(name: str, note: str) -> str:
-    """A demo's section of docs/demos.md: its name, summary and command, then its note one heading level down."""
+    """A demo's section of docs/demos.md: its name, summary and command, its figure, then its note
+    one heading level down."""
     body = "\n".join("##" + line if line.startswith("# ") else line for line in note.rstrip("\n").splitlines())
-    return f"## {name}: {DEMOS[name].summary}\n\n`fosc-mj demo {name}`\n\n{body}\n"
+    figure = (FIGURES_DIR / f"demo_{name}.png").as_posix()
+    image = f"![the figure of `fosc-mj demo {name}`]({figure})"
+    return f"## {name}: {DEMOS[name].summary}\n\n`fosc-mj demo {name}`\n\n{image}\n\n{body}\n"
 
 
-def docs_page(out_dir: str | Path) -> str:
-    """docs/demos.md: every demo run at its default duration (its files written into `out_dir`)."""
-    sections = [docs_section(name, run_demo(name, out_dir=out_dir).note) for name in DEMOS]
+def docs_page(out_dir: str | Path, docs_dir: str | Path | None = None) -> str:
+    """docs/demos.md: every demo run at its default duration (its files written into `out_dir`).
+    With `docs_dir`, each demo's figure is copied to where the page shows it (FIGURES_DIR in it)."""
+    sections = []
+    for name in DEMOS:
+        output = run_demo(name, out_dir=out_dir)
+        if docs_dir is not None:
+            target = Path(docs_dir) / FIGURES_DIR / output.figure.name
+            target.parent.mkdir(parents=True, exist_ok=True)
+            shutil.copyfile(output.figure, target)
+        sections.append(docs_section(name, output.note))
     return DOCS_PAGE_HEADER + "\n" + "\n".join(sections)
 
 

@@ -19,6 +19,10 @@ from fosc_mj.errors import ConfigError
 RATE_HZ = 50.0  # the recording's scene rate (viz.recording.SCENE_RATE_HZ)
 SIZE_PX = (640, 360)
 CAMERA = "side_view"
+MARKER_RGBA = np.array([1.0, 0.85, 0.1, 1.0], dtype=np.float32)  # y_d: yellow, beside the blue and orange carts
+MARKER_HALF_HEIGHT_M = 0.05
+# what the colours are, on every frame
+LEGEND = "blue: cart 1 (free mass, y1)   orange: cart 2 (motor, y2)   yellow post: y_d"
 
 
 GL_OFF = ("disable", "disabled", "off", "false", "0")  # MUJOCO_GL values that name no backend
@@ -76,11 +80,23 @@ class OffscreenRenderer:
         mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, self.mjr)
         self.rect = mujoco.MjrRect(0, 0, width, height)
         self.pixels = np.empty((height, width, 3), dtype=np.uint8)
+        # no shadows: on a software OpenGL (Mesa's llvmpipe, what EGL gives a machine without a GPU)
+        # their extra passes cost 8x the frame (12 against 97 frames/s at 640 x 360), and a side view
+        # of carts on a rail shows nothing by them
+        self.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = 0
+        self.scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = 0
 
-    def render(self, data) -> np.ndarray:
-        """The image (h, w, 3) uint8 of `data`'s pose, top row first."""
+    def render(self, data, marker_m: tuple[float, float, float] | None = None) -> np.ndarray:
+        """The image (h, w, 3) uint8 of `data`'s pose, top row first; `marker_m` (a world point) adds
+        a thin yellow post there (the reference y_d)."""
         mujoco = self._mujoco
         mujoco.mjv_updateScene(self.model, data, self.option, None, self.camera, mujoco.mjtCatBit.mjCAT_ALL, self.scene)
+        if marker_m is not None and self.scene.ngeom < self.scene.maxgeom:
+            post = self.scene.geoms[self.scene.ngeom]
+            size = np.array([0.002, 0.04, MARKER_HALF_HEIGHT_M])
+            where, upright = np.asarray(marker_m, float), np.eye(3).ravel()
+            mujoco.mjv_initGeom(post, mujoco.mjtGeom.mjGEOM_BOX, size, where, upright, MARKER_RGBA)
+            self.scene.ngeom += 1
         mujoco.mjr_render(self.rect, self.scene, self.mjr)
         mujoco.mjr_readPixels(self.pixels, None, self.rect, self.mjr)
         return np.flipud(self.pixels).copy()
@@ -109,20 +125,38 @@ def frames(scenario, result, *, label: str = "", size_px: tuple[int, int] = SIZE
             f"--video cannot render ({reason}; OpenGL backend {gl_backend()}); allowed: a machine with EGL or "
             "OSMesa (Debian: apt-get install libegl1 or libosmesa6; MUJOCO_GL=egl or osmesa picks one)"
         ) from None
-    stride = max(1, round(1.0 / (RATE_HZ * result.control_period_s)))
+    stride = frame_stride(result)
     error_mm = 1e3 * result.tracking_error_m
+    cart1 = model.jnt_bodyid[int(np.flatnonzero(model.jnt_qposadr == q1)[0])]
     try:
         for i in range(0, result.samples, stride):
             data.qpos[q1], data.qpos[q2] = result.x[i, 0], result.x[i, 2]
             mujoco.mj_kinematics(model, data)
-            lines = [f"{label}  t = {result.t_s[i]:6.2f} s".strip(), f"z1 = y1 - y_d = {error_mm[i]:+8.4f} mm"]
-            yield renderer.render(data), lines
+            # where cart 1 would stand at y_d, its post raised to the carts' height
+            marker = data.xpos[cart1] + np.array([result.ref[i, 0] - result.x[i, 0], 0.0, MARKER_HALF_HEIGHT_M])
+            lines = [
+                f"{label}  t = {result.t_s[i]:6.2f} s".strip(),
+                f"z1 = y1 - y_d = {error_mm[i]:+8.4f} mm",
+                LEGEND,
+            ]
+            yield renderer.render(data, marker), lines
     finally:
         renderer.close()
 
 
-def write_video(path, scenario, result, *, label: str = "") -> object:
-    """Render `result` of `scenario` (`frames`) into the MP4 `path` (viz.video)."""
+def frame_stride(result) -> int:
+    """Control periods per video frame (the frames are RATE_HZ apart)."""
+    return max(1, round(1.0 / (RATE_HZ * result.control_period_s)))
+
+
+def frame_count(result) -> int:
+    """How many frames the video of `result` has."""
+    return -(-result.samples // frame_stride(result))
+
+
+def write_video(path, scenario, result, *, label: str = "", progress=None) -> object:
+    """Render `result` of `scenario` (`frames`) into the MP4 `path` (viz.video); `progress(frames
+    so far)` after each frame. Ctrl-C keeps the frames so far (viz.video.write)."""
     from fosc_mj.viz import video
 
-    return video.write(path, frames(scenario, result, label=label), RATE_HZ)
+    return video.write(path, frames(scenario, result, label=label), RATE_HZ, progress=progress)

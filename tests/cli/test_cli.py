@@ -44,7 +44,10 @@ def test_run_writes_the_metrics_json_contract(tmp_path):
         (["run", "--duration-s", "-1"], "duration_s = -1.0 is invalid"),
         (["run", "--duration-s", "abc"], "invalid float value: 'abc'"),
         (["run", "--seed", "-3"], "seed = -3 is invalid"),
-        (["frobnicate"], "invalid choice: 'frobnicate'"),
+        (["frobnicate"], "argument COMMAND: unknown choice 'frobnicate'; valid: benchmark, compare"),
+        (["runn"], "unknown choice 'runn' (did you mean 'run'?)"),
+        (["stress", "--backend", "rayy"], "argument --backend: unknown choice 'rayy' (did you mean 'ray'?)"),
+        (["stress", "--format", "parquett"], "choice 'parquett' (did you mean 'parquet'?); valid: csv, parquet"),
     ],
 )
 def test_bad_input_exits_2_with_one_line_and_no_traceback(args, message):

@@ -398,3 +398,30 @@ def test_a_local_ray_cluster_leaves_no_session_folder_behind(tmp_path):
     done = fosc(*args, "--out", "o", cwd=tmp_path, env=env)
     assert done.returncode == 0, done.stderr
     assert list(temporary.iterdir()) == [] and set(Path("/tmp").glob("fosc-mj-ray-*")) == before
+
+
+def _row(run, controller, lag_s, outcome, e_final_m):
+    metrics = {"outcome": outcome, "diverged": outcome == "diverged", "e_final_max_m": e_final_m}
+    return stress.Row(run, controller, {"motor_lag.time_constant_s": lag_s}, metrics=metrics)
+
+
+def test_summary_and_figure_count_and_mark_limit_cycles_beside_divergence():
+    from fosc_mj.experiments.stress.summary import axis_panel
+
+    rows = [
+        _row(0, "arc", 0.001, "tracking", 1e-4),
+        _row(1, "arc", 0.03, "limit_cycle", 2e-3),
+        _row(0, "lqr", 0.001, "tracking", 3e-4),
+        _row(1, "lqr", 0.03, "diverged", 5.0),
+    ]
+    lines = stress.summary_lines(rows, ("arc", "lqr"))
+    assert "2 runs: 1 tracking, 1 limit cycle, 0 diverged or failed" in lines[0]
+    assert "2 runs: 1 tracking, 0 limit cycle, 1 diverged or failed" in lines[1]
+
+    panel = axis_panel(rows, stress.parse_axis("motor_lag.time_constant_s=0.001,0.03"))
+    by_label = {line.label: line for line in panel.lines}
+    ring = by_label["limit cycle (ringed)"]
+    assert ring.x.tolist() == [0.03] and ring.y.tolist() == [2.0]  # arc's cycling run, at its e_F in mm
+    # the diverged run is drawn on the divergence line, at twice the largest finite e_F
+    assert by_label["lqr"].y.tolist() == [0.3, 4.0]
+    assert by_label["diverged or failed runs (drawn here)"].y.tolist() == [4.0, 4.0]

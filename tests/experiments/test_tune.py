@@ -136,6 +136,19 @@ def test_a_study_of_20_trials_is_stored_resumed_to_25_and_its_fragment_reproduce
     assert len(optuna.load_study(study_name="s", storage=storage).trials) == 25
 
 
+def test_a_finished_study_says_how_to_look_at_it_without_a_password(tmp_path, monkeypatch, capsys):
+    from fosc_mj.cli.tune import _dashboard_argument
+
+    monkeypatch.chdir(tmp_path)
+    storage = f"sqlite:///{tmp_path / 't.db'}"
+    args = ["tune", "lqr", *NOMINAL_ONLY, "--duration-s", "0.2", "--storage", storage, "--trials", "1"]
+    assert cli.main([*args, "--output", "b.toml", "--plot", "b.png"]) == 0
+    last = capsys.readouterr().out.strip().splitlines()[-1]
+    assert last == f"look at every trial: optuna-dashboard {storage} (the fosc-mj[dashboard] extra)"
+    assert _dashboard_argument("journal:my study.log") == "'my study.log'"
+    assert _dashboard_argument("postgresql://me:secret@host/db") == "'postgresql://me:***@host/db'"
+
+
 def test_the_same_seed_draws_the_same_trials_and_another_seed_others(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     storage = f"sqlite:///{tmp_path / 't.db'}"

@@ -111,8 +111,10 @@ def test_a_compare_recording_holds_every_run_side_by_side(tmp_path):
     back = readback.read(path, ["/arc/tracking/error", "/pid/tracking/error"])
     for name in ("arc", "pid"):
         np.testing.assert_array_equal(
-            back.series[f"/{name}/tracking/error"][1][:, 0], runs[name].result.tracking_error_m
+            back.series[f"/{name}/tracking/error"][1][:, 0], 1e3 * runs[name].result.tracking_error_m
         )
+        # each run in its own colour and legend entry in the panel that holds them all
+        assert back.names[f"/{name}/tracking/error"] == [f"z1 {name} [mm]"]
     assert back.properties["arc_scenario:controller"] == "arc"
 
 

@@ -81,7 +81,7 @@ def test_streamed_chunks_add_up_to_the_buffers_exactly(tmp_path):
     t, position = back.series["/tracking/position"]
     r = run.result
     np.testing.assert_allclose(t, r.t_s, atol=1e-9, rtol=0)
-    np.testing.assert_array_equal(position, np.column_stack([r.ref[:, 0], r.x[:, 0], r.x[:, 2]]))
+    np.testing.assert_array_equal(position, 1e3 * np.column_stack([r.ref[:, 0], r.x[:, 0], r.x[:, 2]]))
     np.testing.assert_array_equal(back.series["/adaptation/theta_hat"][1], r.signals[:, -6:])
 
 

@@ -36,8 +36,10 @@ def test_recorded_series_equal_the_simulation_buffers_exactly(recorded):
     back = readback.read(path, entities)
     t, position = back.series["/tracking/position"]
     np.testing.assert_allclose(t, r.t_s, rtol=0, atol=1e-9)  # the timeline is stored in nanoseconds
-    np.testing.assert_array_equal(position, np.column_stack([r.ref[:, 0], r.x[:, 0], r.x[:, 2]]))
-    np.testing.assert_array_equal(back.series["/tracking/error"][1][:, 0], r.tracking_error_m)
+    # lengths in mm, as the PNGs draw them: the buffers times 1000, the same rounding
+    np.testing.assert_array_equal(position, 1e3 * np.column_stack([r.ref[:, 0], r.x[:, 0], r.x[:, 2]]))
+    np.testing.assert_array_equal(back.series["/tracking/error"][1][:, 0], 1e3 * r.tracking_error_m)
+    assert back.names["/tracking/position"] == ["y_d [mm]", "y1 [mm]", "y2 [mm]"]
     np.testing.assert_array_equal(back.series["/control/voltage"][1], np.column_stack([r.u_v, r.u_command_v]))
     np.testing.assert_array_equal(back.series["/adaptation/theta_hat"][1], r.signals[:, -6:])
     v4 = back.series["/lyapunov/V4"][1]

@@ -38,6 +38,9 @@ def test_run_video_writes_a_decodable_mp4_at_50_hz(tmp_path):
     assert frames[0].shape == (360, 640, 3)
     first, last = frames[0].astype(int), frames[-1].astype(int)
     assert np.abs(first - last).mean() > 0.1  # the carts moved, the caption changed
+    # y_d's yellow post stands on the rail (red and green high, blue low, after H.264's rounding)
+    yellow = (first[..., 0] > 180) & (first[..., 1] > 150) & (first[..., 2] < 90)
+    assert yellow.sum() > 20
 
 
 def test_demo_video(tmp_path):
@@ -86,3 +89,18 @@ def test_caption_draws_on_the_frame():
     frame = np.zeros((90, 160, 3), np.uint8)
     drawn = video.caption(frame, ["z1 = +0.1 mm"])
     assert drawn.shape == frame.shape and drawn.max() == 255 and frame.max() == 0
+
+
+def test_ctrl_c_while_encoding_keeps_the_frames_so_far_as_a_valid_mp4(tmp_path):
+    def frames():
+        for i in range(100):
+            if i == 7:
+                raise KeyboardInterrupt  # what SIGINT raises between two frames
+            yield np.full((90, 160, 3), 20 * i, np.uint8), [f"frame {i}"]
+
+    seen = []
+    with pytest.raises(KeyboardInterrupt, match="holds the first 7 frames"):
+        video.write(tmp_path / "cut.mp4", frames(), 50.0, progress=seen.append)
+    assert seen == list(range(1, 8))
+    assert len(video.read_frames(tmp_path / "cut.mp4")) == 7
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["cut.mp4"]  # moved into place, no temporary left

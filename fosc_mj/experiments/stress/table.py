@@ -48,6 +48,11 @@ class Row:
         return self.metrics.get("diverged") is True
 
     @property
+    def limit_cycle(self) -> bool:
+        """Finished in a limit cycle (the run's computed outcome)."""
+        return not self.failed and self.metrics.get("outcome") == "limit_cycle"
+
+    @property
     def failed(self) -> bool:
         """Raised or diverged: drawn on the divergence line, counted as worst."""
         return bool(self.error) or self.diverged
