@@ -143,7 +143,8 @@ def _targets(stats: dict) -> dict:
     return out
 
 
-def _mm(value: float) -> str:
+def mm_text(value: float) -> str:
+    """A length in m as mm, to 3 significant digits ("inf" for a run that did not finish)."""
     return "inf" if math.isinf(value) else f"{value * 1e3:.3g}"
 
 
@@ -158,8 +159,8 @@ def markdown(summary: Summary) -> str:
         s = summary.stats[c]
         lines.append(
             f"| {c} | {s['tracking_share']:.1%} "
-            f"| {_mm(s['e_rms_median_m'])} / {_mm(s['e_rms_p90_m'])} / {_mm(s['e_rms_worst_m'])} "
-            f"| {_mm(s['e_final_median_m'])} / {_mm(s['e_final_p90_m'])} / {_mm(s['e_final_worst_m'])} "
+            f"| {mm_text(s['e_rms_median_m'])} / {mm_text(s['e_rms_p90_m'])} / {mm_text(s['e_rms_worst_m'])} "
+            f"| {mm_text(s['e_final_median_m'])} / {mm_text(s['e_final_p90_m'])} / {mm_text(s['e_final_worst_m'])} "
             f"| {s['saturation_fraction_median']:.1%} / {s['saturation_fraction_max']:.1%} "
             f"| {s['c_u_median']:.3f} / {s['c_u_max']:.3f} |"
         )

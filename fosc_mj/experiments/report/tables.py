@@ -12,7 +12,7 @@ from fosc_mj.experiments.report.table import Job, Table
 ORDER = (
     "headline", "studies", "arc_paper", "margins", "scenarios", "wie_bernstein", "effects", "doubling",
     "sampling", "impedance", "testbed", "testbed_targets", "position_gain", "friction", "estimators",
-    "diarc", "resolution", "benchmark_testbed", "benchmark_paper",
+    "diarc", "resolution", "benchmark_testbed", "benchmark_paper", "benchmark_headline",
 )  # fmt: skip
 _DECLARED = {t.name: t for page in (results, effects, sensing, diarc, tuning, benchmark) for t in page.TABLES}
 TABLES: dict[str, Table] = {name: _DECLARED[name] for name in ORDER}
