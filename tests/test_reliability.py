@@ -665,6 +665,29 @@ def test_a_write_the_file_system_refuses_is_one_line_and_leaves_no_partial_file(
     assert not list(tmp_path.glob(".*.tmp*")) and not (tmp_path / "x.pdf").exists()
 
 
+def test_a_sqlite_study_on_a_full_disk_is_one_line_and_resumes_with_no_trial_left_running(tmp_path):
+    """The database grows until the file-size limit (as a full disk) refuses a commit mid-study."""
+    import optuna
+
+    storage = f"sqlite:///{tmp_path / 's.db'}"
+    args = ["tune", "pid", *NOMINAL_ONLY, "--duration-s", "0.1", "--stiction", "soft", "--study", "s"]
+    limited = _FULL_DISK.replace("(8192, 8192)", "(125_000, 125_000)")
+    done = subprocess.run(
+        [sys.executable, "-c", limited, *args, "--trials", "40", "--storage", storage, "--quiet"],
+        cwd=tmp_path, env=ENV, capture_output=True, text=True, timeout=300,
+    )
+    error = [line for line in done.stderr.splitlines() if not line.startswith("fosc-mj: warning:")]
+    assert done.returncode == 2 and len(error) == 1 and "Traceback" not in done.stderr, done.stderr
+    assert "disk I/O error" in error[0] and "allowed: free space" in error[0]
+    resumed = subprocess.run(
+        [sys.executable, "-m", "fosc_mj", *args, "--trials", "2", "--storage", storage, "--resume", "--quiet"],
+        cwd=tmp_path, env=ENV, capture_output=True, text=True, timeout=300,
+    )
+    assert resumed.returncode == 0, resumed.stderr
+    states = {t.state for t in optuna.load_study(study_name="s", storage=storage).trials}
+    assert optuna.trial.TrialState.RUNNING not in states and optuna.trial.TrialState.COMPLETE in states
+
+
 def test_a_full_disk_under_a_pdf_figure_is_one_line(tmp_path):
     """On a real full file system matplotlib's PDF writer fails in its own cleanup (AttributeError)
     after the ENOSPC: the error names the ENOSPC. Needs a 12 KiB tmpfs (root with mount rights)."""

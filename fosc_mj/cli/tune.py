@@ -264,11 +264,32 @@ def execute(args: argparse.Namespace) -> int:
             file=sys.stderr,
         )
         return INTERRUPT_EXIT.get(received_signal[0], 130)
+    except Exception as exc:  # the storage refused a write (a full disk, a read-only file): one line
+        refused = _storage_refusal(exc)
+        if refused is None:
+            raise
+        shown = tuning.shown_storage(args.storage)
+        raise ConfigError(
+            f"cannot write study {name!r} to {shown}: {refused}; allowed: free space and write access there "
+            f"(the finished trials stay; continue with: {resume_command(args, name, args.trials)})"
+        ) from None
     finally:
         if bar is not None:
             bar.close()
     report(study, config, args, name, output, figure)
     return EXIT_OK
+
+
+def _storage_refusal(exc: BaseException) -> str | None:
+    """What the database said, where `exc` is Optuna's storage failing a write (its first line,
+    from the innermost cause: "disk I/O error"), else None."""
+    import optuna
+
+    if not isinstance(exc, optuna.exceptions.StorageInternalError):
+        return None
+    while exc.__cause__ is not None or exc.__context__ is not None:
+        exc = exc.__cause__ or exc.__context__
+    return (str(exc).strip().splitlines() or [type(exc).__name__])[0][:160]
 
 
 def resume_command(args: argparse.Namespace, name: str, trials: int) -> str:
