@@ -10,8 +10,8 @@ budget: the same objective, constraints, trial count and seed, on these cases (d
 - `testbed`: the testbed scenario (encoders, Kalman estimate), soft and hard stiction;
 - `paper`: the paper scenario alone, soft and hard stiction: DIARC's gains for every
   ideal-sensing scenario, as ARC's own (hand-set) gains were tuned on `paper` and run on all of
-  them. DIARC's `ideal` study found no feasible trial: the saturation there comes from the [arc]
-  law gains it shares with ARC, whose own `ideal` study found none either.
+  them. ARC's and DIARC's `ideal` studies under the protocol (with training cases) are kept
+  unapplied until every controller's has run that way.
 
 A fragment's gains table replaces the fields it names in the hand-set gains the study started
 from (its trial 0), so a fragment that holds the shipped values changes no number. Studies whose
