@@ -42,7 +42,7 @@ def test_every_field_has_a_comment_with_unit_and_range():
     for expected in (
         "allowed: six finite numbers > 0",  # gamma
         "accuracy eps2",
-        "robust gain of step 2",
+        "robust gain of step 1, on z2",  # the paper's numbering: step 3 designs u
         "extra gain c_phi2",
         "bound h2",
     ):
