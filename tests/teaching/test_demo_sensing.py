@@ -22,12 +22,15 @@ def _velocity_error_rms(run, column):
 def test_the_note_is_printed_and_written_and_the_panels_keep_one_unit_per_axis(demo):
     assert_note_printed_and_written(demo)
     assert_one_unit_per_axis(demo)
-    assert [p.ylabel for p in demo.panels] == [
-        "z1 = y1 - y_d [mm]",
-        "y1' estimate - y1' [mm/s]",
-        "y2' estimate - y2' [mm/s]",
-        "u [V]",
+    z1, dv, u = "z1 = y1 - y_d [mm]", "velocity estimate - true [mm/s]", "u [V]"
+    assert [p.ylabel for p in demo.panels] == [z1, z1, dv, dv, u, u]
+    # the backward difference, ten times the others, has panels of its own: it hides no other run
+    assert [sorted(line.label for line in p.lines) for p in demo.panels[::2]] == [
+        ["encoder_kalman", "exact"],
+        ["cart 1 (free)", "cart 2 (motor's)"],
+        ["encoder_kalman", "exact"],
     ]
+    assert all(line.label == "encoder_difference" for p in (demo.panels[1], demo.panels[5]) for line in p.lines)
 
 
 def test_the_three_runs_differ_only_in_how_the_velocities_are_estimated(demo):

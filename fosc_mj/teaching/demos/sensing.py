@@ -50,19 +50,29 @@ def _sensing(duration_s, progress) -> Built:
         },
     }
     facts["kalman_rms_pct"] = 100 * abs(facts["encoder_kalman"]["e_rms_mm"] / facts["exact"]["e_rms_mm"] - 1)
-    estimated = {k: r for k, r in runs.items() if r.result.x_estimated is not None}
+    # the backward difference's errors and voltage are ten times the others': each gets panels of
+    # its own, so that it hides neither the exact run nor the Kalman filter's
+    rough = {k: r for k, r in runs.items() if k == "encoder_difference"}
+    smooth = {k: r for k, r in runs.items() if k != "encoder_difference"}
 
-    def velocity_error(column):
+    def velocity_errors(run):
+        r = run.result
         return [
-            Line(label, r.result.t_s, MM * (r.result.x_estimated[:, column] - r.result.x[:, column]))
-            for label, r in estimated.items()
+            Line(f"cart {cart} ({what})", r.t_s, MM * (r.x_estimated[:, column] - r.x[:, column]))
+            for cart, column, what in ((1, 1, "free"), (2, 3, "motor's"))
         ]
 
+    def voltages(chosen):
+        return [Line(label, r.result.t_s, r.result.u_v) for label, r in chosen.items()]
+
+    z1, dv, u = "z1 = y1 - y_d [mm]", "velocity estimate - true [mm/s]", "u [V]"
     panels = [
-        Panel("tracking error", "z1 = y1 - y_d [mm]", errors_mm(runs)),
-        Panel("velocity estimate error, cart 1 (the free cart)", "y1' estimate - y1' [mm/s]", velocity_error(1)),
-        Panel("velocity estimate error, cart 2 (the motor's cart)", "y2' estimate - y2' [mm/s]", velocity_error(3)),
-        Panel("control voltage", "u [V]", [Line(label, r.result.t_s, r.result.u_v) for label, r in runs.items()]),
+        Panel("tracking error: exact state and Kalman filter", z1, errors_mm(smooth)),
+        Panel("tracking error: backward difference", z1, errors_mm(rough)),
+        Panel("velocity estimate error: Kalman filter", dv, velocity_errors(runs["encoder_kalman"])),
+        Panel("velocity estimate error: backward difference", dv, velocity_errors(runs["encoder_difference"])),
+        Panel("control voltage: exact state and Kalman filter", u, voltages(smooth)),
+        Panel("control voltage: backward difference", u, voltages(rough)),
     ]
     return Built(runs, panels, facts)
 
