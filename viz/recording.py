@@ -435,11 +435,17 @@ def _send_scene(
 
 
 def write_many(
-    runs: Mapping[str, tuple], path: str | Path, *, blueprint_override=None, explanation: str | None = None
+    runs: Mapping[str, tuple],
+    path: str | Path,
+    *,
+    blueprint_override=None,
+    explanation: str | None = None,
+    properties: Mapping[str, Mapping[str, object]] | None = None,
 ) -> Path:
     """Several runs side by side in one recording, each under `/<name>/...`.
     `runs` maps a name to (result, properties, lyapunov, theta_reference); `explanation` (markdown)
-    becomes a static text document at /explanation."""
+    becomes a static text document at /explanation; `properties` (group -> values) describe the
+    whole recording (a demo's name)."""
     path = Path(path)
     with outputs.atomic(path, label="recording") as tmp:
         rec = rr.RecordingStream("fosc_mj", send_properties=True)
@@ -447,6 +453,8 @@ def write_many(
         try:
             if explanation:
                 rec.log("/explanation", rr.TextDocument(explanation, media_type="text/markdown"), static=True)
+            for group, values in (properties or {}).items():
+                rec.send_property(group, rr.AnyValues(**{k: _property_value(v) for k, v in values.items()}))
             colors = palette.run_colors(runs)
             for name, (result, properties, lyapunov, theta_reference) in runs.items():
                 prefix = f"/{name}"

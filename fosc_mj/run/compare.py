@@ -140,7 +140,12 @@ def write_table(runs: dict[str, Run], path: str | Path) -> Path:
 
 
 def save_recording(
-    runs: dict[str, Run], path: str | Path, *, explanation: str | None = None, extra_views: tuple = ()
+    runs: dict[str, Run],
+    path: str | Path,
+    *,
+    explanation: str | None = None,
+    extra_views: tuple = (),
+    properties: dict[str, dict] | None = None,
 ) -> Path:
     """All runs side by side in one .rrd, each under /<name>/ (a controller, or a variant's label);
     its blueprint (`viz.blueprint.comparison_blueprint`) draws the estimates of every run whose
@@ -162,7 +167,7 @@ def save_recording(
         name: (run.result, run.provenance(), lyapunov_rate(run.scenario, run.controller), theta_reference(run.scenario))
         for name, run in runs.items()
     }
-    return recording.write_many(payload, path, blueprint_override=bp, explanation=explanation)
+    return recording.write_many(payload, path, blueprint_override=bp, explanation=explanation, properties=properties)
 
 
 def _adapts(run: Run) -> bool:

@@ -62,7 +62,9 @@ def run_demo(name: str, *, out_dir: str | Path = "runs", duration_s: float | Non
     built = demo.build(duration_s, progress)
     note = demo.note(built.facts)
     out = Path(out_dir)
-    rrd = compare.save_recording(built.runs, out / f"demo_{name}.rrd", explanation=note)
+    # the demo's name and duration travel with its recording: `fosc-mj plot` draws its figure again
+    about = {"demo": {"name": name, **({"duration_s": duration_s} if duration_s is not None else {})}}
+    rrd = compare.save_recording(built.runs, out / f"demo_{name}.rrd", explanation=note, properties=about)
     from fosc_mj.viz import figures
 
     png = figures.plot_panels(out / f"demo_{name}.png", built.panels, title=f"demo: {name}")

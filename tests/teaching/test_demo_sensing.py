@@ -27,7 +27,7 @@ def test_the_note_is_printed_and_written_and_the_panels_keep_one_unit_per_axis(d
     # the backward difference, ten times the others, has panels of its own: it hides no other run
     assert [sorted(line.label for line in p.lines) for p in demo.panels[::2]] == [
         ["encoder_kalman", "exact"],
-        ["cart 1 (free)", "cart 2 (motor's)"],
+        ["cart 1 (free) [mm/s]", "cart 2 (motor's) [mm/s]"],
         ["encoder_kalman", "exact"],
     ]
     assert all(line.label == "encoder_difference" for p in (demo.panels[1], demo.panels[5]) for line in p.lines)

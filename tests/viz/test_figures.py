@@ -126,18 +126,29 @@ def test_plot_command_draws_a_run_a_comparison_and_every_demo_recording(tmp_path
 @pytest.mark.parametrize(
     "name", ["why_adapt", "estimates", "backstepping", "friction", "unmatched", "robustness", "sensing"]
 )
-def test_demo_figure_and_its_recording_plot(tmp_path, drawn, name):
+def test_plot_of_a_demo_recording_draws_the_demos_own_figure(tmp_path, drawn, name):
     from fosc_mj.teaching.demos import run_demo
 
     output = run_demo(name, out_dir=tmp_path, duration_s=0.4)
     assert cli.main(["plot", str(output.recording), "--out", str(tmp_path / "again.png")]) == 0
     demo_fig, plotted = drawn
-    assert_readable(plotted, tuple(output.runs))
-    assert [line.get_label() for line in plotted.axes[0].get_lines()] == list(output.runs)
-    if name == "backstepping":  # z1..z4 on two axes: positions in mm, velocities in mm/s
-        labels = {ax.get_ylabel() for ax in plotted.axes}
-        assert {"positions [mm]", "velocities [mm/s]"} <= labels
-    assert demo_fig.axes
+    assert [ax.get_title() for ax in plotted.axes] == [ax.get_title() for ax in demo_fig.axes]
+    for mine, theirs in zip(plotted.axes, demo_fig.axes, strict=True):  # the same runs, at the recorded duration
+        for a, b in zip(mine.get_lines(), theirs.get_lines(), strict=True):
+            assert a.get_label() == b.get_label()
+            np.testing.assert_array_equal(a.get_ydata(), b.get_ydata())
+
+
+def test_plot_of_a_demo_recording_from_an_unknown_demo_is_one_line(tmp_path, capsys):
+    from fosc_mj.run import compare
+    from fosc_mj.scenario import SCENARIOS
+
+    runs = compare.compare(SCENARIOS["paper"].replace(duration_s=0.2), ("arc",))
+    path = compare.save_recording(runs, tmp_path / "d.rrd", explanation="# x", properties={"demo": {"name": "nosuch"}})
+    assert cli.main(["plot", str(path), "--out", str(tmp_path / "d.png")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("fosc-mj: error: the recording is of demo 'nosuch', which this fosc-mj lacks")
+    assert "\n" not in err
 
 
 def test_demo_figures_carry_units(tmp_path, drawn):

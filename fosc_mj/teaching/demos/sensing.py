@@ -58,7 +58,7 @@ def _sensing(duration_s, progress) -> Built:
     def velocity_errors(run):
         r = run.result
         return [
-            Line(f"cart {cart} ({what})", r.t_s, MM * (r.x_estimated[:, column] - r.x[:, column]))
+            Line(f"cart {cart} ({what}) [mm/s]", r.t_s, MM * (r.x_estimated[:, column] - r.x[:, column]))
             for cart, column, what in ((1, 1, "free"), (2, 3, "motor's"))
         ]
 
