@@ -23,6 +23,11 @@ os.environ[SESSION_MARK] = uuid.uuid4().hex
 # ~/.cache (set here, before any test module copies os.environ for its subprocesses).
 SUITE_CACHE = tempfile.mkdtemp(prefix="fosc-mj-test-cache-")
 os.environ["FOSC_MJ_CACHE"] = SUITE_CACHE
+# A suite started in the background by a shell without job control (`cmd &` in a script) inherits
+# SIGINT and SIGQUIT ignored, and so would every command it starts: the Ctrl-C tests could not
+# interrupt anything. Python's own handler here makes the children start with the default again.
+if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+    signal.signal(signal.SIGINT, signal.default_int_handler)
 REPO = Path(__file__).resolve().parents[1]
 # what the tooling itself writes in the checkout: environments, build output, tool caches
 _TOOLING = {".git", ".venv", ".uv", "build", "site", ".cache", ".pytest_cache", ".hypothesis", ".ruff_cache"}
