@@ -34,12 +34,12 @@ MM = 1e3  # lengths go out in mm (and speeds of the backstepping steps in mm/s),
 
 # entity -> (signal names, colours); units are in the names shown in the legend
 SERIES = {
-    "/tracking/position": (("y_d [mm]", "y1 [mm]", "y2 [mm]"), ((120, 120, 120), (31, 119, 180), (255, 127, 14))),
-    "/tracking/error": (("z1 = y1 - y_d [mm]",), ((214, 39, 40),)),
-    "/states/velocity": (("y1' [m/s]", "y2' [m/s]"), ((31, 119, 180), (255, 127, 14))),
+    "/tracking/position": (("y_d [mm]", "y1 [mm]", "y2 [mm]"), (palette.REFERENCE, *palette.TAB10[:2])),
+    "/tracking/error": (("z1 = y1 - y_d [mm]",), (palette.TAB10[3],)),
+    "/states/velocity": (("y1' [m/s]", "y2' [m/s]"), palette.TAB10[:2]),
     "/reference/derivatives": (
         ("y_d' [m/s]", "y_d'' [m/s^2]", "y_d''' [m/s^3]", "y_d'''' [m/s^4]"),
-        ((44, 160, 44), (148, 103, 189), (140, 86, 75), (227, 119, 194)),
+        (palette.TAB10[2], *palette.TAB10[4:7]),
     ),
     "/control/voltage": (("u applied [V]", "u commanded [V]"), (palette.BLACK, palette.lighter(palette.TAB10[8], 0.2))),
 }

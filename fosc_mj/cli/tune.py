@@ -178,13 +178,14 @@ def _from_start(scenarios: list, controller: str, study: str | None) -> list:
     from fosc_mj.scenario.studied import provenance, shipped_studies, unapplied_studies
     from fosc_mj.scenario.tuned import STUDY_STARTS
 
-    known = sorted({*shipped_studies(), *unapplied_studies(), *STUDY_STARTS})
+    ran_studies = {*shipped_studies(), *unapplied_studies()}  # each a glob of the studies folder: once
+    known = sorted({*ran_studies, *STUDY_STARTS})
     if study not in known:
         allowed = ", ".join(known)
         raise ConfigError(f"--from-start with --study {study!r} is invalid; allowed: a shipped study ({allowed})")
     spec = CONTROLLERS[controller]
     start = STUDY_STARTS.get(study)
-    ran = study in shipped_studies() or study in unapplied_studies()
+    ran = study in ran_studies
     tuned = provenance(study).get("controller") if ran else None
     if ran and tuned != controller or not ran and not isinstance(start, spec.gains_type):
         shown = tuned or type(start).__name__
@@ -323,7 +324,7 @@ def _dashboard_argument(storage: str) -> str:
     from fosc_mj.experiments.tune.study import shown_storage
 
     shown = shown_storage(storage)
-    return shlex.quote(shown.removeprefix("journal:") if shown.startswith("journal:") else shown)
+    return shlex.quote(shown.removeprefix("journal:"))
 
 
 def report(study, config, args, name: str, output: str | None, figure: str | None) -> None:
