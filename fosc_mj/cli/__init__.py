@@ -16,6 +16,7 @@ from fosc_mj.cli import (
     controllers,
     demo,
     effects,
+    lab,
     listing,
     plot,
     report,
@@ -47,6 +48,7 @@ COMMANDS = {
     "list": listing,
     "show": show,
     "demo": demo,
+    "lab": lab,
     "plot": plot,
     "report": report,
 }

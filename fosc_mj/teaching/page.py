@@ -20,6 +20,25 @@ Each section is a demo's note for its default duration, every number in it compu
 demo's runs; `tests/teaching/test_demo_NAME.py` asserts each claim on that run and that this page quotes
 the note as the run computes it. Regenerate the page with
 `.venv/bin/python -m fosc_mj.teaching.demos > docs/demos.md`; `make docs` draws the figures.
+
+## The lab: turn the knobs yourself
+
+`fosc-mj lab` (the `fosc-mj[lab]` extra, Bokeh) serves a page on `http://127.0.0.1:5006/`, reachable
+from this machine only, and opens it in a browser (`--no-browser` does not; `--port` moves it).
+Pick a scenario and controllers, or one of the demos below, which brings its runs and its note.
+Then move the knobs:
+
+- each gain of one controller, from a tenth to ten times its value (ARC's six adaptation rates
+  move together);
+- an effect and its magnitude, within the range the effect allows;
+- the duration, and any other `--set` assignment typed as on the command line.
+
+Each change runs the compiled loop again, a 5 s run in some tens of milliseconds. The page then
+draws z1 (mm), u (V) and the estimates theta_hat of every run side by side, with each run's
+outcome, RMS z1, e_F and saturation, and a link that downloads the runs as one Rerun recording.
+A bad value gets the command line's own one-line message, and the plots keep the last good runs.
+Ctrl-C stops the server. `tests/teaching/test_lab.py` drives the page in headless Chromium: it
+moves a gain slider and checks that the RMS shown changes to the run's own.
 """
 
 
