@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import os
 import shutil
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -99,6 +101,24 @@ def test_a_forged_metric_of_the_wrong_type_does_not_break_the_figure(tmp_path):
         rec.properties |= {f"{run}_metrics:e_final_max_m": 1e-4, f"{run}_metrics:e_final_window_s": "five"}
     fig = figures.recording_figure(rec)  # the window reads "nan s"
     assert any("nan s" in ax.get_title() for ax in fig.axes)
+
+
+def test_plot_draws_a_recording_whose_metric_has_the_wrong_type(tmp_path):
+    """The same forgery through the command: the file is forged in a process of its own (a
+    property's first type sticks for a process), then `fosc-mj plot` draws it, exit 0."""
+    forge = (
+        "import sys; from pathlib import Path; from tests.test_hostile_files import GOOD, _forge; "
+        "w = {f'/{r}{e}': c for r in ('arc', 'drc') for e, c in GOOD.items()}; "
+        "_forge(Path(sys.argv[1]), w, {f'{r}_metrics': {'e_final_max_m': 1e-4, 'e_final_window_s': 'five'} "
+        "for r in ('arc', 'drc')})"
+    )
+    root = Path(__file__).resolve().parents[1]
+    forged = tmp_path / "forged.rrd"
+    subprocess.run([sys.executable, "-c", forge, str(forged)], check=True, cwd=root, timeout=120)
+    done = subprocess.run([sys.executable, "-m", "fosc_mj", "plot", str(forged), "--out", str(tmp_path / "f.png")],
+                          capture_output=True, text=True, timeout=120)  # fmt: skip
+    assert done.returncode == 0 and "Traceback" not in done.stderr, done.stderr
+    assert (tmp_path / "f.png").stat().st_size > 10_000
 
 
 def test_a_recordings_embedded_scenario_is_bounded_like_a_scenario_file(tmp_path, capsys):

@@ -73,6 +73,20 @@ BAD_ARGS = [
     (["stress", "--effect", "mismatch.mass_cart1_kg=2:1", "--samples", "1"], "LOW 2 is not below HIGH 1"),
     (["run", "--connect", "rerun+http://[::1"], "is not a Rerun URL (Invalid IPv6 URL)"),
     (["run", "--connect", "rerun+http://127.0.0.1:99999/proxy"], "is not a Rerun URL (Port out of range"),
+    # the same values through the other commands that build scenarios
+    (["compare", "--set", "engine.timestep_s=5e-324"], "timestep_s = 5e-324 is invalid"),
+    (["compare", "--set", "control_period_s=18446744073709551617"], "control_period_s = 18446744073709551617 is"),
+    (["compare", "--set", "lqr.r=true"], "lqr.r = True is invalid"),
+    (["tune", "lqr", "--trials", "1", "--set", "lqr.q_integral=1e308"], "lqr.q_integral = 1e+308 is invalid"),
+    (["tune", "pid", "--trials", "1", "--set", "final_window_s=true"], "final_window_s = True is invalid"),
+    (["stress", "--samples", "1", "--set", "engine.timestep_s=5e-324"], "timestep_s = 5e-324 is invalid"),
+    (["stress", "multisine", "--samples", "1", "--set", "reference.frequencies_hz=[1e300,1,1]"],
+     "reference.frequency_hz = 1e+300"),
+    # a value too long to read is quoted short: the message stays one line a person reads
+    (["run", "--set", "initial_state=[" + ",".join(["0"] * 60_000) + "]"], "initial_state"),
+    # the storages follow the output rules from the command line too
+    (["tune", "pid", "--trials", "1", "--storage", "journal:/dev/null"], "is not a regular file"),
+    (["tune", "pid", "--trials", "1", "--storage", "sqlite:///:memory:"], "keeps the study in memory"),
 ]
 
 NOMINAL_ONLY = ("--training", "0")  # tune the nominal cases alone: a trial in a fraction of the time
@@ -94,9 +108,24 @@ def test_bad_scenario_files_give_one_line_errors(tmp_path, name):
     assert "allowed" in line or "valid" in line or "TOML" in line
 
 
-@pytest.mark.parametrize(("args", "message"), BAD_ARGS)
-def test_bad_command_lines_give_one_line_errors(args, message):
-    assert message in assert_one_line_error(fosc(*args))
+@pytest.mark.parametrize(("args", "message"), BAD_ARGS, ids=lambda v: " ".join(v)[:60] if isinstance(v, list) else "")
+def test_bad_command_lines_give_one_line_errors(args, message, tmp_path):
+    line = assert_one_line_error(fosc(*args, cwd=tmp_path))
+    assert message in line and len(line) < 300
+    assert list(tmp_path.iterdir()) == []  # refused before any output: not even an empty runs/
+
+
+def test_a_tiny_positive_lqr_weight_is_allowed_and_runs():
+    """q_integral = 5e-324 is inside (0, 1e15]: a valid (if useless) weight runs, it is not refused."""
+    done = fosc("run", "--controller", "lqr", "--set", "lqr.q_integral=5e-324", "--duration-s", "0.2", "--quiet")
+    assert done.returncode == 0 and done.stderr.strip() == "", done.stderr
+
+
+def test_a_password_in_a_storage_url_never_reaches_the_terminal(tmp_path):
+    done = fosc("tune", "pid", "--trials", "1", "--storage", "postgresql://bob:s3cret@127.0.0.1:1/db", cwd=tmp_path)
+    line = assert_one_line_error(done)
+    assert "bob:***@" in line and "s3cret" not in done.stderr + done.stdout
+    assert list(tmp_path.iterdir()) == []
 
 
 def test_the_catalog_holds_at_least_25_distinct_bad_inputs():
@@ -663,6 +692,35 @@ def test_a_write_the_file_system_refuses_is_one_line_and_leaves_no_partial_file(
     assert done.returncode == 2 and len(error) == 1 and error[0].startswith("fosc-mj: error: "), done.stderr
     assert "File too large" in error[0] and "Traceback" not in done.stderr
     assert not list(tmp_path.glob(".*.tmp*")) and not (tmp_path / "x.pdf").exists()
+
+
+def test_a_journal_cut_by_a_full_disk_is_refused_on_resume_with_the_command_that_mends_it(tmp_path):
+    """A full disk (the file-size limit) stops a journal study mid-line; --resume then names the cut
+    line and the `truncate` that keeps every whole line, and after it the study goes on."""
+    import optuna
+    import optuna.storages.journal as journal
+
+    args = ["tune", "pid", *NOMINAL_ONLY, "--duration-s", "0.1", "--stiction", "soft", "--study", "j", "--quiet"]
+    done = subprocess.run([sys.executable, "-c", _FULL_DISK, *args, "--trials", "3", "--storage", "journal:j.log"],
+                          cwd=tmp_path, env=ENV, capture_output=True, text=True, timeout=300)  # fmt: skip
+    error = [line for line in done.stderr.splitlines() if not line.startswith("fosc-mj: warning:")]
+    assert done.returncode == 2 and len(error) == 1 and "Traceback" not in done.stderr, done.stderr
+    cut = (tmp_path / "j.log").read_bytes()
+    if cut.endswith(b"\n"):  # the limit fell between two lines: cut one as a kill mid-write would
+        (tmp_path / "j.log").write_bytes(cut + b'{"op_code": 5, "worker_id"')
+    resume = [sys.executable, "-m", "fosc_mj", *args, "--trials", "1", "--storage", "journal:j.log", "--resume"]
+    refused = subprocess.run(resume, cwd=tmp_path, env=ENV, capture_output=True, text=True, timeout=300)
+    line = assert_one_line_error(refused)
+    assert "its last line is cut" in line and "truncate -s " in line
+    size = int(line.split("truncate -s ")[1].split()[0])
+    whole = (tmp_path / "j.log").read_bytes()
+    assert whole[:size].endswith(b"\n") and b"\n" not in whole[size:]
+    os.truncate(tmp_path / "j.log", size)
+    resumed = subprocess.run(resume, cwd=tmp_path, env=ENV, capture_output=True, text=True, timeout=300)
+    assert resumed.returncode == 0, resumed.stderr
+    storage = optuna.storages.JournalStorage(journal.JournalFileBackend(str(tmp_path / "j.log")))
+    states = {t.state for t in optuna.load_study(study_name="j", storage=storage).trials}
+    assert optuna.trial.TrialState.COMPLETE in states
 
 
 def test_a_sqlite_study_on_a_full_disk_is_one_line_and_resumes_with_no_trial_left_running(tmp_path):

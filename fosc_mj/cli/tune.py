@@ -3,12 +3,14 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import shlex
 import sys
 import time
+from pathlib import Path
 
 from fosc_mj.cli.common import AUTO, EXIT_OK, FIGURE_SUFFIXES, INTERRUPT_EXIT, output_path, received_signal
-from fosc_mj.errors import ConfigError
+from fosc_mj.errors import ConfigError, FoscError
 
 
 def add_parser(sub: argparse._SubParsersAction, raw: type[argparse.HelpFormatter]) -> None:
@@ -229,11 +231,16 @@ def execute(args: argparse.Namespace) -> int:
     if args.workers <= 0:
         raise ConfigError(f"--workers {args.workers!r} is invalid; allowed: an integer > 0")
     name = args.study or config.default_study_name()
+    absent = _absent_folders(args.output, args.plot)
     output = output_path(args.output, "--output", "best gains", f"{name}_best", (".toml",))
     figure = output_path(args.plot, "--plot", "figure", f"{name}_history", FIGURE_SUFFIXES)
-    study, seed, args.sampler = tuning.prepare(
-        config, args.storage, name, resume=args.resume, sampler=args.sampler, seed=args.seed
-    )
+    try:
+        study, seed, args.sampler = tuning.prepare(
+            config, args.storage, name, resume=args.resume, sampler=args.sampler, seed=args.seed
+        )
+    except FoscError:  # a storage refused: nothing ran, so no folder made for the outputs stays behind
+        _remove_empty(absent)
+        raise
     quiet = args.quiet
     if not quiet:
         print(
@@ -281,16 +288,38 @@ def execute(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _absent_folders(*values: str | None) -> list[Path]:
+    """The folders an output flag's value would create (`runs/` for one given without a path), deepest first."""
+    folders: set[Path] = set()
+    for value in values:
+        if value is None:
+            continue
+        path = Path("runs" if value == AUTO else value)
+        folders |= {p for p in (path, *path.parents) if str(p) not in ("", ".") and not p.exists()}
+    return sorted(folders, key=lambda p: len(p.parts), reverse=True)
+
+
+def _remove_empty(folders: list[Path]) -> None:
+    for folder in folders:
+        with contextlib.suppress(OSError):
+            folder.rmdir()  # only an empty folder goes
+
+
 def _storage_refusal(exc: BaseException) -> str | None:
-    """What the database said, where `exc` is Optuna's storage failing a write (its first line,
-    from the innermost cause: "disk I/O error"), else None."""
+    """What the storage said, where `exc` is Optuna's database failing a write (its first line,
+    from the innermost cause: "disk I/O error") or a journal file's write refused (the OS error:
+    "No space left on device"), else None."""
     import optuna
 
+    chain = [exc]
+    while chain[-1].__cause__ is not None or chain[-1].__context__ is not None:
+        chain.append(chain[-1].__cause__ or chain[-1].__context__)
+    refused = next((e for e in chain if isinstance(e, OSError) and e.errno is not None), None)
+    if refused is not None:
+        return refused.strerror or type(refused).__name__
     if not isinstance(exc, optuna.exceptions.StorageInternalError):
         return None
-    while exc.__cause__ is not None or exc.__context__ is not None:
-        exc = exc.__cause__ or exc.__context__
-    return (str(exc).strip().splitlines() or [type(exc).__name__])[0][:160]
+    return (str(chain[-1]).strip().splitlines() or [type(chain[-1]).__name__])[0][:160]
 
 
 def resume_command(args: argparse.Namespace, name: str, trials: int) -> str:

@@ -13,6 +13,7 @@ from __future__ import annotations
 import json
 import os
 import stat
+import time
 import warnings
 from pathlib import Path
 
@@ -25,6 +26,8 @@ HEARTBEAT_S, STALE_AFTER_S = 30, 120
 ALLOWED = "allowed: an RDB URL (sqlite:///FILE.db, postgresql://..., mysql://...) or journal:FILE"
 SQLITE_MAGIC = b"SQLite format 3\x00"
 _PROBE_BYTES = 64 * 1024  # what is read of an existing file to tell whose it is
+_FULL = ("disk is full", "No space left on device", "disk I/O error")  # what SQLite and the OS say of a full disk
+_CUT_LINE_WAIT_S = 0.5  # a journal ending mid-line is looked at again after this: a write may be under way
 
 
 def open_storage(url: str):
@@ -42,6 +45,7 @@ def open_storage(url: str):
             if not path:
                 raise ValueError("no file")
             require_storage_file(path, shown, "an Optuna journal", _is_journal)
+            _require_whole_last_line(Path(os.path.expanduser(path)), shown)
             return optuna.storages.JournalStorage(JournalFileBackend(path))
         if "://" not in url:
             raise ValueError("not a URL")
@@ -57,6 +61,8 @@ def open_storage(url: str):
         raise
     except Exception as exc:  # SQLAlchemy's and Optuna's errors for a bad URL, a missing driver, a bad path
         reason = _redacted(str(exc).splitlines()[0][:160] if str(exc) else type(exc).__name__, url)
+        if any(words in reason for words in _FULL):  # a good URL on a full disk: say what to free
+            raise ConfigError(f"--storage {shown!r}: cannot write there ({reason}); allowed: free space") from None
         raise ConfigError(f"--storage {shown!r} is invalid ({reason}); {ALLOWED}") from None
 
 
@@ -124,6 +130,41 @@ def _is_journal(path: Path, head: bytes) -> bool:
     except ValueError:
         return False
     return isinstance(entry, dict) and "op_code" in entry
+
+
+def _require_whole_last_line(path: Path, shown: str) -> None:
+    """Refuse (one line, with the command that mends it) a journal whose last line was cut, by a
+    full disk or a kill in the middle of a write: Optuna would fail on it with a traceback. A line
+    another process is writing right now is given a moment to end."""
+    for attempt in range(2):
+        try:
+            size = path.stat().st_size
+        except FileNotFoundError:
+            return
+        whole = _end_of_last_line(path, size)
+        if whole == size:
+            return
+        if attempt == 0:
+            time.sleep(_CUT_LINE_WAIT_S)
+    raise ConfigError(
+        f"--storage {shown!r}: its last line is cut ({size - whole} bytes after the last whole line: a write "
+        f"stopped by a full disk or a kill); allowed: the journal without it (`truncate -s {whole} {str(path)!r}` "
+        "keeps every whole line, and the study continues with --resume)"
+    )
+
+
+def _end_of_last_line(path: Path, size: int) -> int:
+    """The size of `path` up to and including its last newline (0 if it has none)."""
+    with open(path, "rb") as f:
+        end = size
+        while end > 0:
+            start = max(0, end - _PROBE_BYTES)
+            f.seek(start)
+            at = f.read(end - start).rfind(b"\n")
+            if at >= 0:
+                return start + at + 1
+            end = start
+    return 0
 
 
 def _is_optuna_sqlite(path: Path, head: bytes) -> bool:
