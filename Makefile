@@ -9,7 +9,7 @@ UV_HOME := .uv
 UV := $(UV_HOME)/bin/uv
 SYNC := UV_PROJECT_ENVIRONMENT=$(VENV) UV_PYTHON_DOWNLOADS=never $(UV) sync --locked --python $(PYTHON)
 
-.PHONY: install demo test lint bench clean docs docs-serve lock
+.PHONY: install demo test lint bench bench-scale clean docs docs-serve lock
 
 $(UV): uv-bootstrap.txt
 	test -x $(UV_HOME)/bin/python || $(PYTHON) -m venv $(UV_HOME)
@@ -39,6 +39,9 @@ clean:
 
 bench: $(STAMP)
 	$(BIN)/python -m benchmarks.bench --json runs/bench.json
+
+bench-scale: $(STAMP)
+	$(BIN)/python -m benchmarks.scale --json runs/scale.json
 
 # the documentation site (mkdocs, material theme) into site/; --strict fails on any warning. The
 # demo figures are drawn first (docs/generated/), the notebook executes while the site builds.

@@ -60,6 +60,7 @@ nav:
       - Recording: recording.md
       - Environment: environment.md
       - Performance: performance.md
+      - "Scale: beyond one machine": scale.md
       - Security: security.md
   - Architecture:
       - Architecture: architecture.md

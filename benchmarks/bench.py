@@ -321,7 +321,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     page = Path(args.docs) if args.docs else None
     if page is not None:  # refused before anything runs: a page without the block
-        _replace_block(page.read_text(encoding="utf-8"), "", str(page))
+        replace_block(page.read_text(encoding="utf-8"), "", str(page))
     figures = measure(0.2, 1, 0.4, 1) if args.smoke else measure(20.0, 5, LONG_RUN_S, LONG_REPEATS)
     width = max(map(len, figures))
     for key, value in _flat(figures):
@@ -331,19 +331,21 @@ def main(argv: list[str] | None = None) -> int:
     path.write_text(json.dumps(figures, indent=2) + "\n")
     print(f"written to {path}")
     if page is not None:
-        page.write_text(_replace_block(page.read_text(encoding="utf-8"), docs_table(figures), str(page)), "utf-8")
+        page.write_text(replace_block(page.read_text(encoding="utf-8"), docs_table(figures), str(page)), "utf-8")
         print(f"figures table rewritten in {page}")
     return 0
 
 
-def _replace_block(text: str, body: str, where: str) -> str:
-    """`text` with the figures block's body replaced by `body` ("": only check the block is there)."""
+def replace_block(text: str, body: str, where: str, name: str = "figures") -> str:
+    """`text` with the `make bench: NAME` block's body replaced by `body` ("": only check the
+    block is there)."""
     from fosc_mj.experiments.report.blocks import find_blocks, replace_blocks
 
-    if "figures" not in {b.name for b in find_blocks(text, where, DOCS_START)}:
+    if name not in {b.name for b in find_blocks(text, where, DOCS_START)}:
         start, end = DOCS_BLOCK
+        start = start.replace("figures", name)
         raise FoscError(f"{where} has no {start} ... {end} block; allowed: a page holding one")
-    return replace_blocks(text, {"figures": body}, where, DOCS_START) if body else text
+    return replace_blocks(text, {name: body}, where, DOCS_START) if body else text
 
 
 def docs_table(f: dict) -> str:

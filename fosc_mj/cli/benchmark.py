@@ -11,6 +11,7 @@ from concurrent.futures.process import BrokenProcessPool
 from fosc_mj import outputs
 from fosc_mj.cli.common import EXIT_OK, INTERRUPT_EXIT, add_scenario_arguments, received_signal, scenario_from_args
 from fosc_mj.errors import ConfigError
+from fosc_mj.experiments.ray_nodes import placement_line, write_placement
 
 DEFAULT_CASES = 40
 
@@ -98,8 +99,11 @@ def execute(args: argparse.Namespace) -> int:
             sys.stderr.flush()
 
     interrupted = False
+    nodes: dict = {}
     try:
-        benchmark.run(jobs, workers=args.workers, on_result=on_result, backend=args.backend, address=args.address)
+        benchmark.run(
+            jobs, workers=args.workers, on_result=on_result, backend=args.backend, address=args.address, nodes=nodes
+        )
     except KeyboardInterrupt:
         interrupted = True
     except BrokenProcessPool:  # a worker killed outright (out of memory, a signal)
@@ -109,6 +113,8 @@ def execute(args: argparse.Namespace) -> int:
     finally:  # whatever ends the runs, the finished ones are in the table, in the jobs' order
         results.sort(key=lambda r: order[r.key])
         benchmark.write_results(results, table)
+        if nodes:
+            placement = write_placement(out, args.address, nodes)
     elapsed = time.perf_counter() - start
     if sys.stderr.isatty() and not args.quiet:
         sys.stderr.write("\r" + " " * 78 + "\r")
@@ -130,6 +136,8 @@ def execute(args: argparse.Namespace) -> int:
     if not args.quiet:
         print(f"{len(jobs)} runs in {elapsed:.1f} s ({len(jobs) / max(elapsed, 1e-9):.2f} runs/s); table: {table}")
         print(f"\n{title}\n\n{text}\n")
+        if nodes:
+            print(f"{placement_line(nodes)}; written: {placement}")
         for path in (report, figure, out / "benchmark_summary.md"):
             print(f"written: {path}")
     return EXIT_OK

@@ -16,6 +16,7 @@ from fosc_mj.cli.common import (
     scenario_from_args,
 )
 from fosc_mj.errors import ConfigError
+from fosc_mj.experiments.ray_nodes import placement_line, write_placement
 
 
 def add_parser(sub: argparse._SubParsersAction, raw: type[argparse.HelpFormatter]) -> None:
@@ -95,13 +96,17 @@ def execute(args: argparse.Namespace) -> int:
             sys.stderr.flush()
 
     interrupted = False
+    nodes: dict = {}
     try:
         stress.sweep(
             scenario, axes, controllers, samples=args.samples, seed=scenario.seed, workers=args.workers,
-            done=done, on_row=on_row, backend=args.backend, address=args.address,
+            done=done, on_row=on_row, backend=args.backend, address=args.address, nodes=nodes,
         )  # fmt: skip
     except KeyboardInterrupt:  # keep every finished row; --resume runs the rest
         interrupted = True
+    finally:
+        if nodes:
+            placement = write_placement(out, args.address, nodes)
     elapsed = time.perf_counter() - start
     if sys.stderr.isatty() and not args.quiet:
         sys.stderr.write("\r" + " " * 70 + "\r")
@@ -116,6 +121,8 @@ def execute(args: argparse.Namespace) -> int:
         print(f"{len(rows)} runs in {elapsed:.1f} s ({len(rows) / max(elapsed, 1e-9):.2f} runs/s); table: {table}")
         for line in stress.summary_lines(all_rows, controllers):
             print(line)
+        if nodes:
+            print(f"{placement_line(nodes)}; written: {placement}")
         for path in (*figures, *worst):
             if outputs.written(path):
                 print(f"written: {path}")

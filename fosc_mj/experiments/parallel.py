@@ -68,10 +68,12 @@ def parallel_map(
     workers: int | None = None,
     backend: str = "process",
     address: str | None = None,
+    nodes: dict | None = None,
 ) -> Iterator:
     """`function(job)` for every job, yielded in job order. `workers`: processes (or a local Ray
     cluster's CPUs), None for every core; one worker runs the jobs here, in this process.
-    `function` and the jobs must pickle (a module-level function) for more than one worker."""
+    `function` and the jobs must pickle (a module-level function) for more than one worker. On
+    Ray, `nodes` (if given) is filled with the nodes the jobs ran on (`ray_cluster.ray_map`)."""
     if backend not in BACKENDS:
         raise unknown_name("backend", backend, BACKENDS)
     count = check_workers(workers) or os.cpu_count() or 1
@@ -79,7 +81,7 @@ def parallel_map(
         if backend == "ray":
             from fosc_mj.experiments.ray_cluster import ray_map
 
-            results = ray_map(function, jobs, address, count)
+            results = ray_map(function, jobs, address, count, nodes)
             stack.callback(results.close)  # shuts a local cluster down even if the caller stops early
         elif count == 1 or len(jobs) < 2:
             results = map(function, jobs)

@@ -41,14 +41,17 @@ def _set_environment(values: dict[str, str | None]) -> None:
 
 
 @contextlib.contextmanager
-def _local_ray():
-    """The environment a local cluster starts in (see above), put back as it was afterwards."""
-    wanted = _local_ray_environment()
+def _environment(wanted: dict[str, str | None], *, loopback: bool):
+    """Ray's environment for one cluster, put back as it was afterwards. `loopback`: Ray keeps
+    127.0.0.1 as this node's address (else it swaps a loopback address for the machine's outward
+    one, and a client of a cluster on 127.0.0.1 dials a port nobody listens on)."""
+    if loopback:
+        wanted = {_LOOPBACK_ENV: "0", **wanted}
     saved = {k: os.environ.get(k) for k in wanted}
     constants = sys.modules.get("ray._private.ray_constants")  # read at import: set it if Ray is loaded
     saved_flag = getattr(constants, "ENABLE_RAY_CLUSTER", None)
     _set_environment(wanted)
-    if constants is not None:
+    if constants is not None and loopback:
         constants.ENABLE_RAY_CLUSTER = False
     try:
         yield
@@ -56,6 +59,11 @@ def _local_ray():
         _set_environment(saved)
         if constants is not None:
             constants.ENABLE_RAY_CLUSTER = saved_flag
+
+
+def _local_ray():
+    """The environment a local cluster starts in (see above)."""
+    return _environment(_local_ray_environment(), loopback=True)
 
 
 def _require_loopback(ray) -> None:
@@ -69,44 +77,110 @@ def _require_loopback(ray) -> None:
         )
 
 
-def ray_map(function: Callable, jobs: Sequence, address: str | None, workers: int) -> Iterator:
+def ray_map(
+    function: Callable, jobs: Sequence, address: str | None, workers: int, nodes: dict | None = None
+) -> Iterator:
     """`function` over `jobs` on Ray, in order. A local cluster (`address` None or "local") gets
     `workers` CPUs, listens on loopback with a token and is shut down after; a given address must
-    answer, or nothing runs."""
+    answer, with its own authentication (the user's token file or RAY_AUTH_TOKEN), and is joined,
+    never started. Every node must run this machine's fosc-mj (`ray_nodes`). `nodes`, if given,
+    is filled with where the jobs ran: node id -> {"address", "runs"}. Leaving early cancels the
+    jobs not yet finished."""
     local = address in (None, "local")
     with contextlib.ExitStack() as stack:
         if local:
             stack.enter_context(_local_ray())  # before `import ray`: Ray reads some of it at import
+        else:
+            stack.enter_context(_environment({}, loopback=is_loopback_host(address_host(address))))
         try:
             import ray
         except ImportError:
             raise ConfigError("--backend ray needs Ray: pip install 'fosc-mj[ray]'; nothing ran") from None
         if not local:
             _require_ray_address(address)
-        options = dict(include_dashboard=False, logging_level="ERROR", log_to_driver=False)
         started = not ray.is_initialized()
         if started and local:
             _require_token_mode()
-        try:
-            if started:
-                if local:
-                    # Ray's session files (sockets, logs) in a folder of this process's own, 0700, removed
-                    # after the shutdown below (the stack unwinds in reverse): not /tmp/ray, mode 0777, kept
-                    session = stack.enter_context(_ray_session_folder())
-                    ray.init(num_cpus=workers, _temp_dir=session, **options)
-                else:
-                    ray.init(address=address, **options)
-        except Exception as exc:  # Ray raises ConnectionError, RuntimeError, ValueError... for a bad cluster
-            first = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
-            raise ConfigError(f"cannot join the Ray cluster at {address or 'local'}: {first}; nothing ran") from None
         if started:
+            # Ray's session files (sockets, logs) in a folder of this process's own, 0700, removed after
+            # the shutdown below (the stack unwinds in reverse): not /tmp/ray, mode 0777, kept
+            session = stack.enter_context(_ray_session_folder()) if local else None
+            _join(ray, address, workers, session)
             stack.callback(ray.shutdown)
         if local:  # a cluster this process had already joined is held to the same rule
             _require_loopback(ray)
-        remote = ray.remote(num_cpus=1)(function)
-        refs = [remote.remote(job) for job in jobs]
+        yield from _run_on_cluster(ray, function, jobs, nodes)
+
+
+def _join(ray, address: str | None, workers: int, session: str | None) -> None:
+    """Start a local cluster in `session` (None: join the one at `address`); one line if it fails."""
+    options = dict(include_dashboard=False, logging_level="ERROR", log_to_driver=False)
+    try:
+        with _stderr_to_nowhere():
+            if session is not None:
+                ray.init(num_cpus=workers, _temp_dir=session, **options)
+            else:
+                ray.init(address=address, **options)
+    except Exception as exc:  # Ray raises ConnectionError, RuntimeError, ValueError... for a bad cluster
+        first = (str(exc).strip().splitlines() or [type(exc).__name__])[0].split(". ")[0].rstrip(".")
+        where = f"cannot join the Ray cluster at {address or 'local'}"
+        if "AuthToken" in first or "uthentication token" in first:
+            raise ConfigError(
+                f"{where}: it refused this machine's token; allowed: the cluster's own token (`ray get-auth-token` "
+                "on its head) in ~/.ray/auth_token, the file RAY_AUTH_TOKEN_PATH names, or RAY_AUTH_TOKEN; nothing ran"
+            ) from None
+        raise ConfigError(f"{where}: {first}; nothing ran") from None
+
+
+@contextlib.contextmanager
+def _stderr_to_nowhere():
+    """File descriptor 2 to /dev/null: Ray's C++ core writes its retries and refusals there (a GCS
+    not yet reached, a token refused) while it joins; what went wrong reaches the user as one line."""
+    sys.stderr.flush()
+    saved = os.dup(2)
+    try:
+        with open(os.devnull, "w") as nowhere:
+            os.dup2(nowhere.fileno(), 2)
+        yield
+    finally:
+        os.dup2(saved, 2)
+        os.close(saved)
+
+
+def _run_on_cluster(ray, function: Callable, jobs: Sequence, nodes: dict | None) -> Iterator:
+    from fosc_mj.experiments import ray_nodes
+
+    expected = ray_nodes.node_identity()
+    _one_line_errors(ray, lambda: ray_nodes.check_nodes(ray, expected))
+    remote = ray.remote(num_cpus=1)(ray_nodes.placed)
+    refs = [remote.remote(function, expected, job) for job in jobs]
+    finished = 0
+    try:
         for ref in refs:
-            yield ray.get(ref)
+            result, node, node_address = _one_line_errors(ray, lambda ref=ref: ray.get(ref))
+            finished += 1
+            if nodes is not None:
+                entry = nodes.setdefault(node, {"address": node_address, "runs": 0})
+                entry["runs"] += 1
+            yield result
+    finally:
+        for ref in refs[finished:]:  # a Ctrl-C or an error: stop the cluster's work for this map
+            with contextlib.suppress(Exception):
+                ray.cancel(ref, force=True)
+
+
+def _one_line_errors(ray, call: Callable):
+    """`call()`, with a task's refusal or a lost cluster raised as one line."""
+    try:
+        return call()
+    except ray.exceptions.RayTaskError as exc:
+        cause = getattr(exc, "cause", None)
+        if isinstance(cause, ConfigError):
+            raise ConfigError(str(cause)) from None
+        raise
+    except (ray.exceptions.NodeDiedError, ray.exceptions.WorkerCrashedError, ray.exceptions.GetTimeoutError) as exc:
+        first = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
+        raise ConfigError(f"the Ray cluster lost the work: {first}; the finished runs are kept (--resume)") from None
 
 
 # Ray's deepest socket, below its folder: /session_<date>_<time>_<pid>/sockets/plasma_store
@@ -160,8 +234,15 @@ def untrusted_cluster_warning(address: str | None) -> str | None:
     )
 
 
+# HTTP/2's client preface and an empty SETTINGS frame: a gRPC server (Ray's GCS, or its client
+# server behind ray://) answers with a SETTINGS frame of its own (type 4, the frame's 4th byte)
+_HTTP2_PREFACE = b"PRI * HTTP/2.0\r\n\r\nSM\r\n\r\n" + bytes([0, 0, 0, 4, 0, 0, 0, 0, 0])
+_ANSWER_TIMEOUT_S = 3.0
+
+
 def _require_ray_address(address: str) -> None:
-    """Fail at once, with one line, when nothing listens at HOST:PORT (Ray would retry for minutes)."""
+    """Fail at once, with one line, when no gRPC server answers at HOST:PORT (Ray would retry for
+    minutes, at a port that is closed or that something else holds)."""
     if address in ("auto", "local"):
         return
     target = address.split("://", 1)[-1]
@@ -169,11 +250,29 @@ def _require_ray_address(address: str) -> None:
     if not sep or not port.isdigit() or not host:
         raise ConfigError(f"--address {address!r} is invalid; allowed: HOST:PORT, ray://HOST:PORT or auto")
     try:
-        socket.create_connection((host.strip("[]"), int(port)), timeout=3.0).close()
+        with socket.create_connection((host.strip("[]"), int(port)), timeout=_ANSWER_TIMEOUT_S) as connection:
+            connection.settimeout(_ANSWER_TIMEOUT_S)
+            connection.sendall(_HTTP2_PREFACE)
+            answer = _read(connection, 9)
     except OSError as exc:
         reason = exc.strerror or exc
         raise ConfigError(f"the Ray cluster at {address} does not answer ({reason}); nothing ran") from None
     except (ValueError, OverflowError):  # a port beyond 65535
         raise ConfigError(f"--address {address!r} is invalid; allowed: HOST:PORT with a port up to 65535") from None
+    if len(answer) < 4 or answer[3] != 4:
+        raise ConfigError(
+            f"the Ray cluster at {address} does not answer: what listens there is not Ray's GCS (no gRPC "
+            "server); allowed: the address `ray start --head` printed; nothing ran"
+        )
 
 
+def _read(connection: socket.socket, size: int) -> bytes:
+    """Up to `size` bytes, fewer where the peer closes or stays silent."""
+    data = b""
+    with contextlib.suppress(TimeoutError, OSError):
+        while len(data) < size:
+            chunk = connection.recv(size - len(data))
+            if not chunk:
+                break
+            data += chunk
+    return data

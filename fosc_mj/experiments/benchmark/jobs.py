@@ -65,6 +65,8 @@ def run(
     on_result: Callable[[Result, int, int], None] | None = None,
     backend: str = "process",
     address: str | None = None,
+    nodes: dict | None = None,
 ) -> list[Result]:
-    """`_one` over `jobs` on the parallel map; results in job order."""
-    return collect(_one, jobs, on_result=on_result, workers=workers, backend=backend, address=address)
+    """`_one` over `jobs` on the parallel map; results in job order (on Ray, `nodes` receives
+    where they ran)."""
+    return collect(_one, jobs, on_result=on_result, workers=workers, backend=backend, address=address, nodes=nodes)

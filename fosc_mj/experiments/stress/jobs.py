@@ -30,16 +30,20 @@ def sweep(
     on_row=None,
     backend: str = "process",
     address: str | None = None,
+    nodes: dict | None = None,
 ) -> list[Row]:
-    """Run every (point, controller) not in `done`; rows in a fixed order whatever `workers` is."""
+    """Run every (point, controller) not in `done`; rows in a fixed order whatever `workers` is.
+    On Ray, `nodes` (if given) receives where the runs went."""
     points = plan(axes, samples, seed, controllers=len(controllers))
     check_points(base, points)
     jobs = [(i, base, p, c) for i, p in enumerate(points) for c in controllers if (i, c) not in done]
-    return run_jobs(jobs, workers=workers, on_row=on_row, backend=backend, address=address)
+    return run_jobs(jobs, workers=workers, on_row=on_row, backend=backend, address=address, nodes=nodes)
 
 
-def run_jobs(jobs: list[tuple], *, workers: int | None, on_row=None, backend: str = "process", address=None):
+def run_jobs(
+    jobs: list[tuple], *, workers: int | None, on_row=None, backend: str = "process", address=None, nodes=None
+) -> list[Row]:
     """`_one` over `jobs` (index, scenario, point, controller) on the parallel map; rows in job order."""
     if len(jobs) > MAX_RUNS:
         raise ConfigError(f"{len(jobs)} runs in one sweep; allowed: at most {MAX_RUNS}")
-    return collect(_one, jobs, on_result=on_row, workers=workers, backend=backend, address=address)
+    return collect(_one, jobs, on_result=on_row, workers=workers, backend=backend, address=address, nodes=nodes)

@@ -39,7 +39,7 @@ from fosc_mj.sim.native.bind import (
     write_back,
 )
 from fosc_mj.sim.native.codegen import DIARC_CART_CONSTANTS, SOURCE, source
-from fosc_mj.sim.native.compiler import CFLAGS, NativeUnavailable, build
+from fosc_mj.sim.native.compiler import CFLAGS, NativeUnavailable, build, installed_fingerprint
 from fosc_mj.sim.native.layout import Context
 
 __all__ = [
@@ -59,6 +59,7 @@ __all__ = [
     "configure_loop",
     "configure_sensing",
     "enabled",
+    "installed_fingerprint",
     "loop_blocker",
     "pointer",
     "source",

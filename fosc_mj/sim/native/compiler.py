@@ -87,6 +87,18 @@ def _fingerprint(kind: tuple[str, ...], cc: list[str]) -> str:
     return h.hexdigest()[:16]
 
 
+def installed_fingerprint() -> str:
+    """One digest of what every compiled library of this installation depends on (the loop, the
+    generators, the ARC derivation, the compiler command, MuJoCo's version), or why none builds
+    here: two machines with the same value run the same C."""
+    try:
+        cc = _compiler()
+        kinds = [("linear",), *(("arc", robust, "state") for robust in arc_derivation.ROBUST_FORMS)]
+        return hashlib.sha256(" ".join(_fingerprint(kind, cc) for kind in kinds).encode()).hexdigest()[:16]
+    except NativeUnavailable as exc:
+        return f"none ({exc})"
+
+
 @functools.cache
 def build(kind: tuple[str, ...]) -> ctypes.CDLL:
     """The compiled library for `kind`, built on first use and kept in the verified cache."""
