@@ -47,7 +47,7 @@ def test_the_adaptation_rates_move_together_and_an_effect_knob_is_the_cli_effect
     paper = resolve("paper")
     choice = knobs.Choice(controllers=("arc",), duration_s=SHORT, gain_log10={("arc", "gamma"): -1.0},
                           effect=("motor_lag", "time_constant_s", 0.01))  # fmt: skip
-    expected = apply_settings(paper, [f"arc.gamma={[g / 10 for g in paper.arc.gamma]!r}"])
+    expected = apply_settings(paper, [f"arc.gamma={[g * 10.0**-1.0 for g in paper.arc.gamma]!r}"])
     expected = expected.replace(duration_s=SHORT, effects={"motor_lag": {"time_constant_s": 0.01}})
     assert numbers(knobs.runs_of(choice).runs["arc"]) == numbers(run_scenario(expected, "arc"))
     assert set(knobs.gain_knobs(paper, "arc")) >= {"k1", "k2", "k3", "k4", "gamma"}
