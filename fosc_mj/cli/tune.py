@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import errno
 import shlex
 import sys
 import time
@@ -11,6 +12,8 @@ from pathlib import Path
 
 from fosc_mj.cli.common import AUTO, EXIT_OK, FIGURE_SUFFIXES, INTERRUPT_EXIT, output_path, received_signal
 from fosc_mj.errors import ConfigError, FoscError
+
+_FULL_ERRNOS = (errno.ENOSPC, errno.EFBIG, errno.EDQUOT)  # a full disk, a file-size limit, a quota
 
 
 def add_parser(sub: argparse._SubParsersAction, raw: type[argparse.HelpFormatter]) -> None:
@@ -273,7 +276,7 @@ def execute(args: argparse.Namespace) -> int:
         )
         return INTERRUPT_EXIT.get(received_signal[0], 130)
     except Exception as exc:  # the storage refused a write (a full disk, a read-only file): one line
-        refused = _storage_refusal(exc)
+        refused = _storage_refusal(exc, args.storage)
         if refused is None:
             raise
         shown = tuning.shown_storage(args.storage)
@@ -305,21 +308,27 @@ def _remove_empty(folders: list[Path]) -> None:
             folder.rmdir()  # only an empty folder goes
 
 
-def _storage_refusal(exc: BaseException) -> str | None:
+def _storage_refusal(exc: BaseException, storage: str) -> str | None:
     """What the storage said, where `exc` is Optuna's database failing a write (its first line,
-    from the innermost cause: "disk I/O error") or a journal file's write refused (the OS error:
-    "No space left on device"), else None."""
+    from the innermost cause: "disk I/O error") or the journal file's own write refused (the OS
+    error: "No space left on device"), else None (a fosc-mj error, or another file's)."""
     import optuna
 
-    chain = [exc]
-    while chain[-1].__cause__ is not None or chain[-1].__context__ is not None:
-        chain.append(chain[-1].__cause__ or chain[-1].__context__)
-    refused = next((e for e in chain if isinstance(e, OSError) and e.errno is not None), None)
-    if refused is not None:
+    from fosc_mj.outputs import os_error_in
+
+    if isinstance(exc, FoscError):
+        return None
+    refused = os_error_in(exc)
+    journal = storage.removeprefix("journal:").removeprefix("//") if storage.startswith("journal:") else None
+    if refused is not None and journal and refused.filename and Path(refused.filename) == Path(journal):
         return refused.strerror or type(refused).__name__
+    if refused is not None and journal and refused.filename is None and refused.errno in _FULL_ERRNOS:
+        return refused.strerror  # Optuna's journal write: the OS error carries no file name
     if not isinstance(exc, optuna.exceptions.StorageInternalError):
         return None
-    return (str(chain[-1]).strip().splitlines() or [type(chain[-1]).__name__])[0][:160]
+    while exc.__cause__ is not None or (exc.__context__ is not None and not exc.__suppress_context__):
+        exc = exc.__cause__ or exc.__context__
+    return (str(exc).strip().splitlines() or [type(exc).__name__])[0][:160]
 
 
 def resume_command(args: argparse.Namespace, name: str, trials: int) -> str:

@@ -151,13 +151,13 @@ def _run_on_cluster(ray, function: Callable, jobs: Sequence, nodes: dict | None)
     from fosc_mj.experiments import ray_nodes
 
     expected = ray_nodes.node_identity()
-    _one_line_errors(ray, lambda: ray_nodes.check_nodes(ray, expected))
+    _one_line_errors(ray, lambda: ray_nodes.check_nodes(ray, expected), ran=False)
     remote = ray.remote(num_cpus=1)(ray_nodes.placed)
     refs = [remote.remote(function, expected, job) for job in jobs]
     finished = 0
     try:
         for ref in refs:
-            result, node, node_address = _one_line_errors(ray, lambda ref=ref: ray.get(ref))
+            result, node, node_address = _one_line_errors(ray, lambda ref=ref: ray.get(ref), ran=True)
             finished += 1
             if nodes is not None:
                 entry = nodes.setdefault(node, {"address": node_address, "runs": 0})
@@ -169,18 +169,25 @@ def _run_on_cluster(ray, function: Callable, jobs: Sequence, nodes: dict | None)
                 ray.cancel(ref, force=True)
 
 
-def _one_line_errors(ray, call: Callable):
-    """`call()`, with a task's refusal or a lost cluster raised as one line."""
+def _one_line_errors(ray, call: Callable, *, ran: bool):
+    """`call()`, with a task's refusal, a node that cannot load fosc-mj, or a failing cluster
+    raised as one line (`ran`: whether runs may already be finished, kept for --resume)."""
+    kept = "the finished runs are kept (--resume)" if ran else "nothing ran"
     try:
         return call()
     except ray.exceptions.RayTaskError as exc:
         cause = getattr(exc, "cause", None)
         if isinstance(cause, ConfigError):
             raise ConfigError(str(cause)) from None
+        if isinstance(cause, ImportError | AttributeError):  # the node has no fosc-mj, or another one
+            raise ConfigError(
+                f"a Ray node cannot load fosc-mj ({type(cause).__name__}: {cause}); allowed: every node with the "
+                f"same fosc-mj installation as this machine; {kept}"
+            ) from None
         raise
-    except (ray.exceptions.NodeDiedError, ray.exceptions.WorkerCrashedError, ray.exceptions.GetTimeoutError) as exc:
+    except ray.exceptions.RayError as exc:  # a node lost, out of memory, an object lost, a timeout
         first = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
-        raise ConfigError(f"the Ray cluster lost the work: {first}; the finished runs are kept (--resume)") from None
+        raise ConfigError(f"the Ray cluster failed ({type(exc).__name__}: {first}); {kept}") from None
 
 
 # Ray's deepest socket, below its folder: /session_<date>_<time>_<pid>/sockets/plasma_store

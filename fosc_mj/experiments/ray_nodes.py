@@ -10,6 +10,7 @@ import importlib
 from collections.abc import Callable
 from importlib import metadata
 from pathlib import Path
+from types import ModuleType
 from typing import Any
 
 from fosc_mj.errors import ConfigError
@@ -85,7 +86,7 @@ def placed(function: Callable[[Any], Any], expected: dict[str, str], job: Any) -
     return function(job), node, address
 
 
-def check_nodes(ray, expected: dict[str, str], *, timeout_s: float = 120.0) -> int:
+def check_nodes(ray: ModuleType, expected: dict[str, str], *, timeout_s: float = 120.0) -> int:
     """Ask every alive node with CPUs for its identity (one task pinned to each) and refuse, in one
     line, a node whose identity differs; the number of nodes."""
     from ray.util.scheduling_strategies import NodeAffinitySchedulingStrategy
@@ -105,7 +106,8 @@ PLACEMENT_FILE = "ray_nodes.json"
 
 
 def write_placement(folder: Path, address: str | None, nodes: dict[str, dict]) -> Path:
-    """`ray_nodes.json` in `folder`: the cluster, the fosc-mj every node ran, and each node's runs."""
+    """`ray_nodes.json` in `folder`: the cluster, the fosc-mj every node ran, and each node's runs
+    of this command (a --resume writes the runs it made)."""
     import json
 
     from fosc_mj import outputs

@@ -38,7 +38,7 @@ draws z1 (mm), u (V) and the estimates theta_hat of every run side by side, with
 outcome, RMS z1, e_F and saturation, and a link that downloads the runs as one Rerun recording.
 A bad value gets the command line's own one-line message, and the plots keep the last good runs.
 Ctrl-C stops the server. `tests/teaching/test_lab.py` drives the page in headless Chromium: it
-moves a gain slider and checks that the RMS shown changes to the run's own.
+checks that the RMS shown is the run's own, moves a gain slider and checks that the RMS changes.
 """
 
 

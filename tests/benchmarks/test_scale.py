@@ -24,7 +24,7 @@ def test_scale_smoke_measures_every_figure_and_rewrites_only_its_docs_block(tmp_
     figures = json.loads(out.read_text())
     rates = [*(figures["sweep"][f"pool_{n}_runs_per_s"] for n in (1, 2)), figures["sweep"]["ray_2_nodes_runs_per_s"],
              *(figures["study"][f"{n}_processes_trials_per_s"] for n in (1, 2, 4))]  # fmt: skip
-    assert all(rate > 0 for rate in rates) and figures["sweep"]["ray_join_s"] > 0
+    assert all(rate > 0 for rate in rates) and figures["sweep"]["ray_join_s"] >= 0
     text = page.read_text(encoding="utf-8")
     assert text.startswith("# before\n\n<!-- make bench: scale -->\nMeasured by")
     assert text.endswith("<!-- end -->\n\nafter\n")

@@ -101,12 +101,16 @@ def lab_server(tmp_path):
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
     )  # fmt: skip
     url = f"http://127.0.0.1:{port}/"
-    deadline = time.monotonic() + 60
-    while time.monotonic() < deadline and process.poll() is None:
+    deadline, up = time.monotonic() + 60, False
+    while not up and time.monotonic() < deadline and process.poll() is None:
         with contextlib.suppress(OSError):
             urllib.request.urlopen(url, timeout=5).close()
-            break
+            up = True
         time.sleep(0.3)
+    if not up:
+        process.kill()
+        out, err = process.communicate()
+        pytest.fail(f"fosc-mj lab never answered at {url}: {err[-500:]}")
     try:
         yield process, url, port
     finally:
@@ -179,3 +183,19 @@ def test_the_page_reruns_when_a_slider_moves_and_stops_on_ctrl_c(lab_server):
     out, err = process.communicate(timeout=10)
     assert process.returncode == 130, (out, err)
     assert "Traceback" not in err, err
+
+
+def test_a_demo_without_knobs_moved_shows_its_own_runs_and_with_them_says_so():
+    from fosc_mj.teaching.demos import DEMOS
+
+    own = knobs.runs_of(knobs.Choice(demo="why_adapt", duration_s=SHORT))
+    built = DEMOS.lookup("why_adapt").build(SHORT, None)
+    assert own.note == DEMOS.lookup("why_adapt").note(built.facts)
+    assert {k: numbers(r) for k, r in own.runs.items()} == {k: numbers(r) for k, r in built.runs.items()}
+    moved = knobs.runs_of(knobs.Choice(demo="why_adapt", duration_s=SHORT, gain_log10={("arc", "k1"): 0.5}))
+    assert moved.note.startswith(knobs.KNOBS_MOVED) and list(moved.runs) == list(own.runs)
+
+
+def test_the_settings_box_splits_at_commas_outside_brackets():
+    assert knobs.split_settings(" arc.k1=20, arc.gamma=[1, 2, 3,4,5,6] ,, final_window_s=4 ") == (
+        "arc.k1=20", "arc.gamma=[1, 2, 3,4,5,6]", "final_window_s=4")

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import json
 import os
+import shlex
 import stat
 import time
 import warnings
@@ -146,9 +147,10 @@ def _require_whole_last_line(path: Path, shown: str) -> None:
             return
         if attempt == 0:
             time.sleep(_CUT_LINE_WAIT_S)
+    mend = f"truncate -s {whole} {shlex.quote(str(path))}"
     raise ConfigError(
         f"--storage {shown!r}: its last line is cut ({size - whole} bytes after the last whole line: a write "
-        f"stopped by a full disk or a kill); allowed: the journal without it (`truncate -s {whole} {str(path)!r}` "
+        f"stopped by a full disk or a kill); allowed: the journal without it (`{mend}` "
         "keeps every whole line, and the study continues with --resume)"
     )
 

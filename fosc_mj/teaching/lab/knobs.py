@@ -24,6 +24,8 @@ from fosc_mj.teaching.measures import MM
 
 MAX_DURATION_S = 60.0  # a page waits for its runs: keep each well under a few seconds
 GAIN_DECADES = 1.0  # a gain knob moves its gain from a tenth to ten times the scenario's
+# above a demo's note once a knob has moved: the note's numbers are those of the demo's own runs
+KNOBS_MOVED = "(The note below describes the demo's own runs; the plots show them with the knobs moved.)"
 
 
 @dataclass(frozen=True)
@@ -125,14 +127,37 @@ def runs_of(choice: Choice) -> Outcome:
 
         demo = DEMOS.lookup(choice.demo)
         built = demo.build(choice.duration_s, None)
-        planned = {label: (run.scenario, run.controller) for label, run in built.runs.items()}
         note = demo.note(built.facts)
+        if not moved(choice):  # the demo's own runs, which its note describes
+            return Outcome(dict(built.runs), note)
+        planned = {label: (run.scenario, run.controller) for label, run in built.runs.items()}
+        note = f"{KNOBS_MOVED}\n\n{note}"
     else:
         base = resolve(choice.scenario)
         planned = {name: (base, name) for name in choice.controllers}
         note = None
     scenarios = {label: (_configured(s, choice, c), c) for label, (s, c) in planned.items()}  # all checked first
     return Outcome({label: run_scenario(s, c) for label, (s, c) in scenarios.items()}, note)
+
+
+def moved(choice: Choice) -> bool:
+    """Whether any knob beyond the scenario, controllers, demo and duration is off its default."""
+    return any(choice.gain_log10.values()) or choice.effect is not None or bool(choice.settings)
+
+
+def split_settings(text: str) -> tuple[str, ...]:
+    """`KEY=VALUE, KEY=VALUE` as typed in the page: split at the commas outside brackets, so a
+    list value (`arc.gamma=[1, 100, 50, 1, 300, 200]`) stays one assignment."""
+    parts, depth, current = [], 0, []
+    for char in text:
+        depth += {"[": 1, "]": -1}.get(char, 0)
+        if char == "," and depth <= 0:
+            parts.append("".join(current))
+            current = []
+        else:
+            current.append(char)
+    parts.append("".join(current))
+    return tuple(part.strip() for part in parts if part.strip())
 
 
 def series(run: Run) -> dict[str, np.ndarray]:

@@ -11,11 +11,13 @@ from __future__ import annotations
 
 import html
 import time
+import traceback
 from collections.abc import Callable
 
 import numpy as np
 from bokeh.core.validation import silence
 from bokeh.core.validation.warnings import MISSING_RENDERERS
+from bokeh.document import Document
 from bokeh.layouts import column, row
 from bokeh.models import (
     CheckboxGroup,
@@ -55,10 +57,11 @@ class LabPage:
     """One browser tab's page. `recording_url` is where its Download link points; `save` writes the
     last runs' recording when that link is followed (`server`)."""
 
-    def __init__(self, recording_url: str):
+    def __init__(self, recording_url: str) -> None:
         self.recording_url = recording_url
         self.outcome: knobs.Outcome | None = None
         self.updates = 0
+        self._quiet = False  # set while the page moves its own knobs
         self.demo = Select(title="demo (its runs and note)", value=NONE, options=[NONE, *DEMOS])
         self.scenario = Select(title="scenario", value="paper", options=list(SCENARIOS))
         self.controllers = CheckboxGroup(labels=list(CONTROLLERS), active=[list(CONTROLLERS).index("arc"),
@@ -90,8 +93,10 @@ class LabPage:
 
     # --- knobs ------------------------------------------------------------------------------
     def _wire(self) -> None:
-        for widget in (self.demo, self.scenario, self.effect_parameter, self.settings):
+        for widget in (self.effect_parameter, self.settings):
             widget.on_change("value", self._changed)
+        for widget in (self.demo, self.scenario):  # another scenario: its gains under the sliders
+            widget.on_change("value", self._scenario_changed)
         self.controllers.on_change("active", self._controllers_changed)
         self.gains_of.on_change("value", self._gains_of_changed)
         self.effect.on_change("value", self._effect_changed)
@@ -107,6 +112,10 @@ class LabPage:
         self.gains_of.options = list(chosen) or [NONE]
         if self.gains_of.value not in chosen:
             self.gains_of.value = chosen[0] if chosen else NONE  # rebuilds the sliders
+        self.update()
+
+    def _scenario_changed(self, attribute, old, new) -> None:
+        self._rebuild_gain_sliders()
         self.update()
 
     def _gains_of_changed(self, attribute, old, new) -> None:
@@ -130,10 +139,14 @@ class LabPage:
         shown = bool(parameters)
         self.effect_parameter.visible = self.effect_value.visible = shown
         if shown:
-            self.effect_parameter.options = list(parameters)
             key = next(iter(parameters))
-            self.effect_parameter.value = key  # runs through _changed when it moves
-            self._set_effect_range(parameters[key])
+            self._set_effect_range(parameters[key])  # before the parameter moves: no run on the old range
+            self._quiet = True
+            try:
+                self.effect_parameter.options = list(parameters)
+                self.effect_parameter.value = key
+            finally:
+                self._quiet = False
         self.update()
 
     def _set_effect_range(self, parameter: tuple[float, float, float, str]) -> None:
@@ -142,6 +155,8 @@ class LabPage:
                                  title=f"magnitude ({unit})" if unit else "magnitude")  # fmt: skip
 
     def _changed(self, attribute, old, new) -> None:
+        if self._quiet:
+            return
         if attribute == "value" and self.effect.value != NONE:  # a new parameter of the same effect
             parameters = knobs.effect_knobs().get(self.effect.value, {})
             if self.effect_parameter.value in parameters and old in parameters and old != new:
@@ -156,7 +171,7 @@ class LabPage:
         effect = None
         if self.effect.value != NONE and self.effect_parameter.value != NONE:
             effect = (self.effect.value, self.effect_parameter.value, float(self.effect_value.value))
-        settings = tuple(s.strip() for s in self.settings.value.split(",") if s.strip())
+        settings = knobs.split_settings(self.settings.value)
         return knobs.Choice(
             scenario=self.scenario.value,
             controllers=self.chosen_controllers(),
@@ -174,6 +189,11 @@ class LabPage:
             outcome = knobs.runs_of(self.choice())
         except FoscError as exc:
             self.message.text = f'<span style="color:#b00">fosc-mj: error: {html.escape(str(exc))}</span>'
+            return
+        except Exception as exc:  # a fault of the page's own: one line here, the traceback in the terminal
+            traceback.print_exc()
+            text = f"fosc-mj: error: these knobs could not be run ({type(exc).__name__}: {exc})"[:299]
+            self.message.text = f'<span style="color:#b00">{html.escape(text)}</span>'
             return
         self.outcome = outcome
         self.updates += 1
@@ -226,14 +246,19 @@ def _metrics_table(outcome: knobs.Outcome) -> str:
     return f'<table cellpadding="4">{head}{"".join(rows)}</table>'
 
 
-def make_document(pages: dict[str, LabPage], recording_url: Callable[[str], str]):
-    """Bokeh's document callback: a `LabPage` per session, kept in `pages` by session id."""
+def make_document(
+    pages: dict[str, LabPage], recording_url: Callable[[str], str], dropped: Callable[[str], None]
+) -> Callable[[Document], None]:
+    """Bokeh's document callback: a `LabPage` per session, kept in `pages` by session id until the
+    session ends (then `dropped(session id)`)."""
 
-    def build(doc) -> None:
-        page = LabPage(recording_url(doc.session_context.id))
-        pages[doc.session_context.id] = page
+    def build(doc: Document) -> None:
+        session = doc.session_context.id
+        page = LabPage(recording_url(session))
+        pages[session] = page
         doc.title = "fosc-mj lab"
         doc.add_root(page.layout)
+        doc.on_session_destroyed(lambda context: (pages.pop(context.id, None), dropped(context.id)))
         page.update()
 
     return build

@@ -11,6 +11,7 @@ import contextlib
 import socket
 import sys
 import tempfile
+from collections.abc import Callable
 from pathlib import Path
 
 from fosc_mj.errors import ConfigError
@@ -19,7 +20,10 @@ HOST = "127.0.0.1"
 
 
 def _free(port: int) -> bool:
+    """Whether the server can listen on `port` (probed as tornado binds: with SO_REUSEADDR, so a
+    port a stopped lab left in TIME_WAIT counts as free)."""
     with socket.socket() as probe:
+        probe.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
         try:
             probe.bind((HOST, port))
         except OSError:
@@ -27,7 +31,7 @@ def _free(port: int) -> bool:
     return True
 
 
-def serve(port: int, *, open_browser: bool, ready=None) -> None:
+def serve(port: int, *, open_browser: bool, ready: Callable[[str], None] | None = None) -> None:
     """Serve the lab at http://127.0.0.1:PORT/ until Ctrl-C; `ready(url)` is called once it listens."""
     try:
         from bokeh.server.server import Server
@@ -56,14 +60,20 @@ def serve(port: int, *, open_browser: bool, ready=None) -> None:
                 self.set_header("Content-Disposition", 'attachment; filename="fosc-mj-lab.rrd"')
                 self.write(path.read_bytes())
 
-        origins = [f"{HOST}:{port}", f"localhost:{port}"]
-        server = Server(
-            {"/": make_document(pages, lambda session: f"/recording/{session}.rrd")},
-            address=HOST,
-            port=port,
-            allow_websocket_origin=origins,
-            extra_patterns=[(r"/recording/([A-Za-z0-9_-]+)\.rrd", Recording)],
-        )
+        def dropped(session: str) -> None:  # a tab closed: its recording goes with it
+            (Path(folder) / f"{session}.rrd").unlink(missing_ok=True)
+
+        try:  # Bokeh binds the port here
+            server = Server(
+                {"/": make_document(pages, lambda session: f"/recording/{session}.rrd", dropped)},
+                address=HOST,
+                port=port,
+                allow_websocket_origin=[f"{HOST}:{port}", f"localhost:{port}"],
+                extra_patterns=[(r"/recording/([A-Za-z0-9_-]+)\.rrd", Recording)],
+            )
+        except OSError as exc:  # another server took the port since the probe
+            refused = f"cannot listen on {HOST}:{port} ({exc.strerror})"
+            raise ConfigError(f"{refused}; allowed: a free port (--port)") from None
         server.start()
         url = f"http://{HOST}:{port}/"
         print(f"fosc-mj lab at {url} (this machine only); Ctrl-C stops it", flush=True)
