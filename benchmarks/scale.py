@@ -30,26 +30,24 @@ from pathlib import Path
 from benchmarks.bench import replace_block
 
 
-def _sweep_seconds(runs: int, duration_s: float, **backend) -> float:
-    """Wall seconds of a stress sweep of `runs` runs of `duration_s`, start and shutdown included."""
+def _sweep_rate(runs: int, duration_s: float, **backend) -> tuple[float, float]:
+    """(runs per second once running, seconds before the first row) of one stress sweep of `runs`
+    runs of `duration_s`: the rate from the rows' arrival times, so that a start (a pool's
+    processes, a cluster's join and its workers' imports) is told apart from the runs."""
     from fosc_mj.experiments import stress
     from fosc_mj.scenario import SCENARIOS
 
     base = SCENARIOS["paper"].replace(duration_s=duration_s)
     axes = [stress.parse_axis("mismatch.coulomb_cart1_n=0.8:1.2")]
+    arrived: list[float] = []
     start = time.perf_counter()
-    rows = stress.sweep(base, axes, ("arc",), samples=runs, seed=1, **backend)
-    seconds = time.perf_counter() - start
+    on_row = lambda *_: arrived.append(time.perf_counter())  # noqa: E731
+    rows = stress.sweep(base, axes, ("arc",), samples=runs, seed=1, on_row=on_row, **backend)
     assert len(rows) == runs and not any(r.error for r in rows), [r.error for r in rows if r.error]
-    return seconds
-
-
-def _sweep_rate(small: int, large: int, duration_s: float, **backend) -> tuple[float, float]:
-    """(runs per second once running, fixed seconds per sweep): from a small and a large sweep,
-    so that the start (a pool's processes, a cluster's join) is told apart from the runs."""
-    short, long = _sweep_seconds(small, duration_s, **backend), _sweep_seconds(large, duration_s, **backend)
-    rate = (large - small) / max(long - short, 1e-9)
-    return rate, max(short - small / rate, 0.0)
+    # the second half of the rows: every worker busy, none starting
+    half = len(arrived) // 2
+    rate = (len(arrived) - 1 - half) / max(arrived[-1] - arrived[half], 1e-9)
+    return rate, arrived[0] - start
 
 
 def _two_node_cluster(folder: Path):
@@ -91,17 +89,16 @@ def measure(runs: int, duration_s: float, trials: int, trial_duration_s: float) 
     os.environ.update(RAY_AUTH_MODE="token", RAY_AUTH_TOKEN_PATH=str(token))  # before Ray reads a token
     try:
         figures: dict[str, object] = {"cpus": os.cpu_count(), "load_1min_start": os.getloadavg()[0]}
-        _sweep_seconds(2, duration_s, workers=1)  # warm-up: the compiled loop in the cache
+        _sweep_rate(2, duration_s, workers=1)  # warm-up: the compiled loop in the cache
         sweep = {"runs": runs, "run_s": duration_s}
-        small = max(2, runs // 8)
         for workers in (1, 2):
             sweep[f"pool_{workers}_runs_per_s"], sweep[f"pool_{workers}_start_s"] = _sweep_rate(
-                small, runs, duration_s, workers=workers
+                runs, duration_s, workers=workers
             )
         cluster = _two_node_cluster(folder)
         try:
             ray_options = {"backend": "ray", "address": cluster.address}
-            sweep["ray_2_nodes_runs_per_s"], sweep["ray_join_s"] = _sweep_rate(small, runs, duration_s, **ray_options)
+            sweep["ray_2_nodes_runs_per_s"], sweep["ray_join_s"] = _sweep_rate(runs, duration_s, **ray_options)
         finally:
             cluster.shutdown()
         figures["sweep"] = sweep
@@ -123,7 +120,7 @@ def docs_table(f: dict) -> str:
         ("process pool, 2 workers", f"{s['pool_2_runs_per_s']:.1f} runs/s", f"{s['pool_2_runs_per_s'] / one:.2f}",
          f"{s['pool_2_start_s']:.1f} s"),
         ("Ray, two one-CPU nodes on loopback", f"{s['ray_2_nodes_runs_per_s']:.1f} runs/s",
-         f"{s['ray_2_nodes_runs_per_s'] / one:.2f}", f"{s['ray_join_s']:.1f} s (join, identity check, imports)"),
+         f"{s['ray_2_nodes_runs_per_s'] / one:.2f}", f"{s['ray_join_s']:.1f} s (join, node check, imports)"),
         *((f"one SQLite study, {n} tune process(es)", f"{t[f'{n}_processes_trials_per_s']:.2f} trials/s",
            f"{t[f'{n}_processes_trials_per_s'] / t['1_processes_trials_per_s']:.2f}",
            "in the rate (each process starts, loads the study)") for n in (1, 2, 4)),
@@ -131,8 +128,8 @@ def docs_table(f: dict) -> str:
     lines = [
         f"Measured by `python -m benchmarks.scale --docs docs/scale.md` on {f['cpus']} CPUs (1-minute load "
         f"{f['load_1min_start']:.2f} at the start, {f['load_1min_end']:.2f} at the end). Sweep: {s['runs']} runs "
-        f"of {s['run_s']:g} s (the paper's scenario, ARC), the rate from the difference between it and a sweep "
-        f"of an eighth as many runs; study: {t['trials']} PID trials, each 18 runs of {t['run_s']:g} s (the paper's "
+        f"of {s['run_s']:g} s (the paper's scenario, ARC), the rate over its second half of rows, the fixed cost the "
+        f"time to its first row; study: {t['trials']} PID trials, each 18 runs of {t['run_s']:g} s (the paper's "
         "case and 8 training cases, soft and hard stiction).",
         "",
         "| what | rate once running | x one worker | fixed cost per command |",
@@ -151,7 +148,7 @@ def main(argv: list[str] | None = None) -> int:
     page = Path(args.docs) if args.docs else None
     if page is not None:  # refused before anything runs: a page without the block
         replace_block(page.read_text(encoding="utf-8"), "", str(page), "scale")
-    figures = measure(4, 0.2, 4, 0.1) if args.smoke else measure(160, 10.0, 24, 10.0)
+    figures = measure(4, 0.2, 4, 0.1) if args.smoke else measure(320, 10.0, 24, 10.0)
     print(docs_table(figures))
     path = Path(args.json)
     path.parent.mkdir(parents=True, exist_ok=True)
