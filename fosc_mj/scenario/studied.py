@@ -10,8 +10,8 @@ budget: the same objective, constraints, trial count and seed, on these cases (d
 - `testbed`: the testbed scenario (encoders, Kalman estimate), soft and hard stiction;
 - `paper`: the paper scenario alone, soft and hard stiction: DIARC's gains for every
   ideal-sensing scenario, as ARC's own (hand-set) gains were tuned on `paper` and run on all of
-  them. ARC's and DIARC's `ideal` studies under the protocol (with training cases) are kept
-  unapplied until every controller's has run that way.
+  them. Every controller's `ideal` study under the protocol (with training cases) is kept
+  unapplied, beside the applied one of the same name: those sets are applied together.
 
 A fragment's gains table replaces the fields it names in the hand-set gains the study started
 from (its trial 0), so a fragment that holds the shipped values changes no number. Studies whose
@@ -32,16 +32,21 @@ PROVENANCE_KEYS = ("study", "controller", "cases", "objective", "sampler", "tria
 G = TypeVar("G")
 
 
-def fragment_path(study: str) -> Path:
-    """The fragment of `study`: applied, or else kept unapplied."""
-    applied = STUDIES_DIR / f"{study}.toml"
-    return applied if applied.exists() else UNAPPLIED_DIR / f"{study}.toml"
+def fragment_path(study: str, *, applied: bool | None = None) -> Path:
+    """The fragment of `study`: the applied one (`applied` True), the one kept unapplied (False),
+    or (None) the applied one where there is one. A study may have both: the applied fragment of
+    an earlier run beside a later run of the same study not applied yet."""
+    shipped = STUDIES_DIR / f"{study}.toml"
+    if applied or (applied is None and shipped.exists()):
+        return shipped
+    return UNAPPLIED_DIR / f"{study}.toml"
 
 
-def provenance(study: str) -> dict[str, str]:
-    """The header comments of a shipped fragment (`# key: value`), key -> value."""
+def provenance(study: str, *, applied: bool | None = None) -> dict[str, str]:
+    """The header comments of a shipped fragment (`# key: value`), key -> value (`applied`: as
+    `fragment_path`)."""
     out: dict[str, str] = {}
-    for line in fragment_path(study).read_text().splitlines():
+    for line in fragment_path(study, applied=applied).read_text().splitlines():
         if not line.startswith("# ") or ": " not in line:
             continue
         key, value = line[2:].split(": ", 1)

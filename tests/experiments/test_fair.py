@@ -70,3 +70,29 @@ def test_every_testbed_study_ran_the_one_protocol_on_its_training_set():
         assert p["training"] == f"{PROTOCOL.training} cases per scenario (seed {TRAINING_SEED})", name
         assert len(p["cases"].split(", ")) == 2 * (1 + PROTOCOL.training), name  # soft and hard each
         assert p["rerun"].endswith(f"--workers {PROTOCOL.workers} --seed {PROTOCOL.seed} --study {name} --from-start")
+
+
+def test_every_controller_has_an_ideal_study_under_the_one_protocol():
+    """The six exact-sensing scenarios, each with its training set, for every controller: the same
+    counted budget as on `testbed` (applied or kept unapplied, read back from its fragment)."""
+    from fosc_mj.experiments.tune.objective import Objective
+    from fosc_mj.experiments.tune.study import PROTOCOL
+    from fosc_mj.scenario.cases import TRAINING_SEED
+    from fosc_mj.scenario.studied import fragment_path, unapplied_studies
+
+    protocol = {}
+    for name in {*shipped_studies(), *unapplied_studies()}:
+        if not name.endswith("_ideal"):
+            continue
+        for applied in (True, False):
+            if fragment_path(name, applied=applied).is_file():
+                p = provenance(name, applied=applied)
+                if "training" in p:
+                    protocol[p["controller"]] = p
+    assert set(protocol) == {"arc", "pid", "lqr", "adrc", "arc_paper", "diarc"}
+    for controller, p in protocol.items():
+        assert p["trials"] == f"{PROTOCOL.trials} finished", controller
+        assert p["sampler"] == f"{PROTOCOL.sampler} (seed {PROTOCOL.seed})", controller
+        assert p["objective"] == Objective(PROTOCOL.objective).description, controller
+        assert p["training"] == f"{PROTOCOL.training} cases per scenario (seed {TRAINING_SEED})", controller
+        assert len(p["cases"].split(", ")) == 6 * 2 * (1 + PROTOCOL.training), controller

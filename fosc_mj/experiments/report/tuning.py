@@ -19,7 +19,7 @@ def _studies(m: dict) -> str:
 
     rows = []
     for name, applied in [*((n, True) for n in shipped_studies()), *((n, False) for n in unapplied_studies())]:
-        p = provenance(name)
+        p = provenance(name, applied=applied)
         value = float(p["best value"].split()[0])
         labels = [case.split("/") for case in p["cases"].split(", ")]
         labels = [(s, k) for s, k in labels if not _drawn(s)]  # the training cases: their own column
