@@ -84,8 +84,8 @@ def ray_map(
     `workers` CPUs, listens on loopback with a token and is shut down after; a given address must
     answer, with its own authentication (the user's token file or RAY_AUTH_TOKEN), and is joined,
     never started. Every node must run this machine's fosc-mj (`ray_nodes`). `nodes`, if given,
-    is filled with where the jobs ran: node id -> {"address", "runs"}. Leaving early cancels the
-    jobs not yet finished."""
+    is filled with where the jobs ran: node id -> {"address", "runs"}. Leaving early ends this
+    driver's job, and with it the jobs not yet finished."""
     local = address in (None, "local")
     with contextlib.ExitStack() as stack:
         if local:
@@ -154,19 +154,15 @@ def _run_on_cluster(ray, function: Callable, jobs: Sequence, nodes: dict | None)
     _one_line_errors(ray, lambda: ray_nodes.check_nodes(ray, expected), ran=False)
     remote = ray.remote(num_cpus=1)(ray_nodes.placed)
     refs = [remote.remote(function, expected, job) for job in jobs]
-    finished = 0
-    try:
-        for ref in refs:
-            result, node, node_address = _one_line_errors(ray, lambda ref=ref: ray.get(ref), ran=True)
-            finished += 1
-            if nodes is not None:
-                entry = nodes.setdefault(node, {"address": node_address, "runs": 0})
-                entry["runs"] += 1
-            yield result
-    finally:
-        for ref in refs[finished:]:  # a Ctrl-C or an error: stop the cluster's work for this map
-            with contextlib.suppress(Exception):
-                ray.cancel(ref, force=True)
+    # Leaving early (Ctrl-C, an error) cancels nothing task by task: forced cancels racing the
+    # tasks' completions abort Ray's core worker. The shutdown `ray_map` makes on the way out ends
+    # this driver's job, and Ray stops the job's tasks and workers with it.
+    for ref in refs:
+        result, node, node_address = _one_line_errors(ray, lambda ref=ref: ray.get(ref), ran=True)
+        if nodes is not None:
+            entry = nodes.setdefault(node, {"address": node_address, "runs": 0})
+            entry["runs"] += 1
+        yield result
 
 
 def _one_line_errors(ray, call: Callable, *, ran: bool):

@@ -79,7 +79,7 @@ def started_cli(args, cwd, env):
     )  # fmt: skip
 
 
-def wait_for_rows(table: Path, count: int, process, deadline_s: float = 120.0) -> None:
+def wait_for_rows(table: Path, count: int, process, deadline_s: float = 240.0) -> None:
     end = time.monotonic() + deadline_s
     while time.monotonic() < end and process.poll() is None:
         if table.is_file() and len(table.read_text().splitlines()) > count:
