@@ -97,16 +97,17 @@ def execute(args: argparse.Namespace) -> int:
 
     interrupted = False
     nodes: dict = {}
-    try:
-        stress.sweep(
-            scenario, axes, controllers, samples=args.samples, seed=scenario.seed, workers=args.workers,
-            done=done, on_row=on_row, backend=args.backend, address=args.address, nodes=nodes,
-        )  # fmt: skip
-    except KeyboardInterrupt:  # keep every finished row; --resume runs the rest
+    try:  # a Ctrl-C during the sweep or while its cluster shuts down: keep every finished row
+        try:
+            stress.sweep(
+                scenario, axes, controllers, samples=args.samples, seed=scenario.seed, workers=args.workers,
+                done=done, on_row=on_row, backend=args.backend, address=args.address, nodes=nodes,
+            )  # fmt: skip
+        finally:
+            if nodes:
+                placement = write_placement(out, args.address, nodes)
+    except KeyboardInterrupt:  # --resume runs the rest
         interrupted = True
-    finally:
-        if nodes:
-            placement = write_placement(out, args.address, nodes)
     elapsed = time.perf_counter() - start
     if sys.stderr.isatty() and not args.quiet:
         sys.stderr.write("\r" + " " * 70 + "\r")

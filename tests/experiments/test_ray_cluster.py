@@ -128,7 +128,8 @@ def running_tasks() -> list[str]:
 
 def test_ctrl_c_stops_the_client_and_its_tasks_and_resume_completes_the_sweep(cluster, tmp_path):
     made, _, env = cluster
-    args = ["stress", "paper", "--samples", "30", "--duration-s", "20", "--controllers", "arc", "--out", "out",
+    # 300 runs of 60 s, about 0.3 s each: the Ctrl-C lands well inside the sweep
+    args = ["stress", "paper", "--samples", "300", "--duration-s", "60", "--controllers", "arc", "--out", "out",
             "--backend", "ray", "--address", made.address]  # fmt: skip
     process = started_cli(args, tmp_path, env)
     table = tmp_path / "out" / "stress_results.csv"
@@ -137,14 +138,14 @@ def test_ctrl_c_stops_the_client_and_its_tasks_and_resume_completes_the_sweep(cl
     out, err = process.communicate(timeout=5)
     assert process.returncode == 130 and "interrupted after" in out and "use --resume" in out, (out, err)
     kept = rows(table)
-    assert 2 <= len(kept) < 30
+    assert 2 <= len(kept) < 300
     deadline = time.monotonic() + 5
     while running_tasks() and time.monotonic() < deadline:
         time.sleep(0.2)
     assert running_tasks() == []
     resumed = fosc(*args, "--resume", "--quiet", cwd=tmp_path, env=env, timeout=600)
     assert resumed.returncode == 0, resumed.stderr
-    assert rows(table)[: len(kept)] == kept and len(rows(table)) == 30
+    assert rows(table)[: len(kept)] == kept and len(rows(table)) == 300
 
 
 def test_a_node_with_another_compiled_loop_is_refused_in_one_line_before_any_run(cluster, tmp_path):
