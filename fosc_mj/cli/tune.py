@@ -213,7 +213,10 @@ class TrialProgress:
         from fosc_mj.experiments.tune.study import best_trial
 
         best = best_trial(self.study)
-        shown = f"best {best.value * 1e3:.4g} mm (trial {best.number})" if best is not None else ""
+        shown = ""
+        if best is not None:
+            infeasible = "" if best.user_attrs.get("feasible") else ", infeasible"
+            shown = f"best {best.value * 1e3:.4g} mm (trial {best.number}{infeasible})"
         elapsed = time.perf_counter() - self.start
         eta = elapsed * (self.total - done) / max(done, 1)
         bar = "#" * int(30 * done / self.total)

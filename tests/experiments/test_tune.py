@@ -6,6 +6,7 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import json
+import math
 import tomllib
 
 import numpy as np
@@ -76,6 +77,63 @@ def test_a_limit_cycling_diverging_over_saturated_or_chattering_case_makes_the_t
         assert objective.violation([dataclasses.replace(FEASIBLE, saturation_fraction=0.9)]) > violation
     failed, _ = objective.score([FEASIBLE, None])  # a case that could not run
     assert failed >= PENALTY_M
+
+
+def _toy_study(sampler, keep) -> optuna.Study:
+    """40 trials on two log-scaled parameters, half the space infeasible by a graded saturation
+    excess; `keep(trial, cases, score, violation)` is the value the storage keeps."""
+    objective = Objective(max_saturation=0.1, max_c_u=0.3)
+
+    def toy(trial) -> float:
+        x, y = (math.log10(trial.suggest_float(k, 1e-3, 1e3, log=True)) for k in ("x", "y"))
+        excess = max(0.0, x + y)  # > 0: saturated beyond the limit, by that many times its limit
+        error_m = 1e-3 * (1 + (x - 1) ** 2 + y**2)
+        case = dataclasses.replace(FEASIBLE, e_rms_m=error_m, saturation_fraction=0.1 * (1 + excess))
+        score, violation = objective.score([case])
+        trial.set_user_attr("violation", violation)
+        trial.set_user_attr("feasible", violation == 0)
+        return keep(trial, [case], score, violation)
+
+    study = optuna.create_study(sampler=sampler)
+    study.optimize(toy, n_trials=40)
+    return study
+
+
+def test_tpe_proposes_the_same_trials_when_infeasible_ones_keep_their_own_objective():
+    """The storage keeps an infeasible trial's measured objective and its violation as Optuna's
+    constraint (what optuna-dashboard plots on the feasible scale); TPE must propose what it
+    proposed when the value was the penalty, and the best trial must stay the penalty's best."""
+    from fosc_mj.experiments.tune.study import best_trial, make_sampler, stored_value
+
+    objective = Objective(max_saturation=0.1, max_c_u=0.3)
+    penalised = _toy_study(optuna.samplers.TPESampler(seed=3), lambda trial, cases, score, violation: score)
+    stored = _toy_study(
+        make_sampler("tpe", 3),
+        lambda trial, cases, score, violation: stored_value(trial, objective, cases, score, violation),
+    )
+    assert [t.params for t in stored.trials] == [t.params for t in penalised.trials]
+    infeasible = [t for t in stored.trials if not t.user_attrs["feasible"]]
+    assert infeasible and all(t.constraints == {"0": t.user_attrs["violation"]} for t in infeasible)
+    # the list form: what optuna-dashboard (0.21) reads to grey a trial out
+    assert all(list(t.system_attrs["constraints"]) == [t.user_attrs["violation"]] for t in stored.trials)
+    assert max(t.value for t in stored.trials) < 1.0 < PENALTY_M <= max(t.value for t in penalised.trials)
+    best = best_trial(stored)
+    assert best.number == min(penalised.trials, key=lambda t: (t.value, t.number)).number
+    assert best.number == stored.best_trial.number  # Optuna's own best (feasible first) agrees
+    # CMA-ES ignores constraints: an infeasible trial keeps the penalty that ranks it
+    cmaes = _toy_study(
+        optuna.samplers.CmaEsSampler(seed=3),
+        lambda trial, cases, score, violation: stored_value(trial, objective, cases, score, violation),
+    )
+    assert all((t.value >= PENALTY_M) == (not t.user_attrs["feasible"]) for t in cmaes.trials)
+
+
+def test_an_infeasible_trials_measured_objective_is_its_statistic_over_the_cases_that_ran():
+    objective = Objective()
+    limit_cycle = dataclasses.replace(FEASIBLE, outcome="limit_cycle", e_rms_m=0.02, e_final_max_m=0.03)
+    assert objective.measured([FEASIBLE, limit_cycle, None]) == pytest.approx(0.05)
+    assert Objective("mean").measured([FEASIBLE, limit_cycle]) == pytest.approx((3e-4 + 0.05) / 2)
+    assert objective.measured([None]) == objective.measured([dataclasses.replace(FEASIBLE, e_rms_m=5.0)]) == 1.0
 
 
 def test_the_papers_arc_limit_cycling_with_its_untuned_gains_is_infeasible():
@@ -466,17 +524,17 @@ def test_a_study_for_your_own_plant_writes_a_fragment_that_runs_on_that_plant(tm
 def test_values_the_gains_refuse_make_an_infeasible_trial_not_a_crash():
     """DIARC's P(0) may be sampled above its own trace limit: that trial is scored infeasible in
     every case (the penalty) and the study goes on."""
-    from fosc_mj.experiments.tune.study import objective_function
+    from fosc_mj.experiments.tune.study import make_sampler, objective_function
 
     config = TuneConfig("diarc", (_paper(),))
     space = config.space
     refused = {d.key: d.high if d.key.startswith("covariance_initial") else d.low for d in space.dimensions}
-    study = optuna.create_study()
+    study = optuna.create_study(sampler=make_sampler("tpe", 0))
     study.enqueue_trial(refused)
     study.optimize(objective_function(config), n_trials=1)
     trial = study.trials[0]
     assert trial.state == optuna.trial.TrialState.COMPLETE
-    assert trial.value >= PENALTY_M and trial.user_attrs["feasible"] is False
+    assert trial.user_attrs["feasible"] is False and trial.constraints["0"] > 0 and trial.value <= 1.0
     assert all(case is None for case in trial.user_attrs["cases"].values())
 
 

@@ -8,12 +8,14 @@ cases, of RMS z1 + e_F, in metres). A case is feasible when its outcome is `trac
 control variation c_u (the noise margin: a chattering command amplifies sensor noise) is at
 most `max_c_u`.
 
-Infeasible trials score `PENALTY_M` plus their violation (`violation`), rather than going
-through a sampler's `constraints_func`: CMA-ES (`--sampler cmaes`) has none, and a penalty gives
-TPE and CMA-ES the same objective and the same best trial. `PENALTY_M` exceeds any feasible
-score (a run stops as diverged beyond `divergence_limit_m`, 1 m on every registered scenario), so
-a feasible trial always ranks above every infeasible one; the violation, graded by how far each
-limit is exceeded, still steers the sampler towards the feasible region while none is found.
+Trials rank by `score`: an infeasible trial scores `PENALTY_M` plus its violation (`violation`).
+`PENALTY_M` exceeds any feasible score (a run stops as diverged beyond `divergence_limit_m`, 1 m
+on every registered scenario), so a feasible trial always ranks above every infeasible one; the
+violation, graded by how far each limit is exceeded, still steers the sampler towards the
+feasible region while none is found. What the storage keeps as a trial's value depends on the
+sampler (`study.stored_value`): TPE gets the same ranking from Optuna's constraints, so an
+infeasible trial keeps its own objective (`measured`) there; CMA-ES ignores constraints and keeps
+the penalty.
 """
 
 from __future__ import annotations
@@ -27,6 +29,7 @@ from fosc_mj.sim.metrics import Metrics
 
 PENALTY_M = 1000.0  # score of an infeasible trial, plus its violation (m; any feasible score is far below)
 FAILED_CASE_VIOLATION = 10.0  # a case whose controller could not run at all (e.g. an unstable Riccati design)
+UNMEASURED_M = 1.0  # an infeasible trial's measured objective at most: the error at which a run stops as diverged
 
 
 def _tracking_error(m: Metrics) -> float:
@@ -77,6 +80,14 @@ class Objective:
             c_u = float(m.c_u)
             total += max(0.0, c_u - self.max_c_u) / self.max_c_u if math.isfinite(c_u) else 1.0
         return total
+
+    def measured(self, cases: Sequence[Metrics | None]) -> float:
+        """The objective's statistic over the cases that ran to finite errors, whether or not they
+        are feasible, at most `UNMEASURED_M` (also where no case ran): the value an infeasible
+        trial shows beside the feasible ones (m)."""
+        ran = [m for m in cases if m is not None and math.isfinite(_tracking_error(m))]
+        value = OBJECTIVES[self.name][1](ran) if ran else UNMEASURED_M
+        return min(value, UNMEASURED_M) if math.isfinite(value) else UNMEASURED_M
 
     def score(self, cases: Sequence[Metrics | None]) -> tuple[float, float]:
         """(value, violation): the objective of a feasible trial, PENALTY_M + violation otherwise."""

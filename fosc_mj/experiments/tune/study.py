@@ -24,6 +24,7 @@ import json
 import math
 import signal
 import threading
+import warnings
 from collections.abc import Callable
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
@@ -33,7 +34,7 @@ from fosc_mj.catalog.controllers import CONTROLLERS
 from fosc_mj.catalog.search_space import SearchSpace
 from fosc_mj.errors import ConfigError, FoscError, unknown_name
 from fosc_mj.experiments.parallel import parallel_map
-from fosc_mj.experiments.tune.objective import Objective
+from fosc_mj.experiments.tune.objective import PENALTY_M, Objective
 from fosc_mj.experiments.tune.storage import open_storage, shown_storage
 from fosc_mj.names import NAME_MAX_CHARS, require_name
 from fosc_mj.scenario import Scenario
@@ -183,9 +184,33 @@ def objective_function(config: TuneConfig, running: Callable = contextlib.nullco
         trial.set_user_attr("violation", violation)
         trial.set_user_attr("feasible", violation == 0)
         trial.set_user_attr("cases", {label: _summary(m) for label, m in cases.items()})
-        return value
+        return stored_value(trial, config.objective, list(cases.values()), value, violation)
 
     return objective
+
+
+def trial_violation(trial) -> tuple[float]:
+    """A finished trial's constraint, as TPE's `constraints_func`: its violation (feasible at 0)."""
+    return (float(trial.user_attrs["violation"]),)
+
+
+def stored_value(trial, objective: Objective, cases: list, score: float, violation: float) -> float:
+    """What the storage keeps as a trial's value, given its `score` (rank) and violation.
+
+    TPE with constraints (`make_sampler`) ranks a trial with a positive constraint after every
+    feasible one, and infeasible ones by that constraint: with the violation as the constraint,
+    the order of `score`, so it proposes the same trials as with the penalty. An infeasible trial
+    then keeps its own measured objective as its value, and optuna-dashboard plots it in grey on
+    the feasible trials' scale. CMA-ES ignores constraints: it keeps the penalty (`score`)."""
+    constrained = getattr(trial.study.sampler, "_constraints_func", None) is trial_violation
+    return score if violation == 0 or not constrained else objective.measured(cases)
+
+
+def rank(trial) -> float:
+    """A finished trial's place (smaller first): its value when feasible, `PENALTY_M` plus its
+    violation otherwise, whichever value its storage holds (see `stored_value`)."""
+    violation = trial.user_attrs.get("violation", 0.0)
+    return trial.value if violation == 0 else PENALTY_M + violation
 
 
 def _summary(m: Metrics | None) -> dict | None:
@@ -203,7 +228,11 @@ def make_sampler(name: str, seed: int):
     import optuna
 
     if name == "tpe":
-        return optuna.samplers.TPESampler(seed=seed)
+        with warnings.catch_warnings():
+            # Optuna 5 deprecates `constraints_func` for `Trial.set_constraint`, whose keyed form
+            # optuna-dashboard 0.21 does not read; this stores the list form that both read
+            warnings.simplefilter("ignore", FutureWarning)
+            return optuna.samplers.TPESampler(seed=seed, constraints_func=trial_violation)
     if name == "cmaes":  # its mean starts at the centre of the log-scaled ranges: the shipped gains
         return optuna.samplers.CmaEsSampler(seed=seed)
     raise unknown_name("sampler", str(name), SAMPLERS)
@@ -397,7 +426,7 @@ def _waiting(study) -> int:
 def best_trial(study):
     """The finished trial with the smallest value (feasible before infeasible: see objective), or None."""
     trials = finished_trials(study)
-    return min(trials, key=lambda t: (t.value, t.number)) if trials else None
+    return min(trials, key=lambda t: (rank(t), t.number)) if trials else None
 
 
 def best_gains(config: TuneConfig, trial) -> object:
