@@ -9,7 +9,7 @@ UV_HOME := .uv
 UV := $(UV_HOME)/bin/uv
 SYNC := UV_PROJECT_ENVIRONMENT=$(VENV) UV_PYTHON_DOWNLOADS=never $(UV) sync --locked --python $(PYTHON)
 
-.PHONY: install demo test lint bench bench-scale clean docs docs-serve lock
+.PHONY: install demo test lint bench bench-scale bench-identify bench-twin clean docs docs-serve lock
 
 $(UV): uv-bootstrap.txt
 	test -x $(UV_HOME)/bin/python || $(PYTHON) -m venv $(UV_HOME)
@@ -42,6 +42,12 @@ bench: $(STAMP)
 
 bench-scale: $(STAMP)
 	$(BIN)/python -m benchmarks.scale --json runs/scale.json
+
+bench-identify: $(STAMP)
+	$(BIN)/python -m benchmarks.identify --json runs/identify.json --docs docs/identify.md
+
+bench-twin: $(STAMP)
+	$(BIN)/python -m benchmarks.twin --trials 100 --json runs/twin.json --docs docs/identify.md
 
 # the documentation site (mkdocs, material theme) into site/; --strict fails on any warning. The
 # demo figures are drawn first (docs/generated/), the notebook executes while the site builds.

@@ -61,6 +61,7 @@ nav:
       - Environment: environment.md
       - Performance: performance.md
       - "Scale: beyond one machine": scale.md
+      - "A twin of your rig: identify": identify.md
       - Security: security.md
   - Architecture:
       - Architecture: architecture.md

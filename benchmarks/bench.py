@@ -336,6 +336,19 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
+def write_figures(figures: dict, table: str, json_path: str, page: Path | None, name: str) -> None:
+    """Print `table`, write `figures` as JSON to `json_path`, and rewrite the `name` block of
+    `page` (if given) with `table`: how every `make bench*` script ends."""
+    print(table)
+    path = Path(json_path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(figures, indent=2) + "\n")
+    print(f"written to {path}")
+    if page is not None:
+        page.write_text(replace_block(page.read_text(encoding="utf-8"), table, str(page), name), encoding="utf-8")
+        print(f"{name} block rewritten in {page}")
+
+
 def replace_block(text: str, body: str, where: str, name: str = "figures") -> str:
     """`text` with the `make bench: NAME` block's body replaced by `body` ("": only check the
     block is there)."""

@@ -17,7 +17,6 @@ and `<!-- end -->`) from this run.
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import secrets
 import shutil
@@ -27,7 +26,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from benchmarks.bench import replace_block
+from benchmarks.bench import replace_block, write_figures
 
 
 def _sweep_rate(runs: int, duration_s: float, **backend) -> tuple[float, float]:
@@ -149,15 +148,7 @@ def main(argv: list[str] | None = None) -> int:
     if page is not None:  # refused before anything runs: a page without the block
         replace_block(page.read_text(encoding="utf-8"), "", str(page), "scale")
     figures = measure(4, 0.2, 4, 0.1) if args.smoke else measure(320, 10.0, 24, 10.0)
-    print(docs_table(figures))
-    path = Path(args.json)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(figures, indent=2) + "\n")
-    print(f"written to {path}")
-    if page is not None:
-        text = replace_block(page.read_text(encoding="utf-8"), docs_table(figures), str(page), "scale")
-        page.write_text(text, encoding="utf-8")
-        print(f"figures block rewritten in {page}")
+    write_figures(figures, docs_table(figures), args.json, page, "scale")
     return 0
 
 

@@ -83,6 +83,14 @@ def add_parser(sub: argparse._SubParsersAction, raw: type[argparse.HelpFormatter
         help="render the carts offscreen at 50 Hz with z1 overlaid, as MP4 (default name: runs/…)",
     )
     run.add_argument(
+        "--log",
+        nargs="?",
+        const=AUTO,
+        metavar="PATH.csv",
+        help="write what a rig logs: time, the command and the counts the sensing produced (.csv, .mat or .parquet; "
+        "docs/identify.md)",
+    )
+    run.add_argument(
         "--from-recording", metavar="RUN.rrd", help="re-run the scenario and controller recorded in RUN.rrd"
     )
     live = run.add_argument_group("live viewing (streams in chunks of 0.1 s of simulated time)")
@@ -139,6 +147,7 @@ def execute(args: argparse.Namespace) -> int:
     args.save = output_path(args.save, "--save", "recording", stem, (".rrd",))
     args.plot = output_path(args.plot, "--plot", "figure", stem, FIGURE_SUFFIXES)
     args.video = output_path(args.video, "--video", "video", stem, VIDEO_SUFFIXES)
+    args.log = output_path(args.log, "--log", "log", stem, (".csv", ".mat", ".parquet"))
     if args.save:
         samples = scenario.duration_s / scenario.control_period_s
         outputs.require_space(
@@ -186,6 +195,11 @@ def execute(args: argparse.Namespace) -> int:
             metrics.write_json(run.metrics, args.metrics)
         if args.plot:
             run.save_figure(args.plot)
+        if args.log:
+            from fosc_mj.identify import playback, rig_log
+
+            source = f"fosc-mj run {scenario.name} --controller {scenario.controller}"
+            rig_log.write(args.log, playback.log_of(run.result, scenario, source=source))
     if args.video:  # minutes of rendering, stopped by Ctrl-C within a frame: the frames so far are kept
         label = f"{scenario.name} / {scenario.controller}"
         render_video(args.video, scenario, run.result, label=label, quiet=args.quiet)
@@ -196,7 +210,13 @@ def execute(args: argparse.Namespace) -> int:
         print(format_metrics(scenario.name, scenario.controller, run.metrics, has_estimates=estimates))
         if run.result.stop_reason:
             print(f"stopped: {run.result.stop_reason}")
-        written = (("metrics", args.metrics), ("recording", args.save), ("figure", args.plot), ("video", args.video))
+        written = (
+            ("metrics", args.metrics),
+            ("recording", args.save),
+            ("figure", args.plot),
+            ("video", args.video),
+            ("log", args.log),
+        )
         report_written(written)
     if fault is not None:
         raise fault

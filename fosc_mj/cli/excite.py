@@ -1,0 +1,101 @@
+"""`fosc-mj excite`: an identification experiment to play on a rig, or on a scenario's engine plant."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from fosc_mj.cli.common import AUTO, EXIT_OK, output_path, report_written
+
+EXCITATION_SUFFIXES = (".csv", ".mat")
+LOG_SUFFIXES = (".csv", ".mat", ".parquet")
+
+
+def add_parser(sub: argparse._SubParsersAction, raw: type[argparse.HelpFormatter]) -> None:
+    from fosc_mj.identify.excitation import SIGNALS
+
+    p = sub.add_parser(
+        "excite",
+        help="write an excitation to identify a rig with, or play it open loop on a scenario",
+        description=(
+            "Designs an open-loop voltage (a hold, voltage steps at two levels, a multisine or chirp around the spring "
+            "mode, a final hold) within the voltage limit and the rail travel, and says which parameters each part "
+            "makes identifiable. --out writes it for a rig; --play plays it on a scenario's engine plant, through its "
+            "sensing and effects, and --log writes what the rig would log (`fosc-mj identify` reads it)."
+        ),
+        epilog=(
+            "examples:\n  fosc-mj excite --out excitation.csv\n"
+            "  fosc-mj excite --play testbed --log runs/testbed_log.csv\n"
+            "  fosc-mj excite --play testbed --set mismatch.spring_stiffness_n_per_m=1.2 --log rig.mat\n"
+        ),
+        formatter_class=raw,
+    )
+    p.add_argument("--out", nargs="?", const=AUTO, metavar="PATH.csv", help="write the excitation (.csv or .mat)")
+    p.add_argument(
+        "--play", metavar="SCENARIO", help="play it open loop on this scenario's engine plant (name or .toml)"
+    )
+    p.add_argument(
+        "--log", nargs="?", const=AUTO, metavar="PATH.csv", help="with --play: the rig's log (.csv, .mat, .parquet)"
+    )
+    p.add_argument("--signal", choices=SIGNALS, default="multisine", help="the rich part (default multisine)")
+    p.add_argument("--duration-s", type=float, default=60.0, help="length (s, default 60)")
+    p.add_argument("--hold-s", type=float, default=1.0, help="the holds at 0 V at both ends (s, default 1)")
+    p.add_argument("--travel-m", type=float, default=0.3, help="how far the nominal carts may move (m, default 0.3)")
+    p.add_argument(
+        "--set", action="append", default=[], metavar="SECTION.KEY=VALUE", help="with --play: override a field"
+    )
+    p.add_argument(
+        "--effect", action="append", default=[], metavar="NAME[:KEY=VALUE,...]", help="with --play: add an effect"
+    )
+    p.add_argument("--seed", type=int, default=0, help="the multisine's phase and the sensing's noise seed (default 0)")
+    p.add_argument("--quiet", action="store_true", help="print nothing but errors")
+
+
+def execute(args: argparse.Namespace) -> int:
+    from fosc_mj.errors import ConfigError
+    from fosc_mj.identify import excitation, playback, rig_log
+    from fosc_mj.scenario import resolve
+
+    if args.play is None and (args.set or args.effect or args.log):
+        raise ConfigError("--set, --effect and --log act on the played scenario; allowed: them with --play SCENARIO")
+    if args.play is None and args.out is None:
+        raise ConfigError(
+            "nothing to do; allowed: --out PATH.csv (write the excitation) and/or --play SCENARIO --log PATH"
+        )
+    scenario = resolve(args.play or "paper")
+    if args.play is not None:
+        from fosc_mj.cli.common import parse_effects
+        from fosc_mj.scenario import apply_settings
+
+        scenario = apply_settings(scenario, args.set)
+        if args.effect:
+            scenario = scenario.replace(effects={**scenario.effects, **parse_effects(args.effect)})
+        scenario = scenario.replace(seed=args.seed)
+    out = output_path(args.out, "--out", "excitation", "excitation", EXCITATION_SUFFIXES)
+    log_path = output_path(
+        args.log or (AUTO if args.play else None), "--log", "log", f"{scenario.name}_log", LOG_SUFFIXES
+    )
+    design = excitation.design(
+        scenario.plant,
+        duration_s=args.duration_s,
+        period_s=scenario.control_period_s,
+        signal=args.signal,
+        hold_s=args.hold_s,
+        travel_m=args.travel_m,
+        seed=args.seed,
+    )
+    if out:
+        excitation.write(out, design)
+    if args.play is not None:
+        log, result = playback.play(scenario, design)
+        rig_log.write(log_path, log)
+    if args.quiet:
+        return EXIT_OK
+    for line in design.describe():
+        print(line)
+    if args.play is not None and result.stop_reason:
+        print(f"stopped: {result.stop_reason}")
+    report_written((("excitation", out), ("log", log_path if args.play else None)))
+    if args.play is not None:
+        print(f"identify it: fosc-mj identify {Path(log_path)} --known mass_cart1_kg=...,mass_cart2_kg=...")
+    return EXIT_OK
