@@ -58,7 +58,7 @@ def measure(draws: int, log_s: float) -> dict:
         "worst_error": {name: max(abs(e) for e in values) for name, values in errors.items()},
         "tolerance": TOLERANCE,
         "coverage": covered / (draws * len(TOLERANCE)),
-        "seconds": {"median": sorted(seconds)[len(seconds) // 2], "max": max(seconds)},
+        "seconds": {"median": sorted(seconds)[len(seconds) // 2], "max": max(seconds), "each": seconds},
         "hard_stiction_chosen": stictions.count("hard"),
     }
 

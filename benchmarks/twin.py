@@ -83,8 +83,9 @@ def measure(trials: int, log_s: float, cases: int, controllers=CONTROLLERS, trai
     from fosc_mj.scenario import load_toml
     from fosc_mj.scenario.cases import TRAINING_SEED
 
-    drawn = f"{PROTOCOL.training} training cases (seed {TRAINING_SEED})"
-    protocol = "on the nominal case alone" if training else f"on the nominal case and {drawn}"
+    count = int(training[1]) if training else PROTOCOL.training
+    drawn = f"{count} training cases (seed {TRAINING_SEED})"
+    protocol = f"on the nominal case and {drawn}" if count else "on the nominal case alone"
     figures: dict = {"hidden": HIDDEN, "trials": trials, "training": protocol, "log_s": log_s, "cases": cases}
     figures["controllers"] = {}
     with tempfile.TemporaryDirectory() as tmp:
@@ -132,8 +133,8 @@ def docs_table(f: dict) -> str:
 
     errors = ", ".join(f"{LABELS[k].split(' (')[0]} {100 * v:+.2f} %" for k, v in f["errors"].items())
     lines = [
-        f"Identified from a {f['log_s']:g} s log in {f['identify_s']:.0f} s (masses given; "
-        f"{f['twin_stiction']} stiction chosen): {errors}.",
+        f"Identified from a {f['log_s']:g} s log (masses given; {f['twin_stiction']} stiction chosen), the estimates' "
+        f"errors: {errors}.",
         "",
         "| controller | tuned on | held-out median RMS z1 | worst RMS z1 | median e_F | tracking | verdict |",
         "|---|---|---|---|---|---|---|",
@@ -162,6 +163,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m benchmarks.twin", description=__doc__.splitlines()[0])
     parser.add_argument("--smoke", action="store_true", help="tiny sizes, to check the script runs")
     parser.add_argument("--trials", type=int, default=60, help="each study's trials (default 60)")
+    parser.add_argument("--training", type=int, help="each study's training cases (default: the protocol's)")
     parser.add_argument("--json", metavar="PATH", default="runs/twin.json", help="where to write the figures")
     parser.add_argument("--docs", metavar="PAGE.md", help="also rewrite the twin block of this page")
     args = parser.parse_args(argv)
@@ -171,7 +173,8 @@ def main(argv: list[str] | None = None) -> int:
     if args.smoke:
         figures = measure(2, 12.0, 1, controllers=("lqr",), training=("--training", "0"))
     else:
-        figures = measure(args.trials, 60.0, CASES)
+        training = () if args.training is None else ("--training", str(args.training))
+        figures = measure(args.trials, 60.0, CASES, training=training)
     write_figures(figures, docs_table(figures), args.json, page, "twin")
     return 0
 

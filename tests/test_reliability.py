@@ -87,6 +87,19 @@ BAD_ARGS = [
     # the storages follow the output rules from the command line too
     (["tune", "pid", "--trials", "1", "--storage", "journal:/dev/null"], "is not a regular file"),
     (["tune", "pid", "--trials", "1", "--storage", "sqlite:///:memory:"], "keeps the study in memory"),
+    # a rig's log and what is known about the rig
+    (["identify", "/nonexistent.csv", "--known", "mass_cart1_kg=1"], "log '/nonexistent.csv' does not exist"),
+    (["identify", "/nonexistent.csv"], "only up to one scale factor on every mass and force"),
+    (["identify", "x.csv", "--known", "mass_cart1_kg=nan"], "--known mass_cart1_kg=nan is invalid"),
+    (["identify", "x.csv", "--known", "k=130"], "--known 'k=130' is invalid; allowed: NAME=VALUE pairs"),
+    (["identify", "x.csv", "--known", "mass_cart1_kg=1", "--window-s", "0"], "--window-s = 0.0 is invalid"),
+    (["identify", "x.csv", "--known", "mass_cart1_kg=1", "--counts-per-m", "-5"], "--counts-per-m '-5' is invalid"),
+    (["identify", "x.csv", "--known", "mass_cart1_kg=1", "--columns", "t=time"], "--columns 't=time' is invalid"),
+    (["identify", "x.csv", "--known", "mass_cart1_kg=1", "--scenario", "nosuch"], "unknown scenario 'nosuch'"),
+    (["excite", "--out", "x.csv", "--duration-s", "1e300"], "--duration-s = 1e+300 is invalid"),
+    (["excite", "--out", "x.csv", "--travel-m", "nan"], "--travel-m = nan is invalid"),
+    (["excite", "--play", "testbed", "--set", "plant.voltage_limit_v=0"], "voltage_limit_v = 0 is invalid"),
+    (["run", "--log", "x.txt"], "x.txt"),
 ]
 
 NOMINAL_ONLY = ("--training", "0")  # tune the nominal cases alone: a trial in a fraction of the time

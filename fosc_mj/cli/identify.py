@@ -36,7 +36,12 @@ def add_parser(sub: argparse._SubParsersAction, raw: type[argparse.HelpFormatter
         "--known", default="", metavar="NAME=VALUE,...", help="what the user knows (at least one mass or a1)"
     )
     p.add_argument(
-        "--out", nargs="?", const=AUTO, default=AUTO, metavar="PATH.toml", help="the twin (default runs/twin.toml)"
+        "--out",
+        nargs="?",
+        const=AUTO,
+        default=AUTO,
+        metavar="PATH.toml",
+        help="the twin (default runs/<scenario>-twin.toml)",
     )
     p.add_argument(
         "--plot",
@@ -110,19 +115,28 @@ def execute(args: argparse.Namespace) -> int:
     require(0.01 <= args.window_s <= 10, "--window-s", args.window_s, "a number in [0.01, 10] s")
     columns = rig_log.parse_columns(args.columns)
     counts = _counts_per_m(args.counts_per_m)
+    logs = [rig_log.read(path, columns=columns, counts_per_m=counts) for path in args.logs]
     out = output_path(args.out, "--out", "twin", f"{scenario.name}-twin", (".toml",))
     plot = None
     if args.plot:
         plot = output_path(args.plot, "--plot", "figure", Path(out).stem + "_fit", (".png",))
         if args.plot == AUTO:
             plot = str(Path(out).with_name(Path(out).stem + "_fit.png"))
-    logs = [rig_log.read(path, columns=columns, counts_per_m=counts) for path in args.logs]
-    fits = {}
-    for stiction in ("soft", "hard") if args.stiction == "auto" else (args.stiction,):
+    fits: dict = {}
+    # auto: hard stiction first, then soft from hard's estimates and windows (a few iterations more)
+    for stiction in ("hard", "soft") if args.stiction == "auto" else (args.stiction,):
         bar = _Progress(stiction, not args.quiet)
+        warm = next(iter(fits.values()), None)
         try:
             fits[stiction] = fitting.fit(
-                logs, scenario, wanted, stiction=stiction, window_s=args.window_s, progress=bar
+                logs,
+                scenario,
+                wanted,
+                stiction=stiction,
+                window_s=args.window_s,
+                progress=bar,
+                warm=warm,
+                max_iterations=fitting.MAX_ITERATIONS if warm is None else fitting.WARM_ITERATIONS,
             )
         finally:
             bar.close()

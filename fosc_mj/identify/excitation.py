@@ -30,7 +30,7 @@ AMPLITUDE_SHARE = 0.75  # of the voltage limit: a margin for the amplifier and f
 STEP_S, STEP_HOLD_S = 0.6, 0.4  # a step lasts more than twice the velocity's time constant (~0.25 s on the testbed)
 STEP_LEVELS = (0.35, 0.7)  # of the amplitude: two steady velocities, both above breakaway
 MULTISINE_PERIOD_S = 10.0  # frequency resolution 0.1 Hz; repeated, so the carts drift no further per period
-MIN_DURATION_S = 10.0
+MIN_DURATION_S, MAX_DURATION_S = 10.0, 3600.0  # an hour is more than any rig's identification runs
 LEVELS = tuple(float(v) for v in np.geomspace(1.0, 0.05, 24))  # candidate shares of the amplitude, largest first
 
 
@@ -72,10 +72,10 @@ def design(
     if signal not in SIGNALS:
         raise ConfigError(f"--signal {signal!r} is unknown; allowed: one of {', '.join(SIGNALS)}")
     require(
-        _finite(duration_s) and duration_s >= MIN_DURATION_S,
+        _finite(duration_s) and MIN_DURATION_S <= duration_s <= MAX_DURATION_S,
         "--duration-s",
         duration_s,
-        f"a number >= {MIN_DURATION_S:g} s",
+        f"a number in [{MIN_DURATION_S:g}, {MAX_DURATION_S:g}] s",
     )
     require(
         _finite(hold_s) and 0.1 <= hold_s <= duration_s / 5, "--hold-s", hold_s, "a number in [0.1, duration / 5] s"

@@ -43,6 +43,8 @@ Z_95 = 1.959964
 STEP_LOG = 1e-4  # forward-difference step of a log-parameter (0.01 % of the value)
 STEP_STATE = np.array([1e-6, 1e-4, 1e-6, 1e-4])  # m, m/s, m, m/s
 MAX_ITERATIONS = 40
+WARM_ITERATIONS = 12  # a fit started from the other stiction model's: where it needs more, it is the worse model
+RELATIVE_DECREASE = 1e-6  # an iteration that lowers the cost by less ends the fit
 POSITION_SCALE = 1e6  # residuals of a log of positions: in micrometres
 STICTION = ("soft", "hard")
 
@@ -63,6 +65,7 @@ class Fit:
     window_samples: int
     converged: bool
     predicted: list[np.ndarray]  # per log: the twin's positions over its windows (m, n x 2; NaN outside)
+    window_states: np.ndarray  # each window's fitted initial state (W x 4: y1, y1', y2, y2' in SI)
 
     def half_width(self, name: str) -> float:
         """The interval's half-width as a share of the estimate (0 for a known value)."""
@@ -144,6 +147,23 @@ class _Twin:
         return np.concatenate([x0[:, None, [0, 2]], after], axis=1)
 
 
+SATURATED_SHARE = 0.05  # a log whose command is at or past the voltage limit in more samples is refused
+
+
+def require_within_limit(logs: Sequence[RigLog], voltage_limit_v: float) -> None:
+    """Refuse a log whose command sits at or beyond the amplifier's limit in more than
+    `SATURATED_SHARE` of its samples: there the voltage the motor got is not the logged one."""
+    for log in logs:
+        share = float(np.mean(np.abs(log.u_v) >= voltage_limit_v * (1 - 1e-9)))
+        if share > SATURATED_SHARE:
+            raise ConfigError(
+                f"log {log.source!r} commands {voltage_limit_v:g} V or more in {100 * share:.0f} % of its samples, "
+                f"where the amplifier saturates and the motor's voltage is not the logged one; allowed: at most "
+                f"{100 * SATURATED_SHARE:g} % (fosc-mj excite stays within 75 % of the limit), or the rig's limit as "
+                "--scenario's plant.voltage_limit_v"
+            )
+
+
 def fit(
     logs: Sequence[RigLog],
     scenario: Scenario,
@@ -152,8 +172,12 @@ def fit(
     stiction: str = "hard",
     window_s: float = WINDOW_S,
     progress: Callable[[int, float], None] | None = None,
+    warm: Fit | None = None,
+    max_iterations: int = MAX_ITERATIONS,
 ) -> Fit:
-    """Estimate the free quantities of `unknowns` from `logs`, starting from `scenario`'s plant."""
+    """Estimate the free quantities of `unknowns` from `logs`, starting from `scenario`'s plant, or
+    from `warm`, a fit of the same logs and windows under the other stiction model."""
+    require_within_limit(logs, scenario.plant.voltage_limit_v)
     period = logs[0].period_s
     for log in logs[1:]:
         if not math.isclose(log.period_s, period, rel_tol=1e-6):
@@ -177,7 +201,7 @@ def fit(
     twin = _Twin(scenario.replace(effects=effects), plant_of(start, unknowns.split_with, scenario.plant))
     windows = _windows(logs, samples, substeps)
     free = unknowns.free
-    theta = np.log([start[name] for name in free])
+    theta = np.log([(warm.values if warm is not None else start)[name] for name in free])
 
     def values_of(theta: np.ndarray) -> dict[str, float]:
         return {**start, **dict(zip(free, np.exp(theta), strict=True))}
@@ -190,10 +214,10 @@ def fit(
         )
 
     W, P = len(windows.starts), len(free)
-    x0 = windows.x0.copy()
+    x0 = warm.window_states.copy() if warm is not None else windows.x0.copy()
     r = residuals([twin.model(values_of(theta))] * W, x0, 1)[0]
     cost, damping, iterations, converged = float(np.sum(r * r)), 1e-3, 0, False
-    for iterations in range(1, MAX_ITERATIONS + 1):
+    for iterations in range(1, max_iterations + 1):
         jg, jw, r = _jacobian(twin, values_of, theta, x0, residuals, W, P)
         a, g = np.einsum("wmi,wmj->ij", jg, jg), np.einsum("wmi,wm->i", jg, r)
         b, d, h = np.einsum("wmi,wmj->wij", jg, jw), np.einsum("wmi,wmj->wij", jw, jw), np.einsum("wmi,wm->wi", jw, r)
@@ -213,10 +237,11 @@ def fit(
             damping *= 4
         if progress is not None:
             progress(iterations, math.sqrt(cost / r.size))
-        if not improved or relative < 1e-9 or np.abs(step).max() < 1e-7:
+        if not improved or relative < RELATIVE_DECREASE or np.abs(step).max() < 1e-7:
             converged = improved or damping >= 1e10
             break
-    jg, jw, r = _jacobian(twin, values_of, theta, x0, residuals, W, P)
+    # the last Jacobian: at the optimum, or one step before it, a step that moved the cost less than
+    # RELATIVE_DECREASE (a fresh one would cost a tenth of the fit and move no interval)
     covariance = _covariance(jg, jw, r)
     half = Z_95 * np.sqrt(np.maximum(np.diag(covariance), 0.0))
     values = values_of(theta)
@@ -241,6 +266,7 @@ def fit(
         window_samples=samples,
         converged=converged,
         predicted=predicted,
+        window_states=x0,
     )
 
 

@@ -99,6 +99,18 @@ def test_a_log_that_does_not_excite_a_parameter_is_refused_in_one_line(tmp_path,
     assert not out.exists()
 
 
+def test_a_saturated_log_is_refused_in_one_line(tmp_path, capsys):
+    """A command at the 6 V limit most of the time: the motor got the amplifier's limit, not the log's."""
+    t = np.arange(3000) * 1e-3
+    u = 8.0 * np.sign(np.sin(2 * np.pi * t))
+    log = rig_log.from_arrays(t, u, 0.01 * np.column_stack([np.sin(t), np.sin(t)]), (43956.0, 43956.0), source="s")
+    path = rig_log.write(tmp_path / "saturated.csv", log)
+    assert cli.main(["identify", str(path), "--known", "mass_cart1_kg=1.039", "--out", str(tmp_path / "t.toml")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "commands 6 V or more in 100 % of its samples" in err
+    assert not (tmp_path / "t.toml").exists()
+
+
 def test_the_twin_runs_and_holds_its_estimates_with_their_provenance(tmp_path):
     scenario, truth = held_out(0)
     log, _ = playback.play(scenario, excitation.design(scenario.plant, duration_s=12.0))
