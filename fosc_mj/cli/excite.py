@@ -62,15 +62,14 @@ def execute(args: argparse.Namespace) -> int:
         raise ConfigError(
             "nothing to do; allowed: --out PATH.csv (write the excitation) and/or --play SCENARIO --log PATH"
         )
-    scenario = resolve(args.play or "paper")
-    if args.play is not None:
-        from fosc_mj.cli.common import parse_effects
-        from fosc_mj.scenario import apply_settings
+    scenario = resolve("paper")
+    if args.play is not None:  # built as every command builds one: --set, --effect, the plausibility warnings
+        from fosc_mj.cli.common import scenario_from_args
 
-        scenario = apply_settings(scenario, args.set)
-        if args.effect:
-            scenario = scenario.replace(effects={**scenario.effects, **parse_effects(args.effect)})
-        scenario = scenario.replace(seed=args.seed)
+        played = argparse.Namespace(
+            scenario=args.play, set=args.set, effect=args.effect, duration_s=None, seed=args.seed
+        )
+        scenario = scenario_from_args(played)
     out = output_path(args.out, "--out", "excitation", "excitation", EXCITATION_SUFFIXES)
     log_path = output_path(
         args.log or (AUTO if args.play else None), "--log", "log", f"{scenario.name}_log", LOG_SUFFIXES

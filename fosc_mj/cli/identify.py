@@ -118,10 +118,10 @@ def execute(args: argparse.Namespace) -> int:
     logs = [rig_log.read(path, columns=columns, counts_per_m=counts) for path in args.logs]
     out = output_path(args.out, "--out", "twin", f"{scenario.name}-twin", (".toml",))
     plot = None
-    if args.plot:
+    if args.plot == AUTO:
+        plot = str(Path(out).with_name(Path(out).stem + "_fit.png"))
+    elif args.plot:
         plot = output_path(args.plot, "--plot", "figure", Path(out).stem + "_fit", (".png",))
-        if args.plot == AUTO:
-            plot = str(Path(out).with_name(Path(out).stem + "_fit.png"))
     fits: dict = {}
     # auto: hard stiction first, then soft from hard's estimates and windows (a few iterations more)
     for stiction in ("hard", "soft") if args.stiction == "auto" else (args.stiction,):

@@ -46,7 +46,6 @@ MAX_ITERATIONS = 40
 WARM_ITERATIONS = 12  # a fit started from the other stiction model's: where it needs more, it is the worse model
 RELATIVE_DECREASE = 1e-6  # an iteration that lowers the cost by less ends the fit
 POSITION_SCALE = 1e6  # residuals of a log of positions: in micrometres
-STICTION = ("soft", "hard")
 
 
 @dataclass(frozen=True)
@@ -303,13 +302,11 @@ def _covariance(jg: np.ndarray, jw: np.ndarray, r: np.ndarray) -> np.ndarray:
     values, vectors = np.linalg.eigh(bread)
     flat = values <= 1e-12 * max(float(values.max()), 1e-300)
     inverse_values = np.where(flat, np.inf, 1.0 / np.where(flat, 1.0, values))
-    classical = np.full(P, np.inf)
     finite = ~flat
     sigma2 = max(float(np.sum(r * r)) / max(r.size - P - 4 * W, 1), QUANTISATION_VARIANCE)
     touched = (np.abs(vectors[:, flat]) > 1e-9).any(axis=1) if flat.any() else np.zeros(P, bool)
     classical = np.where(touched, np.inf, sigma2 * (vectors[:, finite] ** 2 @ inverse_values[finite]))
     inverse = vectors[:, finite] @ np.diag(inverse_values[finite]) @ vectors[:, finite].T
-    robust = np.diag(inverse @ meat @ inverse)
     covariance = inverse @ meat @ inverse
-    np.fill_diagonal(covariance, np.maximum(robust, classical))
+    np.fill_diagonal(covariance, np.maximum(np.diag(covariance), classical))
     return covariance

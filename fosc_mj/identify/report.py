@@ -50,7 +50,7 @@ def twin_document(scenario: Scenario, fit: Fit, logs: Sequence[RigLog]) -> dict:
     if fit.stiction == "hard":
         effects["hard_stiction"] = dict(scenario.effects.get("hard_stiction", {}))
     mine = to_dict(scenario)
-    doc: dict = {"base": scenario.name} if scenario.name in SCENARIOS else {k: v for k, v in mine.items()}
+    doc: dict = {"base": scenario.name} if scenario.name in SCENARIOS else dict(mine)
     doc["name"] = f"{scenario.name}-twin"[:64]
     doc["description"] = f"A twin of the logged rig: [plant] fitted to {len(logs)} log(s) by fosc-mj identify"
     period = logs[0].period_s

@@ -11,21 +11,12 @@ from fosc_mj.identify.unknowns import SUM
 from fosc_mj.plant.builder import engine_params
 from fosc_mj.plant.params import PlantParams
 from fosc_mj.scenario import SCENARIOS, Scenario
+from fosc_mj.scenario.cases import MISMATCH
 
 SEED = 20_261_222
 SPREAD = 0.30  # each engine parameter uniform within +-30 % of the nominal
 NOISE_M = 5e-6  # sensor noise on each cart: about a quarter of a count
-PERTURBED = (
-    "mass_cart1_kg",
-    "mass_cart2_kg",
-    "spring_stiffness_n_per_m",
-    "damping_cart1_n_s_per_m",
-    "damping_cart2_n_s_per_m",
-    "coulomb_cart1_n",
-    "coulomb_cart2_n",
-    "motor_force_per_volt_n_per_v",
-    "motor_back_emf_damping_n_s_per_m",
-)
+PERTURBED = tuple(MISMATCH)  # the engine parameters a benchmark case varies, here each by +-SPREAD
 TOLERANCE = {  # the share each estimate must be within, given the masses
     "spring_stiffness_n_per_m": 0.03,
     "motor_force_per_volt_n_per_v": 0.03,
