@@ -2,7 +2,9 @@
 
 `python -m research.estimates_study [FIGURE.png]` prints the tables of docs/estimates.md and
 draws the figure (default runs/estimates_cart2.png). Each row is one ARC run with the cart-2
-adaptation rates Gamma_4..6 scaled by a factor (1: the shipped gains).
+adaptation rates Gamma_4..6 scaled by a factor, at the shipped gains (the scenario's, from its
+tuning study) or, on `paper`, at the hand-set gains that study started from (`PROJECT_ARC`, whose
+cart-2 rates Gamma_i w4 are 1250 x (1, 300, 200)).
 
 What it measures, per run:
 - the share of samples at which each estimate sits on a bound of Omega_theta;
@@ -25,7 +27,7 @@ import numpy as np
 
 from fosc_mj.controllers.arc import ArcGains, ThetaBounds
 from fosc_mj.run.single import Run, run_scenario
-from fosc_mj.scenario import SCENARIOS, Scenario, apply_settings
+from fosc_mj.scenario import PROJECT_ARC, SCENARIOS, Scenario, apply_settings
 from fosc_mj.scenario.variants import stiction_variants
 from fosc_mj.theta import THETA_NAMES
 
@@ -41,12 +43,14 @@ DESIGN_EXACT_ARC = ArcGains(
 DESIGN_EXACT_BOUNDS = ThetaBounds(lower=(0, 0, -2, 0, 0, -2), upper=(6, 2, 2, 6, 2, 2))
 
 SCALES = (1.0, 1e-2, 1e-4)  # factors on the cart-2 adaptation rates Gamma_4..6
+GAINS = {"shipped": None, "hand-set": PROJECT_ARC}  # the [arc] gains a row runs: None keeps the scenario's
 HOLD_SPEED_M_PER_S = 1e-9  # |v2 desired| below this: the reference holds still
 
 
 @dataclass(frozen=True)
 class Cart2Evidence:
     scenario: str
+    gains: str  # a key of GAINS
     stiction: str  # "soft" or "hard"
     gamma_scale: float
     e_rms_m: float
@@ -76,9 +80,13 @@ def desired_cart2_velocity(run: Run) -> np.ndarray:
     return ref[:, 1] + dm.m1_kg * ref[:, 3] / dm.k_n_per_m
 
 
-def evidence(name: str, gamma_scale: float = 1.0, stiction: str = "soft") -> tuple[Cart2Evidence, Run]:
-    """One ARC run of the registered scenario `name` and what its cart-2 estimates did."""
-    run = run_scenario(scaled(SCENARIOS[name], gamma_scale, stiction), "arc")
+def evidence(
+    name: str, gamma_scale: float = 1.0, stiction: str = "soft", gains: str = "shipped"
+) -> tuple[Cart2Evidence, Run]:
+    """One ARC run of the registered scenario `name` at `gains` (a key of GAINS) and what its
+    cart-2 estimates did."""
+    base = SCENARIOS[name] if GAINS[gains] is None else SCENARIOS[name].replace(arc=GAINS[gains])
+    run = run_scenario(scaled(base, gamma_scale, stiction), "arc")
     r, s, m = run.result, run.scenario, run.metrics
     theta = r.signals[:, -6:]
     lower, upper = np.array(s.theta_bounds.lower), np.array(s.theta_bounds.upper)
@@ -97,6 +105,7 @@ def evidence(name: str, gamma_scale: float = 1.0, stiction: str = "soft") -> tup
     return (
         Cart2Evidence(
             scenario=name,
+            gains=gains,
             stiction=stiction,
             gamma_scale=gamma_scale,
             e_rms_m=m.e_rms_m,
@@ -148,23 +157,24 @@ def exact_plant_estimates(duration_s: float = 20.0) -> tuple[dict[str, float], d
 def table(rows: list[Cart2Evidence]) -> str:
     """The rows as a Markdown table."""
     head = (
-        "| scenario | stiction | Gamma_4..6 x | RMS (mm) | e_F (mm) | sat (%) | outcome "
+        "| scenario | gains | stiction | Gamma_4..6 x | RMS (mm) | e_F (mm) | sat (%) | outcome "
         "| on bound b2 / Ff2 / Delta2n (%) | final b2, Ff2, Delta2n | crossing Ff2 / Delta2n (ms) | z4 RMS (m/s) |"
     )
-    lines = [head, "|" + "---|" * 11]
+    lines = [head, "|" + "---|" * 12]
     for e in rows:
         b = " / ".join(f"{100 * e.on_bound[n]:.0f}" for n in THETA_NAMES[3:])
         f = ", ".join(f"{e.final[n]:.2f}" for n in THETA_NAMES[3:])
         c = " / ".join(f"{1e3 * e.crossing_s[n]:.3g}" for n in THETA_NAMES[4:])
         lines.append(
-            f"| {e.scenario} | {e.stiction} | {e.gamma_scale:g} | {1e3 * e.e_rms_m:.4f} | {1e3 * e.e_final_max_m:.4f} "
+            f"| {e.scenario} | {e.gains} | {e.stiction} | {e.gamma_scale:g} | {1e3 * e.e_rms_m:.4f} "
+            f"| {1e3 * e.e_final_max_m:.4f} "
             f"| {100 * e.saturation_fraction:.1f} | {e.outcome} | {b} | {f} | {c} | {e.z4_rms_m_per_s:.3f} |"
         )
     return "\n".join(lines)
 
 
 def figure(run: Run, slow: Run, path: Path, start_s: float = 8.0, span_s: float = 4.0) -> Path:
-    """Two reference periods of `run` (shipped gains) with `slow` (cart-2 rates scaled down):
+    """Two reference periods of `run` with `slow` (its cart-2 rates scaled down):
     positions, the cart-2 velocity against its regressor velocity, the estimates, z4."""
     import matplotlib
 
@@ -195,7 +205,7 @@ def figure(run: Run, slow: Run, path: Path, start_s: float = 8.0, span_s: float 
     for a in ax:
         a.legend(loc="upper right", fontsize=8)
         a.grid(alpha=0.3)
-    fig.suptitle(f"ARC on {run.scenario.name}: the cart-2 estimates")
+    fig.suptitle(f"ARC on {run.scenario.name}, hand-set gains: the cart-2 estimates")
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=80)
@@ -207,25 +217,26 @@ def main(argv: list[str] | None = None) -> int:
     args = sys.argv[1:] if argv is None else argv
     path = Path(args[0]) if args else Path("runs/estimates_cart2.png")
     rows, runs = [], {}
-    for name in ("paper", "testbed"):
-        for stiction in ("soft", "hard"):
-            for scale in SCALES:
-                e, run = evidence(name, scale, stiction)
-                rows.append(e)
-                runs[(name, stiction, scale)] = run
+    for name, gain_sets in (("paper", ("hand-set", "shipped")), ("testbed", ("shipped",))):
+        for gains in gain_sets:
+            for stiction in ("soft", "hard"):
+                for scale in SCALES:
+                    e, run = evidence(name, scale, stiction, gains)
+                    rows.append(e)
+                    runs[(name, gains, stiction, scale)] = run
     print(table(rows))
-    paper = runs[("paper", "soft", 1.0)]
+    paper = runs[("paper", "hand-set", "soft", 1.0)]
     print()
     e = rows[0]
     print(
-        f"paper, soft, shipped gains: corr(v2 of the regressors, x4) = {e.v2_correlation:.3f}; "
+        f"paper, soft, hand-set gains: corr(v2 of the regressors, x4) = {e.v2_correlation:.3f}; "
         f"corr(v2, Sf(v2)) = {e.regressor_correlation:.3f}; "
         f"largest |x4| while the reference holds = {e.x4_while_holding_m_per_s:.3f} m/s"
     )
     estimate, truth = exact_plant_estimates()
     print("exact design-model plant, 20 s: theta_hat =", {n: round(v, 3) for n, v in estimate.items()})
     print("                               theta     =", {n: round(v, 3) for n, v in truth.items()})
-    print("figure:", figure(paper, runs[("paper", "soft", SCALES[-1])], path))
+    print("figure:", figure(paper, runs[("paper", "hand-set", "soft", SCALES[-1])], path))
     return 0
 
 

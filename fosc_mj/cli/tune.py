@@ -180,23 +180,19 @@ def config_from_args(args: argparse.Namespace):
 def _from_start(scenarios: list, controller: str, study: str | None) -> list:
     """`scenarios` with the tuned controller's gains where the shipped study `study` started."""
     from fosc_mj.catalog.controllers import CONTROLLERS
-    from fosc_mj.scenario.studied import provenance, shipped_studies, unapplied_studies
+    from fosc_mj.scenario.studied import provenance, shipped_studies
     from fosc_mj.scenario.tuned import STUDY_STARTS
 
-    ran_studies = {*shipped_studies(), *unapplied_studies()}  # each a glob of the studies folder: once
-    known = sorted({*ran_studies, *STUDY_STARTS})
-    if study not in known:
-        allowed = ", ".join(known)
+    if study not in STUDY_STARTS:  # every shipped study's start, and those of studies not run yet
+        allowed = ", ".join(sorted(STUDY_STARTS))
         raise ConfigError(f"--from-start with --study {study!r} is invalid; allowed: a shipped study ({allowed})")
     spec = CONTROLLERS[controller]
     start = STUDY_STARTS.get(study)
-    ran = study in ran_studies
+    ran = study in shipped_studies()
     tuned = provenance(study).get("controller") if ran else None
     if ran and tuned != controller or not ran and not isinstance(start, spec.gains_type):
         shown = tuned or type(start).__name__
         raise ConfigError(f"--from-start: study {study!r} tuned {shown}; allowed: that controller")
-    if start is None:  # not applied: the scenarios hold where it started
-        return scenarios
     return [spec.with_gains(s, start) for s in scenarios]
 
 

@@ -27,11 +27,11 @@ from fosc_mj.plant.sensing import Sensing
 from fosc_mj.scenario.tuned import (
     EXPERIMENT_BOUNDS,
     IDEAL_ADRC,
+    IDEAL_ARC,
+    IDEAL_DIARC,
     IDEAL_LQR,
     IDEAL_PID,
     PAPER_ARC,
-    PAPER_DIARC,
-    PROJECT_ARC,
 )
 
 REFERENCES = {
@@ -58,11 +58,11 @@ class Scenario:
     engine: EngineOptions = field(default_factory=EngineOptions)
     reference: object = field(default_factory=PointToPoint)
     controller: str = "arc"
-    arc: ArcGains = PROJECT_ARC
+    arc: ArcGains = IDEAL_ARC
     arc_paper: ArcGains = PAPER_ARC
     theta_bounds: ThetaBounds = EXPERIMENT_BOUNDS
     # DIARC's estimator and dynamic compensation; its control law takes the [arc] gains
-    diarc: DiarcGains = PAPER_DIARC
+    diarc: DiarcGains = IDEAL_DIARC
     pid: PidGains = IDEAL_PID
     lqr: LqrWeights = IDEAL_LQR
     adrc: AdrcGains = IDEAL_ADRC

@@ -1,7 +1,7 @@
 """Tuned gains and bounds the presets use (docs/tuning.md, docs/results.md "Wie-Bernstein").
 
-The gains of every controller on the ideal-sensing scenarios and on `testbed` come from the shipped
-`fosc-mj tune` studies (`studied`: one fragment per study, each with its provenance); the values
+The gains of every controller on every scenario come from the shipped `fosc-mj tune` studies, all
+run under one protocol (`studied`: one fragment per study, each with its provenance); the values
 typed here are where those studies started (their trial 0).
 """
 
@@ -33,7 +33,8 @@ def _tanh_robust(h2: float, h3: float, h4: float, small_signal_gain: float, w3: 
 
 
 # The project's ARC (docs/controllers.md, departures from the paper): weighted V4, bounded tanh robust terms,
-# desired compensation. Tuned on the engine plant, soft and hard stiction alike (docs/tuning.md).
+# desired compensation. Set by hand on `paper`'s engine plant, soft and hard stiction alike: where ARC's
+# studies of the ideal-sensing scenarios started (docs/tuning.md).
 PROJECT_ARC = ArcGains(
     k1=35.0,
     k2=40.0,
@@ -58,7 +59,8 @@ PAPER_ARC_UNTUNED = ArcGains(
 # Wie & Bernstein's benchmark (the paper's reference [1]) on the same MJCF: m1 = m2 = k = 1, a bare
 # force actuator (a1 = 1 N/V, no back-EMF), |u| <= 1, no friction nor damping; a unit impulse on the
 # free mass at t = 0 (y1'(0) = 1 m/s); settle within 0.1 m in about 15 s, for k in [0.5, 2] while the
-# controllers assume k = 1. Gains chosen by a small grid over the three k (docs/results.md).
+# controllers assume k = 1 (docs/results.md). Every controller's gains come from its study of the
+# three k under the protocol; the values below are where those studies started.
 WIE_BERNSTEIN_PLANT = PlantParams(
     mass_cart1_kg=1.0,
     mass_cart2_kg=1.0,
@@ -71,7 +73,8 @@ WIE_BERNSTEIN_PLANT = PlantParams(
     motor_back_emf_damping_n_s_per_m=0.0,
     voltage_limit_v=1.0,
 )
-WIE_BERNSTEIN_ARC = ArcGains(
+# chosen by a small grid over the three k
+_WIE_BERNSTEIN_ARC_START = ArcGains(
     k1=0.5,
     k2=0.5,
     k3=0.5,
@@ -85,10 +88,6 @@ WIE_BERNSTEIN_ARC = ArcGains(
     anti_windup_rate_per_s=1.0,
     **_tanh_robust(h2=0.3, h3=0.3, h4=0.3, small_signal_gain=1.0, w3=1.0, w4=1.0),
 )
-# DIARC on the benchmark: no d_c. With |u| <= 1 N a d_c of the default size (0.3 N) is a third of
-# the authority and, winding against the spring's swing, kept the run from settling (29.7 s, and a
-# limit cycle at k = 2); the estimator alone settles in 6.3, 9.2 and 6.5 s at k = 1, 0.5, 2.
-WIE_BERNSTEIN_DIARC = DiarcGains(dc_gain=(0.0, 0.0))
 WIE_BERNSTEIN_BOUNDS = ThetaBounds(lower=(0.0, 0.0, -0.2, 0.0, 0.0, -0.2), upper=(0.5, 0.2, 0.2, 0.5, 0.2, 0.2))
 # where the Wie-Bernstein studies of the baselines started (their trial 0)
 _WIE_BERNSTEIN_PID_START = PidGains(kp_v_per_m=0.1, ki_v_per_m_s=0.02, kd_v_s_per_m=0.5)
@@ -131,10 +130,15 @@ STUDY_STARTS = {
     "lqr_ideal": LqrWeights(),
     "lqr_testbed": LqrWeights(),
     "diarc_testbed": DiarcGains(),
-    "diarc_paper": DiarcGains(),
+    "arc_ideal": PROJECT_ARC,
+    # DIARC's studies ran on the [arc] gains of ARC's study of the same cases, applied first
+    "diarc_ideal": DiarcGains(),
     "pid_wie_bernstein": _WIE_BERNSTEIN_PID_START,
     "lqr_wie_bernstein": _WIE_BERNSTEIN_LQR_START,
     "adrc_wie_bernstein": _WIE_BERNSTEIN_ADRC_START,
+    "arc_wie_bernstein": _WIE_BERNSTEIN_ARC_START,
+    # DIARC's defaults, not the benchmark's dc_gain = 0, which a log-range search cannot leave
+    "diarc_wie_bernstein": DiarcGains(),
 }
 
 
@@ -153,7 +157,9 @@ TESTBED_PID = _shipped("pid_testbed", "pid")
 IDEAL_LQR = _shipped("lqr_ideal", "lqr")
 TESTBED_LQR = _shipped("lqr_testbed", "lqr")
 TESTBED_DIARC = _shipped("diarc_testbed", "diarc")
-# tuned on `paper` alone, like ARC's own gains, and run on every ideal-sensing scenario as those are
-PAPER_DIARC = _shipped("diarc_paper", "diarc")
+IDEAL_ARC = _shipped("arc_ideal", "arc")
+IDEAL_DIARC = _shipped("diarc_ideal", "diarc")
+WIE_BERNSTEIN_ARC = _shipped("arc_wie_bernstein", "arc")
+WIE_BERNSTEIN_DIARC = _shipped("diarc_wie_bernstein", "diarc")
 WIE_BERNSTEIN_PID = _shipped("pid_wie_bernstein", "pid")
 WIE_BERNSTEIN_LQR = _shipped("lqr_wie_bernstein", "lqr")

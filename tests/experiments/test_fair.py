@@ -39,7 +39,7 @@ def test_every_shipped_study_had_the_same_budget_and_objective():
         assert provenance(name)["study"] == name
 
 
-SCENARIO_OF_SET = {"ideal": "paper", "paper": "paper", "testbed": "testbed", "wie_bernstein": "wie_bernstein"}
+SCENARIO_OF_SET = {"ideal": "paper", "testbed": "testbed", "wie_bernstein": "wie_bernstein"}
 
 
 @pytest.mark.parametrize("study", shipped_studies())
@@ -74,21 +74,12 @@ def test_every_testbed_study_ran_the_one_protocol_on_its_training_set():
 
 def test_every_controller_has_an_ideal_study_under_the_one_protocol():
     """The six exact-sensing scenarios, each with its training set, for every controller: the same
-    counted budget as on `testbed` (applied or kept unapplied, read back from its fragment)."""
+    counted budget as on `testbed`, read back from the fragment each study wrote."""
     from fosc_mj.experiments.tune.objective import Objective
     from fosc_mj.experiments.tune.study import PROTOCOL
     from fosc_mj.scenario.cases import TRAINING_SEED
-    from fosc_mj.scenario.studied import fragment_path, unapplied_studies
 
-    protocol = {}
-    for name in {*shipped_studies(), *unapplied_studies()}:
-        if not name.endswith("_ideal"):
-            continue
-        for applied in (True, False):
-            if fragment_path(name, applied=applied).is_file():
-                p = provenance(name, applied=applied)
-                if "training" in p:
-                    protocol[p["controller"]] = p
+    protocol = {provenance(n)["controller"]: provenance(n) for n in shipped_studies() if n.endswith("_ideal")}
     assert set(protocol) == {"arc", "pid", "lqr", "adrc", "arc_paper", "diarc"}
     for controller, p in protocol.items():
         assert p["trials"] == f"{PROTOCOL.trials} finished", controller
@@ -96,3 +87,10 @@ def test_every_controller_has_an_ideal_study_under_the_one_protocol():
         assert p["objective"] == Objective(PROTOCOL.objective).description, controller
         assert p["training"] == f"{PROTOCOL.training} cases per scenario (seed {TRAINING_SEED})", controller
         assert len(p["cases"].split(", ")) == 6 * 2 * (1 + PROTOCOL.training), controller
+
+
+def test_every_shipped_study_has_its_start():
+    """`--from-start` puts back where each shipped study started, so every `# rerun:` line can run."""
+    from fosc_mj.scenario.tuned import STUDY_STARTS
+
+    assert set(shipped_studies()) <= set(STUDY_STARTS)

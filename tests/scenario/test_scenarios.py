@@ -118,12 +118,26 @@ def test_a_compare_recording_holds_every_run_side_by_side(tmp_path):
     assert back.properties["arc_scenario:controller"] == "arc"
 
 
+# docs/results.md: ARC's protocol gains, best by the protocol's objective, settle after 15 s at k = 1 and 2
+ARC_MEETS_WIE_BERNSTEIN = {"wie_bernstein": False, "wie_bernstein_soft": True, "wie_bernstein_stiff": False}
+
+
 @pytest.mark.parametrize("name", ["wie_bernstein", "wie_bernstein_soft", "wie_bernstein_stiff"])
 def test_wie_bernstein_settling_specification(name):
     """Settle within 0.1 m in 15 s after a unit impulse, for k = 1, 0.5, 2 (controllers assume k = 1)."""
     scenario = SCENARIOS[name]
     runs = compare.compare(scenario, compare.DEFAULT_CONTROLLERS)
     verdict = {name: compare.meets_spec(run.metrics, scenario.settling_spec_s) for name, run in runs.items()}
-    assert verdict == {"arc": True, "drc": True, "lqr": True, "pid": False}
+    assert verdict == {"arc": ARC_MEETS_WIE_BERNSTEIN[name], "drc": True, "lqr": True, "pid": False}
     assert all(r.metrics.u_max_v <= 1.0 for r in runs.values())
     assert "<= 15 s" in compare.markdown(runs).splitlines()[0]
+
+
+@pytest.mark.parametrize("name", ["wie_bernstein", "wie_bernstein_soft", "wie_bernstein_stiff"])
+def test_the_gains_arcs_wie_bernstein_study_started_from_meet_the_specification(name):
+    """docs/results.md: the grid-chosen start settles within 6.4 s at every k."""
+    from fosc_mj.scenario.tuned import STUDY_STARTS
+
+    scenario = SCENARIOS[name].replace(arc=STUDY_STARTS["arc_wie_bernstein"])
+    metrics = compare.compare(scenario, ("arc",))["arc"].metrics
+    assert compare.meets_spec(metrics, scenario.settling_spec_s) and metrics.settling_time_s < 6.4

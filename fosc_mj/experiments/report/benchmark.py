@@ -9,6 +9,7 @@ from collections.abc import Callable
 from fosc_mj.experiments.benchmark import DEFAULT_CONTROLLERS, Result, cases_of, jobs_of, summarize
 from fosc_mj.experiments.benchmark.summary import markdown, mm_text
 from fosc_mj.experiments.report.table import Table
+from fosc_mj.experiments.tune.study import PROTOCOL
 from fosc_mj.scenario import SCENARIOS
 from fosc_mj.scenario.cases import TEST_SEED
 from fosc_mj.sim.metrics import Metrics
@@ -39,10 +40,10 @@ BENCHMARKED = ("testbed", "paper")
 # where each set's gains were tuned (docs/tuning.md, the studies table); the held-out cases are
 # drawn around the same scenario with another seed
 TUNED_ON = {
-    "testbed": "`testbed` and its 8 training cases, every controller",
+    "testbed": f"`testbed` and its {PROTOCOL.training} training cases, every controller",
     "paper": (
-        "the nominal cases of the six exact-sensing scenarios (PID, LQR-I, ADRC, arc_paper), "
-        "`paper`'s nominal case (DIARC), by hand on `paper` (ARC, DRC)"
+        "the six exact-sensing scenarios (`paper`, `sinusoid`, `multisine`, `filtered_step`, `p2p_slow`, "
+        f"`p2p_fast`) and their {PROTOCOL.training} training cases each, every controller"
     ),
 }
 

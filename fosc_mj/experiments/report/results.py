@@ -121,8 +121,11 @@ def _scenarios(m: dict) -> str:
     for n in SCENARIO_NAMES:
         duration = SCENARIOS[n].duration_s
         label = n if duration == 20.0 else f"{n} ({duration:g} s)"
-        rows.append([label, *(rms_ef(m[n, c]) for c in ALL)])
-    return table(["scenario", *ALL], rows)
+        tracking = [c for c in ALL if m[n, c].outcome == "tracking"]
+        best_rms = min(tracking, key=lambda c: m[n, c].e_rms_m, default="-")
+        best_final = min(tracking, key=lambda c: m[n, c].e_final_max_m, default="-")
+        rows.append([label, *(rms_ef(m[n, c]) for c in ALL), f"{best_rms} / {best_final}"])
+    return table(["scenario", *ALL, "smallest RMS z1 / e_F"], rows)
 
 
 WIE = ("wie_bernstein", "wie_bernstein_soft", "wie_bernstein_stiff")

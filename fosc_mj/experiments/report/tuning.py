@@ -14,18 +14,20 @@ def _drawn(label: str) -> bool:
 
 
 def _studies(m: dict) -> str:
-    """Each study's provenance, read from its fragment's header (no runs), applied ones first."""
-    from fosc_mj.scenario.studied import provenance, shipped_studies, unapplied_studies
+    """Each shipped study's provenance, read from its fragment's header (no runs)."""
+    from fosc_mj.scenario.studied import provenance, shipped_studies
 
     rows = []
-    for name, applied in [*((n, True) for n in shipped_studies()), *((n, False) for n in unapplied_studies())]:
-        p = provenance(name, applied=applied)
+    for name in shipped_studies():
+        p = provenance(name)
         value = float(p["best value"].split()[0])
         labels = [case.split("/") for case in p["cases"].split(", ")]
         labels = [(s, k) for s, k in labels if not _drawn(s)]  # the training cases: their own column
         scenarios = ", ".join(dict.fromkeys(s for s, _ in labels))
         plants = ", ".join(dict.fromkeys(k for _, k in labels))
-        feasible = value < PENALTY_M
+        # a fragment marks an infeasible best trial; before infeasible trials kept their own
+        # objective, the penalty said it
+        feasible = not p["best value"].endswith("(infeasible)") and value < PENALTY_M
         # Wie-Bernstein is normalised (m1 = m2 = k = 1): its lengths have no unit
         best = f"{num(value)} (normalised)" if "wie_bernstein" in scenarios else f"{mm(value)} mm"
         rows.append(
@@ -36,12 +38,10 @@ def _studies(m: dict) -> str:
                 p.get("training", "none").split(" (seed")[0],
                 p["trials"].split()[0],
                 p["best trial"],
-                best if feasible else "none feasible",
-                "yes" if applied else f"no: {p['not applied']}",
+                best if feasible else f"none feasible (best: {best})",
             ]
         )
     header = ["study", "controller", "cases", "training cases", "trials", "best trial", "best worst-case RMS z1 + e_F"]
-    header.append("applied")
     return table(header, rows)
 
 

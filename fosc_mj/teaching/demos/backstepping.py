@@ -1,4 +1,4 @@
-"""`fosc-mj demo backstepping`: how well x3 follows alpha2 and x4 follows alpha3, and why z4 is large."""
+"""`fosc-mj demo backstepping`: how well x3 follows alpha2 and x4 follows alpha3, and what sets z4."""
 
 from __future__ import annotations
 
@@ -82,7 +82,7 @@ def _backstepping(duration_s, progress) -> Built:
             ],
         ),
         Panel(
-            "step 2: x4 follows d(alpha2)/dt, not alpha3",
+            "step 2: x4 beside alpha3 and d(alpha2)/dt",
             "velocity [m/s]",
             [
                 Line("alpha3 [m/s]", t, r.signal("alpha3")),
@@ -91,7 +91,7 @@ def _backstepping(duration_s, progress) -> Built:
             ],
         ),
         Panel(
-            "z4 = x4 - alpha3 is step 2's feedback on z3, turned around",
+            "z4 = x4 - alpha3 beside step 2's feedback on z3, turned around",
             "velocity [m/s]",
             [
                 Line("z4 [m/s]", t, r.signal("z4")),
@@ -103,8 +103,25 @@ def _backstepping(duration_s, progress) -> Built:
     return Built(runs, panels, facts)
 
 
+# the note's verbs, computed from the run: a tracking error within these shares of its signal "follows"
+FOLLOWS_SHARE = 0.2
+MIRRORS_CORRELATION = 0.9
+BARELY_MOVES_SHARE = 0.2
+
+
 def _backstepping_note(f: dict) -> str:
     low = f["low"]
+    rate_gap_share = f["x4_minus_alpha2_rate_rms"] / f["x4_rms"]
+    follows_rate = rate_gap_share < FOLLOWS_SHARE
+    mirrors = f["z4_feedback_correlation"] > MIRRORS_CORRELATION
+    z3_change = abs(low["z3_rms_mm"] / f["z3_rms_mm"] - 1)
+    z1_change = abs(low["z1_rms_mm"] / f["z1_rms_mm"] - 1)
+    z4_moves = "falls" if low["z4_rms"] < f["z4_rms"] else "rises"
+    mirror_sentence = " So z4 mirrors a small z3 amplified by that gain." if mirrors else ""
+    if max(z3_change, z1_change) < BARELY_MOVES_SHARE:
+        verdict = "the size of z4 is set by that gain, not by an error the output pays for"
+    else:
+        verdict = "step 2's feedback is what keeps z3, and with it z1, small at these gains"
     return (
         "# Backstepping, step by step\n\n"
         "Step 1 treats the forced cart's position x3 as a control and designs alpha2 for it; step 2 "
@@ -113,30 +130,29 @@ def _backstepping_note(f: dict) -> str:
         f"recorded z3 is x3 - alpha2 (largest difference {f['z3_definition_error']:.1g} m); the recorded "
         "z4 is x4 - xi - alpha3, xi the anti-windup state (largest difference from x4 - alpha3 "
         f"{f['z4_definition_error']:.3f} m/s). After t = {f['settle_s']:g} s:\n\n"
-        f"- x3 follows alpha2: RMS z3 is {f['z3_rms_mm']:.2f} mm, {f['z3_pct_of_alpha2']:.1f} % of "
-        f"alpha2's RMS ({f['alpha2_rms_mm']:.1f} mm).\n"
+        f"- x3 {'follows' if f['z3_pct_of_alpha2'] < 100 * FOLLOWS_SHARE else 'lags'} alpha2: RMS z3 is "
+        f"{f['z3_rms_mm']:.2f} mm, {f['z3_pct_of_alpha2']:.1f} % of alpha2's RMS ({f['alpha2_rms_mm']:.1f} mm).\n"
         f"- x4 does not follow alpha3: |alpha3| reaches {f['alpha3_max']:.3f} m/s while |x4| stays below "
         f"{below(f['x4_max'], 3)} m/s; RMS z4 is {f['z4_rms']:.3f} m/s, {f['z4_over_x4']:.1f} times x4's own RMS "
         f"({f['x4_rms']:.3f} m/s).\n"
-        f"- x4 follows the time derivative of alpha2 instead: RMS(x4 - d(alpha2)/dt) is "
-        f"{f['x4_minus_alpha2_rate_rms']:.3f} m/s.\n"
+        f"- x4 {'follows' if follows_rate else 'does not follow'} the time derivative of alpha2 "
+        f"{'instead' if follows_rate else 'either'}: RMS(x4 - d(alpha2)/dt) is "
+        f"{f['x4_minus_alpha2_rate_rms']:.3f} m/s, {100 * rate_gap_share:.0f} % of x4's RMS.\n"
         "- What alpha3 asks beyond that is step 2's feedback on z3, k3 z3 plus the tanh robust term "
         f"(together {f['feedback_gain_per_s']:.0f} 1/s near zero): its RMS is {f['feedback_rms']:.3f} m/s, "
-        f"and z4 follows it turned around (correlation {f['z4_feedback_correlation']:.3f}). So z4 mirrors "
-        "a small z3 amplified by that gain.\n"
-        f"- With k3 = {low['k3']:g} instead of {f['k3']:g} (the second run), RMS z4 falls to "
+        f"and z4 {'follows it' if mirrors else 'only partly follows it'} turned around (correlation "
+        f"{f['z4_feedback_correlation']:.3f}).{mirror_sentence}\n"
+        f"- With k3 = {low['k3']:g} instead of {f['k3']:g} (the second run), RMS z4 {z4_moves} to "
         f"{low['z4_rms']:.3f} m/s while RMS z3 ({low['z3_rms_mm']:.2f} mm) and RMS z1 "
         f"({low['z1_rms_mm']:.4f} mm against {f['z1_rms_mm']:.4f} mm) change by "
-        f"{100 * abs(low['z3_rms_mm'] / f['z3_rms_mm'] - 1):.0f} % and "
-        f"{100 * abs(low['z1_rms_mm'] / f['z1_rms_mm'] - 1):.0f} %: the size of z4 is set by that gain, "
-        "not by an error the output pays for.\n"
+        f"{100 * z3_change:.0f} % and {100 * z1_change:.0f} %: {verdict}.\n"
     )
 
 
 DEMO = register_demo(
     Demo(
         "backstepping",
-        "how well x3 follows alpha2 and x4 follows alpha3, and why z4 is large",
+        "how well x3 follows alpha2 and x4 follows alpha3, and what sets z4",
         _backstepping_note,
         _backstepping,
     )

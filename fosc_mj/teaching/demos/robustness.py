@@ -59,10 +59,13 @@ def _robustness_note(f: dict) -> str:
         f"| {x:g} | {e:.4f} | {e / f['e_final_mm'][0]:.1f} | {100 * sat:.1f} | {o} |"
         for x, e, sat, o in zip(f["factors"], f["e_final_mm"], f["saturated"], f["outcomes"], strict=True)
     )
+    e_f = f["e_final_mm"]
+    steadily = all(a < b for a, b in zip(e_f, e_f[1:], strict=False))
+    grows = "grows with the factor" if steadily else "does not grow steadily"
     doubled = (
-        f"e_F grows with the factor and first reaches twice its nominal value at {f['first_doubled']:g}x."
+        f"e_F {grows} and first reaches twice its nominal value at {f['first_doubled']:g}x."
         if f["first_doubled"] is not None
-        else "e_F does not reach twice its nominal value."
+        else f"e_F {grows} and does not reach twice its nominal value."
     )
     return (
         "# Robustness\n\n"

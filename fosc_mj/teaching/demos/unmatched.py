@@ -22,7 +22,7 @@ from fosc_mj.viz.figures import Line, Panel
 
 def _unmatched(duration_s, progress) -> Built:
     s = paper_scenario(duration_s).replace(plant=SCENARIOS["paper"].plant.with_overrides(disturbance_cart1_n=0.5))
-    runs = {name: run_scenario(s, name, progress=progress) for name in ("arc", "drc", "lqr")}
+    runs = {name: run_scenario(s, name, progress=progress) for name in NAMES}
     arc = runs["arc"].result
     t = arc.t_s
     true = theta_reference(s)["true"][THETA_NAMES.index("Delta1n")]
@@ -54,18 +54,29 @@ def _unmatched(duration_s, progress) -> Built:
     return Built(runs, panels, facts)
 
 
+def _ranked(f: dict, key: str) -> str:
+    """The runs' names, best first, by the fact `<name>_<key>`."""
+    names = sorted(NAMES, key=lambda n: f[f"{n}_{key}"])
+    return ", ".join(NAMES[n] for n in names)
+
+
+NAMES = {"arc": "ARC", "drc": "DRC", "lqr": "LQR"}
+
+
 def _unmatched_note(f: dict) -> str:
+    off_pct = 100 * (f["late_mean_n"] / f["true_n"] - 1)
     return (
         "# Unmatched uncertainty\n\n"
         f"A constant {f['true_n']:g} N pushes the free cart; the motor acts on the other one, through the "
         "spring. ARC estimates it as Delta_1n (theta_hat_3) and compensates it in step 1; DRC keeps its "
         "estimate at zero and LQR has only its integrator.\n\n"
-        f"- ARC's Delta_1n does not settle on {f['true_n']:g} N: after t = {f['after_s']:g} s it moves with "
-        f"each move between {above(f['low_n'], 2)} and {below(f['high_n'], 2)} N; its mean from t = "
-        f"{f['late_from_s']:g} s is {f['late_mean_n']:.3f} N.\n"
+        f"- ARC's Delta_1n does not settle on {f['true_n']:g} N: after t = {f['after_s']:g} s it moves "
+        f"between {above(f['low_n'], 2)} and {below(f['high_n'], 2)} N; its mean from t = "
+        f"{f['late_from_s']:g} s is {f['late_mean_n']:.3f} N ({off_pct:+.0f} % of the true value).\n"
         f"- RMS z1: ARC {f['arc_rms_mm']:.3f} mm, LQR {f['lqr_rms_mm']:.3f} mm, DRC {f['drc_rms_mm']:.3f} mm; "
         f"e_F: ARC {f['arc_e_final_mm']:.3f} mm, LQR {f['lqr_e_final_mm']:.3f} mm, "
-        f"DRC {f['drc_e_final_mm']:.3f} mm.\n"
+        f"DRC {f['drc_e_final_mm']:.3f} mm. Best first, by RMS z1: {_ranked(f, 'rms_mm')}; by e_F: "
+        f"{_ranked(f, 'e_final_mm')}.\n"
     )
 
 
