@@ -173,8 +173,8 @@ def table(rows: list[Cart2Evidence]) -> str:
     return "\n".join(lines)
 
 
-def figure(run: Run, slow: Run, path: Path, start_s: float = 8.0, span_s: float = 4.0) -> Path:
-    """Two reference periods of `run` with `slow` (its cart-2 rates scaled down):
+def figure(run: Run, slow: Run, path: Path, gains: str, start_s: float = 8.0, span_s: float = 4.0) -> Path:
+    """Two reference periods of `run` (at `gains`, a key of GAINS) with `slow` (its cart-2 rates scaled down):
     positions, the cart-2 velocity against its regressor velocity, the estimates, z4."""
     import matplotlib
 
@@ -205,7 +205,7 @@ def figure(run: Run, slow: Run, path: Path, start_s: float = 8.0, span_s: float 
     for a in ax:
         a.legend(loc="upper right", fontsize=8)
         a.grid(alpha=0.3)
-    fig.suptitle(f"ARC on {run.scenario.name}, hand-set gains: the cart-2 estimates")
+    fig.suptitle(f"ARC on {run.scenario.name}, {gains} gains: the cart-2 estimates")
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=80)
@@ -236,7 +236,7 @@ def main(argv: list[str] | None = None) -> int:
     estimate, truth = exact_plant_estimates()
     print("exact design-model plant, 20 s: theta_hat =", {n: round(v, 3) for n, v in estimate.items()})
     print("                               theta     =", {n: round(v, 3) for n, v in truth.items()})
-    print("figure:", figure(paper, runs[("paper", "hand-set", "soft", SCALES[-1])], path))
+    print("figure:", figure(paper, runs[("paper", "hand-set", "soft", SCALES[-1])], path, "hand-set"))
     return 0
 
 

@@ -330,14 +330,13 @@ def _storage_refusal(exc: BaseException, storage: str) -> str | None:
     return (str(exc).strip().splitlines() or [type(exc).__name__])[0][:160]
 
 
-def resume_command(args: argparse.Namespace, name: str, trials: int) -> str:
+def _study_words(args: argparse.Namespace) -> list[str]:
+    """The command line's words that define the study: controller, scenarios, settings, and the
+    objective, constraints, plants and training set where they differ from the protocol's."""
     from fosc_mj.experiments.tune.objective import DEFAULT_MAX_C_U, DEFAULT_MAX_SATURATION
-    from fosc_mj.experiments.tune.storage import shown_storage
     from fosc_mj.experiments.tune.study import PROTOCOL
 
-    # the storage without its password: the line is printed, and the user types the password back
-    storage = shown_storage(args.storage)
-    words = ["fosc-mj", "tune", args.controller, *args.scenarios, "--study", name, "--storage", storage]
+    words = ["fosc-mj", "tune", args.controller, *args.scenarios]
     words += [w for item in args.set for w in ("--set", item)] + [w for item in args.effect for w in ("--effect", item)]
     if args.duration_s is not None:
         words += ["--duration-s", repr(args.duration_s)]
@@ -347,11 +346,44 @@ def resume_command(args: argparse.Namespace, name: str, trials: int) -> str:
         ("--max-cu", args.max_cu, DEFAULT_MAX_C_U),
         ("--stiction", args.stiction, "soft,hard"),
         ("--training", args.training, PROTOCOL.training),
-        ("--workers", args.workers, 1),
     ):
         if value != default:
             words += [flag, str(value)]
+    return words
+
+
+def resume_command(args: argparse.Namespace, name: str, trials: int) -> str:
+    from fosc_mj.experiments.tune.storage import shown_storage
+
+    # the storage without its password: the line is printed, and the user types the password back
+    words = [*_study_words(args), "--study", name, "--storage", shown_storage(args.storage)]
+    if args.workers != 1:
+        words += ["--workers", str(args.workers)]
     return shlex.join([*words, "--resume", "--trials", str(trials)])
+
+
+def rerun_command(args: argparse.Namespace, name: str, trials: int) -> str:
+    """The command that runs the study again from its start, `trials` trials, in a storage of its
+    own (a fragment's `# rerun:` line)."""
+    words = [*_study_words(args), "--trials", str(trials), "--workers", str(args.workers), "--seed", str(args.seed)]
+    if args.sampler and args.sampler != "tpe":  # the study's own sampler, set once the study is prepared
+        words += ["--sampler", args.sampler]
+    words += ["--study", name]
+    if args.from_start:
+        words.append("--from-start")
+    return shlex.join(words)
+
+
+def fragment_storage(url: str) -> str:
+    """The storage as a fragment names it: a local file only as such (its path is of no use
+    elsewhere), a server without its password."""
+    from fosc_mj.experiments.tune.storage import shown_storage
+
+    if url.startswith("sqlite:"):
+        return "a SQLite file of the machine that ran it (not shipped)"
+    if url.startswith("journal:"):
+        return "a journal file of the machine that ran it (not shipped)"
+    return shown_storage(url)
 
 
 def _dashboard_argument(storage: str) -> str:
@@ -372,7 +404,7 @@ def report(study, config, args, name: str, output: str | None, figure: str | Non
     from fosc_mj.experiments.tune import fragment
     from fosc_mj.experiments.tune.figure import plot_history
     from fosc_mj.experiments.tune.objective import OBJECTIVES
-    from fosc_mj.experiments.tune.study import best_gains, best_trial, finished_trials, shown_storage
+    from fosc_mj.experiments.tune.study import best_gains, best_trial, finished_trials
     from fosc_mj.scenario.cases import TRAINING_SEED
 
     best = best_trial(study)
@@ -383,7 +415,8 @@ def report(study, config, args, name: str, output: str | None, figure: str | Non
     spec = config.spec
     provenance = {
         "study": name,
-        "storage": shown_storage(args.storage),
+        "storage": fragment_storage(args.storage),
+        "rerun": rerun_command(args, name, len(trials)),
         "controller": config.controller,
         "cases": ", ".join(label for label, _ in config.cases()),
         "training": f"{config.training} cases per scenario (seed {TRAINING_SEED})" if config.training else "none",

@@ -22,11 +22,12 @@ from fosc_mj.scenario.files import (
     to_toml,
 )
 from fosc_mj.scenario.presets import SCENARIOS, WIE_BERNSTEIN, get_scenario
-from fosc_mj.scenario.tuned import EXPERIMENT_BOUNDS, PAPER_ARC, PROJECT_ARC
+from fosc_mj.scenario.tuned import EXPERIMENT_BOUNDS, IDEAL_ARC, PAPER_ARC, PROJECT_ARC
 
 __all__ = [
     "CONTROLLERS",
     "EXPERIMENT_BOUNDS",
+    "IDEAL_ARC",
     "PAPER_ARC",
     "PROJECT_ARC",
     "REFERENCES",

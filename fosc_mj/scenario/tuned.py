@@ -117,7 +117,7 @@ TESTBED_ARC_START = ArcGains(
 )
 
 # --- the shipped studies' gains (fosc_mj/scenario/studies/*.toml) ------------------------------
-# where each applied study started (its trial 0 and the centre of its search): `fosc-mj tune
+# where each shipped study started (its trial 0 and the centre of its search): `fosc-mj tune
 # --from-start` puts these back, so that a fragment's `# rerun:` line repeats its study
 STUDY_STARTS = {
     "arc_testbed": TESTBED_ARC_START,

@@ -222,7 +222,7 @@ def test_on_paper_under_hard_stiction_the_ff_are_identified_and_the_b_are_not(pa
 
 @pytest.mark.parametrize("case", ["paper/soft", "paper/hard"])
 def test_at_the_protocols_settings_diarc_tracks_on_paper_behind_arc(paper_runs, case):
-    """docs/diarc.md: DIARC's study under the protocol misses the 1.1x-ARC target it had."""
+    """docs/diarc.md: at its protocol settings DIARC's RMS z1 on `paper` is beyond 1.1x ARC's."""
     arc, diarc = (paper_runs[case][c].metrics for c in ("arc", "diarc"))
     assert diarc.outcome == "tracking"
     assert diarc.e_rms_m > 1.1 * arc.e_rms_m, (diarc.e_rms_m, arc.e_rms_m)

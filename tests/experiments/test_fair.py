@@ -52,45 +52,34 @@ def test_the_shipped_gains_are_the_studies_best_trials(study):
     assert studied(study, spec.gains_field, gains) == gains
 
 
-def test_every_testbed_study_ran_the_one_protocol_on_its_training_set():
-    """Same counted budget for every controller on `testbed`: the protocol's trials, sampler, seed,
-    objective and training set, each read back from the fragment the study wrote."""
+FAMILIES = {"ideal": 6, "testbed": 1, "wie_bernstein": 3}  # scenarios per set family
+PLANTS = {"ideal": 2, "testbed": 2, "wie_bernstein": 1}  # soft and hard, or soft alone (no friction)
+
+
+@pytest.mark.parametrize("study", shipped_studies())
+def test_every_shipped_study_ran_the_one_protocol_on_its_training_set(study):
+    """The same counted budget for every controller and every set: the protocol's trials, sampler,
+    seed, objective and training set, each read back from the fragment the study wrote, and a
+    `# rerun:` line that repeats it from its start."""
     from fosc_mj.experiments.tune.objective import Objective
     from fosc_mj.experiments.tune.study import PROTOCOL
     from fosc_mj.scenario.cases import TRAINING_SEED
 
-    studies = [name for name in shipped_studies() if name.endswith("_testbed")]
-    controllers = {provenance(name)["controller"] for name in studies}
-    assert controllers == {"arc", "pid", "lqr", "adrc", "arc_paper", "diarc"}  # drc runs arc's gains
-    for name in studies:
-        p = provenance(name)
-        assert p["trials"] == f"{PROTOCOL.trials} finished", name
-        assert p["sampler"] == f"{PROTOCOL.sampler} (seed {PROTOCOL.seed})", name
-        assert p["objective"] == Objective(PROTOCOL.objective).description, name
-        assert p["training"] == f"{PROTOCOL.training} cases per scenario (seed {TRAINING_SEED})", name
-        assert len(p["cases"].split(", ")) == 2 * (1 + PROTOCOL.training), name  # soft and hard each
-        assert p["rerun"].endswith(f"--workers {PROTOCOL.workers} --seed {PROTOCOL.seed} --study {name} --from-start")
+    p = provenance(study)
+    family = study[len(p["controller"]) + 1 :]
+    assert p["trials"] == f"{PROTOCOL.trials} finished"
+    assert p["sampler"] == f"{PROTOCOL.sampler} (seed {PROTOCOL.seed})"
+    assert p["objective"] == Objective(PROTOCOL.objective).description
+    assert p["training"] == f"{PROTOCOL.training} cases per scenario (seed {TRAINING_SEED})"
+    assert len(p["cases"].split(", ")) == FAMILIES[family] * PLANTS[family] * (1 + PROTOCOL.training)
+    budget = f"--trials {PROTOCOL.trials} --workers {PROTOCOL.workers} --seed {PROTOCOL.seed}"
+    tail = f"{budget} --study {study} --from-start"
+    assert p["rerun"].startswith(f"fosc-mj tune {p['controller']} ") and p["rerun"].endswith(tail)
+    assert "not shipped" in p["storage"]
 
 
-def test_every_controller_has_an_ideal_study_under_the_one_protocol():
-    """The six exact-sensing scenarios, each with its training set, for every controller: the same
-    counted budget as on `testbed`, read back from the fragment each study wrote."""
-    from fosc_mj.experiments.tune.objective import Objective
-    from fosc_mj.experiments.tune.study import PROTOCOL
-    from fosc_mj.scenario.cases import TRAINING_SEED
-
-    protocol = {provenance(n)["controller"]: provenance(n) for n in shipped_studies() if n.endswith("_ideal")}
-    assert set(protocol) == {"arc", "pid", "lqr", "adrc", "arc_paper", "diarc"}
-    for controller, p in protocol.items():
-        assert p["trials"] == f"{PROTOCOL.trials} finished", controller
-        assert p["sampler"] == f"{PROTOCOL.sampler} (seed {PROTOCOL.seed})", controller
-        assert p["objective"] == Objective(PROTOCOL.objective).description, controller
-        assert p["training"] == f"{PROTOCOL.training} cases per scenario (seed {TRAINING_SEED})", controller
-        assert len(p["cases"].split(", ")) == 6 * 2 * (1 + PROTOCOL.training), controller
-
-
-def test_every_shipped_study_has_its_start():
-    """`--from-start` puts back where each shipped study started, so every `# rerun:` line can run."""
-    from fosc_mj.scenario.tuned import STUDY_STARTS
-
-    assert set(shipped_studies()) <= set(STUDY_STARTS)
+def test_every_controller_has_a_study_of_every_set():
+    studies = {(provenance(n)["controller"], n[len(provenance(n)["controller"]) + 1 :]) for n in shipped_studies()}
+    controllers = {"arc", "pid", "lqr", "adrc", "arc_paper", "diarc"}  # drc runs arc's gains
+    assert {(c, "ideal") for c in controllers} | {(c, "testbed") for c in controllers} <= studies
+    assert {(c, "wie_bernstein") for c in controllers - {"arc_paper"}} <= studies

@@ -175,6 +175,10 @@ def test_a_study_of_20_trials_is_stored_resumed_to_25_and_its_fragment_reproduce
     # the fragment: provenance as comments, loadable, the best trial's gains, and its runs repeat it
     text = out.read_text()
     assert "# study: s" in text and "# best value:" in text and "fosc-mj 0.1.0" in text
+    # where it ran is named only as a local file; the rerun line repeats the study from its start
+    assert "# storage: a SQLite file of the machine that ran it (not shipped)\n" in text and "t.db" not in text
+    rerun = f"fosc-mj tune lqr --duration-s {DURATION_S!r} --training 0 --trials 20 --workers 1 --seed 0 --study s"
+    assert f"# rerun: {rerun}\n" in text
     best = min((t for t in study.trials if t.value is not None), key=lambda t: t.value)
     config = TuneConfig("lqr", (_paper(),))
     scenario = load_toml(str(out))
@@ -192,6 +196,7 @@ def test_a_study_of_20_trials_is_stored_resumed_to_25_and_its_fragment_reproduce
 
     assert _tune(tmp_path, "--trials", "5", "--study", "s", "--resume", "--output", str(out)) == 0
     assert len(optuna.load_study(study_name="s", storage=storage).trials) == 25
+    assert "--training 0 --trials 25 --workers 1 --seed 0 --study s\n" in out.read_text()
 
 
 def test_a_finished_study_says_how_to_look_at_it_without_a_password(tmp_path, monkeypatch, capsys):
@@ -483,7 +488,7 @@ def test_from_start_begins_a_shipped_study_where_it_began_not_at_the_gains_it_sh
     assert shipped == {k: getattr(IDEAL_PID, k) for k in shipped} and shipped != started
 
 
-def test_every_applied_study_names_where_it_started():
+def test_every_shipped_study_names_where_it_started():
     from fosc_mj.scenario.studied import shipped_studies
     from fosc_mj.scenario.tuned import STUDY_STARTS
 

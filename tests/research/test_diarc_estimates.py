@@ -32,6 +32,13 @@ def test_under_hard_stiction_the_move_leaves_b2_unidentified_and_the_multisine_i
     assert multisine.within["b2"] > move.within["b2"]
 
 
+def test_under_hard_stiction_b1_is_not_identified_on_any_reference(paper):
+    rows, nominal = paper
+    for reference in diarc_estimates.REFERENCES:
+        assert abs(nominal[("paper", "hard", reference)]["b1"]) > diarc_estimates.WITHIN, reference
+        assert rows[("hard", reference)].median_error["b1"] > diarc_estimates.WITHIN, reference
+
+
 def test_the_coulomb_terms_are_identified_on_every_reference(paper):
     rows, _ = paper
     for row in rows.values():

@@ -1,4 +1,5 @@
-"""Why ARC's cart-2 estimates sit on their bounds (research.estimates_study, docs/estimates.md)."""
+"""What ARC's cart-2 estimates do on the engine plant, at the hand-set gains (relays on their bounds)
+and at the shipped ones (research.estimates_study, docs/estimates.md)."""
 
 from __future__ import annotations
 

@@ -55,7 +55,7 @@ def test_x4_does_not_follow_alpha3(demo):
     z4, x4 = rms(_after(run, "z4")), rms(_after(run, r.x[:, 3]))
     assert z4 > x4
     assert np.max(np.abs(r.signal("alpha3"))) > 5 * np.max(np.abs(r.x[:, 3]))
-    assert f"{z4 / x4:.1f} times x4's own RMS" in demo.note
+    assert f"{z4 / x4:.1f} times x4's own RMS" in demo.note and "- x4 does not follow alpha3:" in demo.note
 
 
 def test_whether_x4_follows_the_time_derivative_of_alpha2_is_read_from_the_run(demo):
@@ -96,7 +96,10 @@ def test_what_a_smaller_k3_does_is_read_from_the_run(demo):
     assert f"RMS z4 {z4_moves} to {rms(_after(low, 'z4')):.3f} m/s" in demo.note
     assert f"change by {100 * change['z3']:.0f} % and {100 * change['z1']:.0f} %" in demo.note
     barely = max(change.values()) < backstepping.BARELY_MOVES_SHARE
+    worse = rms(_after(low, "z1")) > rms(_after(tuned, "z1"))
     assert ("not by an error the output pays for" in demo.note) == barely
+    assert ("keeps z3, and with it z1, small" in demo.note) == (not barely and worse)
+    assert ("the smaller gain tracks better" in demo.note) == (not barely and not worse)
 
 
 def test_the_docs_page_quotes_this_note(demo):

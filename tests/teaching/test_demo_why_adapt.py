@@ -66,7 +66,10 @@ def test_the_other_estimates_do_not_find_the_plant_values(demo):
     assert abs(ff2[-1] - p.coulomb_cart2_n) > 0.5 * p.coulomb_cart2_n
     on_bound = np.mean((d2 <= bounds.lower[5]) | (d2 >= bounds.upper[5]))
     assert on_bound > 0.05 and p.disturbance_cart2_n == 0.0  # Delta2n leaves its true 0 for a bound
-    assert f"bound {100 * at_upper:.0f} % of the time" in demo.note
+    if round(100 * at_upper):
+        assert f"bound {100 * at_upper:.0f} % of the time" in demo.note
+    else:
+        assert f"(true 3), below its {bounds.upper[3]:g} N s/m bound;" in demo.note
     assert f"bounds {100 * on_bound:.0f} % of the time" in demo.note
 
 

@@ -13,6 +13,12 @@ def _drawn(label: str) -> bool:
     return f"-{TRAINING_SEED}-" in label
 
 
+def _infeasible(value: float, best: str) -> str:
+    """The cell of a study whose best trial met no constraint: its own objective where the fragment
+    holds it, nothing where it holds the penalty."""
+    return "none feasible" if value >= PENALTY_M else f"none feasible; least violating: {best}"
+
+
 def _studies(m: dict) -> str:
     """Each shipped study's provenance, read from its fragment's header (no runs)."""
     from fosc_mj.scenario.studied import provenance, shipped_studies
@@ -38,7 +44,7 @@ def _studies(m: dict) -> str:
                 p.get("training", "none").split(" (seed")[0],
                 p["trials"].split()[0],
                 p["best trial"],
-                best if feasible else f"none feasible (best: {best})",
+                best if feasible else _infeasible(value, best),
             ]
         )
     header = ["study", "controller", "cases", "training cases", "trials", "best trial", "best worst-case RMS z1 + e_F"]

@@ -117,11 +117,14 @@ def _backstepping_note(f: dict) -> str:
     z3_change = abs(low["z3_rms_mm"] / f["z3_rms_mm"] - 1)
     z1_change = abs(low["z1_rms_mm"] / f["z1_rms_mm"] - 1)
     z4_moves = "falls" if low["z4_rms"] < f["z4_rms"] else "rises"
+    follows_alpha3 = "does not follow" if f["z4_over_x4"] > 1 else "follows"
     mirror_sentence = " So z4 mirrors a small z3 amplified by that gain." if mirrors else ""
     if max(z3_change, z1_change) < BARELY_MOVES_SHARE:
         verdict = "the size of z4 is set by that gain, not by an error the output pays for"
-    else:
+    elif low["z1_rms_mm"] > f["z1_rms_mm"]:
         verdict = "step 2's feedback is what keeps z3, and with it z1, small at these gains"
+    else:
+        verdict = "the smaller gain tracks better: the tuned k3 costs the output"
     return (
         "# Backstepping, step by step\n\n"
         "Step 1 treats the forced cart's position x3 as a control and designs alpha2 for it; step 2 "
@@ -132,13 +135,13 @@ def _backstepping_note(f: dict) -> str:
         f"{f['z4_definition_error']:.3f} m/s). After t = {f['settle_s']:g} s:\n\n"
         f"- x3 {'follows' if f['z3_pct_of_alpha2'] < 100 * FOLLOWS_SHARE else 'lags'} alpha2: RMS z3 is "
         f"{f['z3_rms_mm']:.2f} mm, {f['z3_pct_of_alpha2']:.1f} % of alpha2's RMS ({f['alpha2_rms_mm']:.1f} mm).\n"
-        f"- x4 does not follow alpha3: |alpha3| reaches {f['alpha3_max']:.3f} m/s while |x4| stays below "
+        f"- x4 {follows_alpha3} alpha3: |alpha3| reaches {f['alpha3_max']:.3f} m/s while |x4| stays below "
         f"{below(f['x4_max'], 3)} m/s; RMS z4 is {f['z4_rms']:.3f} m/s, {f['z4_over_x4']:.1f} times x4's own RMS "
         f"({f['x4_rms']:.3f} m/s).\n"
         f"- x4 {'follows' if follows_rate else 'does not follow'} the time derivative of alpha2 "
         f"{'instead' if follows_rate else 'either'}: RMS(x4 - d(alpha2)/dt) is "
         f"{f['x4_minus_alpha2_rate_rms']:.3f} m/s, {100 * rate_gap_share:.0f} % of x4's RMS.\n"
-        "- What alpha3 asks beyond that is step 2's feedback on z3, k3 z3 plus the tanh robust term "
+        "- What alpha3 asks beyond d(alpha2)/dt is step 2's feedback on z3, k3 z3 plus the tanh robust term "
         f"(together {f['feedback_gain_per_s']:.0f} 1/s near zero): its RMS is {f['feedback_rms']:.3f} m/s, "
         f"and z4 {'follows it' if mirrors else 'only partly follows it'} turned around (correlation "
         f"{f['z4_feedback_correlation']:.3f}).{mirror_sentence}\n"

@@ -68,6 +68,12 @@ def _why_adapt(duration_s, progress) -> Built:
 
 def _why_adapt_note(f: dict) -> str:
     e, tr = f["end"], f["true"]
+    at_upper = f["at_upper"]["b2"]
+    b2_bound = (
+        f" and sits on its {f['upper']['b2']:g} N s/m bound {100 * at_upper:.0f} % of the time"
+        if round(100 * at_upper)
+        else f", below its {f['upper']['b2']:g} N s/m bound"
+    )
     return (
         "# Why adapt?\n\n"
         "Both runs use the same backstepping controller; DRC keeps theta_hat at its initial zeros, "
@@ -83,8 +89,7 @@ def _why_adapt_note(f: dict) -> str:
         "- The other estimates do not find the plant's values, and tracking does not need them to "
         "(Theorem 1 bounds the tracking error, not the estimation error): "
         f"b1 stays below {below(f['max']['b1'], 3)} N s/m (true {tr['b1']:g}); "
-        f"b2 ends at {e['b2']:.2f} N s/m (true {tr['b2']:g}) and sits on its {f['upper']['b2']:g} N s/m "
-        f"bound {100 * f['at_upper']['b2']:.0f} % of the time; Ff2 ends at {e['Ff2']:.2f} N "
+        f"b2 ends at {e['b2']:.2f} N s/m (true {tr['b2']:g}){b2_bound}; Ff2 ends at {e['Ff2']:.2f} N "
         f"(true {tr['Ff2']:.2f} N); Delta2n (true {tr['Delta2n']:g} N) sits on one of its "
         f"+-{f['upper']['Delta2n']:g} N bounds {100 * f['on_bound']['Delta2n']:.0f} % of the time.\n"
     )
