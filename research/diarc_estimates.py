@@ -49,14 +49,11 @@ class Row:
 
 def _truth(s: Scenario) -> dict[str, float]:
     """The engine's values the estimates should reach (b2 with the back-EMF mismatch, see above)."""
-    p = s.engine_plant
-    back_emf_mismatch = p.motor_back_emf_damping_n_s_per_m - s.plant.motor_back_emf_damping_n_s_per_m
-    return {
-        "b1": p.damping_cart1_n_s_per_m,
-        "Ff1": p.coulomb_cart1_n,
-        "b2": p.damping_cart2_n_s_per_m + back_emf_mismatch,
-        "Ff2": p.coulomb_cart2_n,
-    }
+    from fosc_mj.run.single import true_theta
+
+    theta = dict(zip(THETA_NAMES, true_theta(s), strict=True))
+    theta["b2"] += s.engine_plant.motor_back_emf_damping_n_s_per_m - s.plant.motor_back_emf_damping_n_s_per_m
+    return {n: theta[n] for n in IDENTIFIED}
 
 
 def _one(scenario: Scenario) -> tuple[str, dict[str, float]]:

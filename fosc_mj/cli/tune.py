@@ -187,7 +187,7 @@ def _from_start(scenarios: list, controller: str, study: str | None) -> list:
         allowed = ", ".join(sorted(STUDY_STARTS))
         raise ConfigError(f"--from-start with --study {study!r} is invalid; allowed: a shipped study ({allowed})")
     spec = CONTROLLERS[controller]
-    start = STUDY_STARTS.get(study)
+    start = STUDY_STARTS[study]
     ran = study in shipped_studies()
     tuned = provenance(study).get("controller") if ran else None
     if ran and tuned != controller or not ran and not isinstance(start, spec.gains_type):

@@ -19,6 +19,8 @@ from fosc_mj.teaching.measures import (
 from fosc_mj.theta import THETA_NAMES
 from fosc_mj.viz.figures import Line, Panel
 
+NAMES = {"arc": "ARC", "drc": "DRC", "lqr": "LQR"}  # the runs, as the note names them
+
 
 def _unmatched(duration_s, progress) -> Built:
     s = paper_scenario(duration_s).replace(plant=SCENARIOS["paper"].plant.with_overrides(disturbance_cart1_n=0.5))
@@ -58,9 +60,6 @@ def _ranked(f: dict, key: str) -> str:
     """The runs' names, best first, by the fact `<name>_<key>`."""
     names = sorted(NAMES, key=lambda n: f[f"{n}_{key}"])
     return ", ".join(NAMES[n] for n in names)
-
-
-NAMES = {"arc": "ARC", "drc": "DRC", "lqr": "LQR"}
 
 
 def _unmatched_note(f: dict) -> str:
