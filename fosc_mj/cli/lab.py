@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import argparse
+import os
+import sys
 
-from fosc_mj.cli.common import EXIT_OK
+from fosc_mj.cli.common import EXIT_OK, INTERRUPT_EXIT, received_signal
 
 DEFAULT_PORT = 5006
 
@@ -27,7 +29,18 @@ def add_parser(sub: argparse._SubParsersAction, raw: type[argparse.HelpFormatter
 
 
 def execute(args: argparse.Namespace) -> int:
+    from fosc_mj.teaching.lab.runner import Runner
     from fosc_mj.teaching.lab.server import serve
 
-    serve(args.port, open_browser=not args.no_browser)  # until Ctrl-C or SIGTERM (exit 130 / 143)
+    runner = Runner()
+    try:
+        serve(args.port, open_browser=not args.no_browser, runner=runner)  # until Ctrl-C or SIGTERM
+    except KeyboardInterrupt:
+        if not runner.busy:
+            raise  # the CLI's own exit: 130 / 143
+        # a run is under way in the engine: the interpreter's exit would free its memory under it.
+        # The server has stopped and its folder is gone; end the process here.
+        print("fosc-mj: interrupted", file=sys.stderr, flush=True)
+        sys.stdout.flush()
+        os._exit(INTERRUPT_EXIT.get(received_signal[0], 130))
     return EXIT_OK

@@ -6,11 +6,12 @@ import shutil
 from pathlib import Path
 
 from fosc_mj.teaching.demo import DEMOS, run_demo
+from fosc_mj.teaching.lab import knobs
 
 # where `make docs` puts each demo's figure, relative to docs/ (generated, not committed)
 FIGURES_DIR = Path("generated") / "demos"
 
-DOCS_PAGE_HEADER = """# Teaching demos
+DOCS_PAGE_HEADER = f"""# Teaching demos
 
 `fosc-mj demo NAME` runs one demo headless and writes `runs/demo_NAME.rrd` (the note below as its
 first panel), `runs/demo_NAME.png` and `runs/demo_NAME.md` (the note); it prints the note too. The
@@ -37,8 +38,19 @@ Each change runs the compiled loop again, a 5 s run in some tens of milliseconds
 draws z1 (mm), u (V) and the estimates theta_hat of every run side by side, with each run's
 outcome, RMS z1, e_F and saturation, and a link that downloads the runs as one Rerun recording.
 A bad value gets the command line's own one-line message, and the plots keep the last good runs.
-Ctrl-C stops the server. `tests/teaching/test_lab.py` drives the page in headless Chromium: it
-checks that the RMS shown is the run's own, moves a gain slider and checks that the RMS changes.
+One change costs at most {knobs.MAX_STEPS:,} engine steps and {knobs.MAX_PERIODS:,} control periods,
+all its runs together (every controller for 20 s at the default 1 ms is 140,000); changes made
+while runs are under way run once, with the latest knobs. Ctrl-C or SIGTERM stops the server at once, mid-run too.
+
+The server can stay open beside other pages. It answers only requests for `127.0.0.1` or
+`localhost` (not another name that resolves here), refuses what another site's page sends by
+itself (an image, a frame, a script; a click on a link is let through), signs its sessions with a
+key made at start (a session id a client picks is refused), takes websockets from its own page
+only whatever `BOKEH_ALLOW_WS_ORIGIN` says, runs nothing before the page's websocket has
+connected, and deletes only its own recordings, in its own temporary folder.
+`tests/teaching/test_lab.py` drives the page in headless Chromium: it checks that the RMS shown is
+the run's own, moves a gain slider and checks that the RMS changes;
+`tests/teaching/test_lab_server.py` holds each of the server's refusals over raw HTTP.
 """
 
 

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import contextlib
 import math
+import os
 import signal
 import socket
 import subprocess
@@ -92,13 +93,15 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
-@pytest.fixture
-def lab_server(tmp_path):
-    """`fosc-mj lab` as a person starts it (Ctrl-C not ignored), on a free port; its URL."""
+@contextlib.contextmanager
+def _lab(folder, env: dict | None = None):
+    """`fosc-mj lab` as a person starts it (Ctrl-C not ignored), on a free port, in `folder`:
+    (process, url, port) once it answers."""
     port = _free_port()
     process = subprocess.Popen(
-        [sys.executable, "-m", "fosc_mj", "lab", "--port", str(port), "--no-browser"], cwd=tmp_path, text=True,
+        [sys.executable, "-m", "fosc_mj", "lab", "--port", str(port), "--no-browser"], cwd=folder, text=True,
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+        env=None if env is None else {**os.environ, **env},
     )  # fmt: skip
     url = f"http://127.0.0.1:{port}/"
     deadline, up = time.monotonic() + 60, False
@@ -117,6 +120,12 @@ def lab_server(tmp_path):
         if process.poll() is None:
             process.kill()
             process.communicate()
+
+
+@pytest.fixture
+def lab_server(tmp_path):
+    with _lab(tmp_path) as started:
+        yield started
 
 
 def _rms(page) -> dict[str, float]:
@@ -198,4 +207,7 @@ def test_a_demo_without_knobs_moved_shows_its_own_runs_and_with_them_says_so():
 
 def test_the_settings_box_splits_at_commas_outside_brackets():
     assert knobs.split_settings(" arc.k1=20, arc.gamma=[1, 2, 3,4,5,6] ,, final_window_s=4 ") == (
-        "arc.k1=20", "arc.gamma=[1, 2, 3,4,5,6]", "final_window_s=4")
+        "arc.k1=20",
+        "arc.gamma=[1, 2, 3,4,5,6]",
+        "final_window_s=4",
+    )

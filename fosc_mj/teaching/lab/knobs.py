@@ -23,6 +23,11 @@ from fosc_mj.scenario import SCENARIOS, Scenario, apply_settings, resolve
 from fosc_mj.teaching.measures import MM
 
 MAX_DURATION_S = 60.0  # a page waits for its runs: keep each well under a few seconds
+# what one change of the knobs may cost, all its runs together: the duration alone does not bound
+# it (a typed engine.timestep_s=1e-5 makes a 5 s run 500,000 steps); the compiled loop steps about
+# 300,000 a second, and a run keeps some 600 bytes per control period (about 180 MB at the cap)
+MAX_STEPS = 600_000
+MAX_PERIODS = 300_000
 GAIN_DECADES = 1.0  # a gain knob moves its gain from a tenth to ten times the scenario's
 # above a demo's note once a knob has moved: the note's numbers are those of the demo's own runs
 KNOBS_MOVED = "(The note below describes the demo's own runs; the plots show them with the knobs moved.)"
@@ -137,7 +142,21 @@ def runs_of(choice: Choice) -> Outcome:
         planned = {name: (base, name) for name in choice.controllers}
         note = None
     scenarios = {label: (_configured(s, choice, c), c) for label, (s, c) in planned.items()}  # all checked first
+    check_cost([s for s, _ in scenarios.values()])
     return Outcome({label: run_scenario(s, c) for label, (s, c) in scenarios.items()}, note)
+
+
+def check_cost(scenarios: list[Scenario]) -> None:
+    """A one-line ConfigError where these runs together exceed MAX_STEPS engine steps or
+    MAX_PERIODS control periods."""
+    steps = sum(round(s.duration_s / s.engine.timestep_s) for s in scenarios)
+    periods = sum(round(s.duration_s / s.control_period_s) for s in scenarios)
+    for amount, limit, what in ((steps, MAX_STEPS, "engine steps"), (periods, MAX_PERIODS, "control periods")):
+        if amount > limit:
+            raise ConfigError(
+                f"these {len(scenarios)} run(s) need {amount:,} {what}; allowed: at most {limit:,} per change "
+                "(a shorter duration, a longer engine.timestep_s or control_period_s, or fewer controllers)"
+            )
 
 
 def moved(choice: Choice) -> bool:

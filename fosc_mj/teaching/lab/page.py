@@ -2,22 +2,27 @@
 side; a table of each run's metrics; the chosen demo's note; a link to the runs' recording.
 
 Every change of a knob runs the chosen runs again in this process (the compiled loop: a 5 s run
-takes some tens of milliseconds) and redraws. A slider runs them when it is let go
-(`value_throttled`), not at every pixel of a drag. A bad value is the CLI's one-line message,
-shown above the plots; the plots keep the last good runs.
+takes some tens of milliseconds) on the lab's runs thread (`runner`), then redraws. A slider runs
+them when it is let go (`value_throttled`), not at every pixel of a drag; changes that come while
+the runs are under way run once, with the latest knobs. Nothing runs before the page's websocket
+has connected (Bokeh's DocumentReady): a bare GET of the page costs no simulation. A bad value is
+the CLI's one-line message, shown above the plots; the plots keep the last good runs.
 """
 
 from __future__ import annotations
 
 import html
+import secrets
 import time
 import traceback
 from collections.abc import Callable
+from dataclasses import dataclass
 
 import numpy as np
 from bokeh.core.validation import silence
 from bokeh.core.validation.warnings import MISSING_RENDERERS
 from bokeh.document import Document
+from bokeh.events import DocumentReady
 from bokeh.layouts import column, row
 from bokeh.models import (
     CheckboxGroup,
@@ -35,6 +40,7 @@ from fosc_mj.errors import FoscError
 from fosc_mj.scenario import SCENARIOS, resolve
 from fosc_mj.teaching.demos import DEMOS  # the package registers every demo
 from fosc_mj.teaching.lab import knobs
+from fosc_mj.teaching.lab.runner import Runner
 from fosc_mj.teaching.measures import MM
 from fosc_mj.viz.palette import THETA, hex_color, run_colors
 
@@ -53,12 +59,40 @@ def _decimated(values: np.ndarray) -> np.ndarray:
     return values[::step]
 
 
-class LabPage:
-    """One browser tab's page. `recording_url` is where its Download link points; `save` writes the
-    last runs' recording when that link is followed (`server`)."""
+@dataclass(frozen=True)
+class _Ran:
+    """What the runs thread hands back: the outcome of `choice` and its wall time, or the error line."""
 
-    def __init__(self, recording_url: str) -> None:
+    choice: knobs.Choice
+    outcome: knobs.Outcome | None = None
+    seconds: float = 0.0
+    error: str | None = None
+
+
+def _ran(choice: knobs.Choice) -> _Ran:
+    start = time.perf_counter()
+    try:
+        outcome = knobs.runs_of(choice)
+    except FoscError as exc:
+        return _Ran(choice, error=f"fosc-mj: error: {exc}")
+    except Exception as exc:  # a fault of the page's own: one line here, the traceback in the terminal
+        traceback.print_exc()
+        return _Ran(choice, error=f"fosc-mj: error: these knobs could not be run ({type(exc).__name__}: {exc})"[:299])
+    return _Ran(choice, outcome, time.perf_counter() - start)
+
+
+class LabPage:
+    """One browser tab's page. `recording_url` is where its Download link points (`server` writes
+    the last runs' recording when it is followed); `runner` runs its knobs' runs and
+    `schedule(callback)` brings their outcome back to the page's document (Bokeh's
+    `add_next_tick_callback`, the one Document method other threads may call)."""
+
+    def __init__(self, recording_url: str, runner: Runner, schedule: Callable[[Callable[[], None]], object],
+                 key: str = "") -> None:  # fmt: skip
         self.recording_url = recording_url
+        self.key = key or secrets.token_hex(16)
+        self._runner, self._schedule = runner, schedule
+        self.closed = False  # set when its session ends: a run still under way then is not drawn
         self.outcome: knobs.Outcome | None = None
         self.updates = 0
         self._quiet = False  # set while the page moves its own knobs
@@ -184,21 +218,24 @@ class LabPage:
 
     # --- runs and drawing ---------------------------------------------------------------------
     def update(self) -> None:
-        start = time.perf_counter()
-        try:
-            outcome = knobs.runs_of(self.choice())
-        except FoscError as exc:
-            self.message.text = f'<span style="color:#b00">fosc-mj: error: {html.escape(str(exc))}</span>'
+        """Run the knobs as they are now, on the runs thread; the page redraws when they are done."""
+        choice = self.choice()  # read here, on the document's own thread
+        self.message.text = '<span class="lab-running">running ...</span>'
+        self._runner.submit(self.key, lambda: _ran(choice), self._done)
+
+    def _done(self, ran: _Ran) -> None:  # on the runs thread
+        if not self.closed:
+            self._schedule(lambda: self._show(ran))
+
+    def _show(self, ran: _Ran) -> None:
+        if ran.error is not None:
+            self.message.text = f'<span style="color:#b00">{html.escape(ran.error)}</span>'
             return
-        except Exception as exc:  # a fault of the page's own: one line here, the traceback in the terminal
-            traceback.print_exc()
-            text = f"fosc-mj: error: these knobs could not be run ({type(exc).__name__}: {exc})"[:299]
-            self.message.text = f'<span style="color:#b00">{html.escape(text)}</span>'
-            return
+        outcome = ran.outcome
         self.outcome = outcome
         self.updates += 1
-        seconds = time.perf_counter() - start
-        self.message.text = html.escape(f"{len(outcome.runs)} run(s) of {self.duration.value:g} s in {seconds:.2f} s")
+        runs = f"{len(outcome.runs)} run(s) of {ran.choice.duration_s:g} s in {ran.seconds:.2f} s"
+        self.message.text = html.escape(runs)
         self._draw(outcome, run_colors(outcome.runs))
         self.metrics.text = _metrics_table(outcome)
         note = outcome.note
@@ -247,18 +284,26 @@ def _metrics_table(outcome: knobs.Outcome) -> str:
 
 
 def make_document(
-    pages: dict[str, LabPage], recording_url: Callable[[str], str], dropped: Callable[[str], None]
+    pages: dict[str, LabPage], runner: Runner, recording_url: Callable[[str], str], dropped: Callable[[str], None]
 ) -> Callable[[Document], None]:
-    """Bokeh's document callback: a `LabPage` per session, kept in `pages` by session id until the
-    session ends (then `dropped(session id)`)."""
+    """Bokeh's document callback: a `LabPage` per session, kept in `pages` under a key of its own
+    (random, made here: never a name a client chose) until the session ends, then `dropped(key)`.
+    Its first runs start once the browser has the page (DocumentReady, over the websocket)."""
 
     def build(doc: Document) -> None:
-        session = doc.session_context.id
-        page = LabPage(recording_url(session))
-        pages[session] = page
+        key = secrets.token_hex(16)
+        page = LabPage(recording_url(key), runner, doc.add_next_tick_callback, key)
+        pages[key] = page
         doc.title = "fosc-mj lab"
         doc.add_root(page.layout)
-        doc.on_session_destroyed(lambda context: (pages.pop(context.id, None), dropped(context.id)))
-        page.update()
+        doc.on_event(DocumentReady, lambda event: page.update())
+
+        def destroyed(context) -> None:
+            page.closed = True
+            pages.pop(key, None)
+            runner.cancel(key)
+            dropped(key)
+
+        doc.on_session_destroyed(destroyed)
 
     return build
