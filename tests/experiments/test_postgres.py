@@ -120,11 +120,19 @@ def test_two_workers_share_one_study_and_a_resume_after_kill_9_goes_on(server, t
 
 
 @pytest.mark.slow
-def test_the_url_is_shown_without_its_password(server, tmp_path):
-    with_password = server.replace("postgres@", "postgres:s3cret@")
+@pytest.mark.parametrize("form", ["userinfo", "password=", "passfile=", "sslpassword="])
+def test_the_url_is_shown_without_its_credentials(server, tmp_path, form):
+    """On the terminal, in the fragment and in every file the study writes, in each form a
+    credential takes in a libpq URL."""
+    if form == "userinfo":
+        url, shown = server.replace("postgres@", "postgres:s3cret@"), "postgres:***@"
+    else:
+        url, shown = f"{server}&{form}{'/no/such/s3cret.pgpass' if form == 'passfile=' else 's3cret'}", f"{form}***"
     done = subprocess.run(
-        [sys.executable, "-m", "fosc_mj", *ARGS[:-1], "--trials", "1", "--storage", with_password, "--study", "p"],
+        [sys.executable, "-m", "fosc_mj", *ARGS[:-1], "--trials", "1", "--storage", url, "--study", f"p_{form[:-1]}"],
         cwd=tmp_path, env=ENV, capture_output=True, text=True, timeout=300,
-    )
+    )  # fmt: skip
     assert done.returncode == 0, done.stderr
-    assert "s3cret" not in done.stdout + done.stderr and "postgres:***@" in done.stdout
+    assert "s3cret" not in done.stdout + done.stderr and shown in done.stdout
+    written = [p for p in tmp_path.rglob("*") if p.is_file()]
+    assert written and not [p for p in written if b"s3cret" in p.read_bytes()]

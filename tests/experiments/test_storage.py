@@ -8,7 +8,7 @@ import os
 import pytest
 
 from fosc_mj.errors import ConfigError
-from fosc_mj.experiments.tune.storage import open_storage, shown_storage
+from fosc_mj.experiments.tune.storage import open_storage, redacted, shown_storage
 from tests.support import fosc
 
 NOMINAL_ONLY = ("--training", "0")  # tune the nominal cases alone: a trial in a fraction of the time
@@ -69,3 +69,36 @@ def test_a_password_never_reaches_a_message():
         open_storage(url)
     assert "s3cret" not in str(refused.value) and "bob:***@127.0.0.1" in str(refused.value)
     assert shown_storage("sqlite:///:memory:") == "sqlite:///:memory:"  # nothing to hide: as typed
+
+
+@pytest.mark.parametrize(
+    "url, shown",
+    [
+        ("postgresql://bob:s3cret@h:5432/db", "postgresql://bob:***@h:5432/db"),
+        ("postgresql://bob:s3c@ret@h/db", "postgresql://bob:***@h/db"),  # an @ in the password
+        ("postgresql+psycopg://fosc@127.0.0.1:1/optuna?password=s3cret", "postgresql+psycopg://fosc@127.0.0.1:1/optuna?password=***"),
+        ("postgresql:///db?host=/tmp&PassWord=s3cret&port=5", "postgresql:///db?host=/tmp&PassWord=***&port=5"),
+        ("postgresql://h/db?passfile=/home/me/s3cret.pgpass", "postgresql://h/db?passfile=***"),
+        ("postgresql://h/db?sslmode=require&sslpassword=s3cret&sslkey=/k/s3cret.key", "postgresql://h/db?sslmode=require&sslpassword=***&sslkey=***"),
+        ("mysql+pymysql://u@h/db?passwd=s3cret#x", "mysql+pymysql://u@h/db?passwd=***#x"),
+        ("postgresql://h/db?password=s3c;ret", "postgresql://h/db?password=***"),  # ; is not a separator
+        ("postgresql://h/db?pass%77ord=s3cret", "postgresql://h/db?pass%77ord=***"),  # an encoded name
+        ("postgresql://h/db?application_name=s3cret", "postgresql://h/db?application_name=s3cret"),  # not a secret
+        ("sqlite:///:memory:", "sqlite:///:memory:"),
+        ("journal:s3cret.log", "journal:s3cret.log"),  # a file name, no credential
+    ],
+)
+def test_every_credential_of_a_url_is_hidden_and_nothing_else(url, shown):
+    assert shown_storage(url) == shown
+
+
+def test_a_drivers_message_loses_the_credentials_as_typed_and_as_decoded():
+    url = "postgresql://bob:p%40ss@h/db?password=s3cr%26t"
+    said = f"connection to {url} failed for bob with p@ss (password s3cr&t)"
+    hidden = "connection to postgresql://bob:***@h/db?password=*** failed for bob with *** (password ***)"
+    assert redacted(said, url) == hidden
+
+
+def test_a_refused_storage_with_a_query_password_never_prints_it(tmp_path):
+    stderr = _refused(tmp_path, "postgresql://127.0.0.1:1/db?password=s3cret&connect_timeout=1")
+    assert "s3cret" not in stderr and "password=***" in stderr

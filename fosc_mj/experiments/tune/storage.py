@@ -5,7 +5,7 @@ output rules before Optuna touches it: a `journal:` file or an SQLite database i
 already one of Optuna's (a notes file is never appended to), it is not reached through a
 symbolic link (which would write where the user did not point) and it is a regular file (not
 /dev/null, a FIFO, a device); `sqlite:///:memory:` is refused, a study there would end with the
-command. Messages show a URL without its password (`shown_storage`).
+command. Messages, files and fragments show a URL without its credentials (`shown_storage`).
 """
 
 from __future__ import annotations
@@ -17,6 +17,7 @@ import stat
 import time
 import warnings
 from pathlib import Path
+from urllib.parse import unquote, unquote_plus
 
 from fosc_mj.errors import ConfigError
 
@@ -61,34 +62,74 @@ def open_storage(url: str):
     except ConfigError:
         raise
     except Exception as exc:  # SQLAlchemy's and Optuna's errors for a bad URL, a missing driver, a bad path
-        reason = _redacted(str(exc).splitlines()[0][:160] if str(exc) else type(exc).__name__, url)
+        reason = redacted(str(exc).splitlines()[0][:160] if str(exc) else type(exc).__name__, url)
         if any(words in reason for words in _FULL):  # a good URL on a full disk: say what to free
             raise ConfigError(f"--storage {shown!r}: cannot write there ({reason}); allowed: free space") from None
         raise ConfigError(f"--storage {shown!r} is invalid ({reason}); {ALLOWED}") from None
 
 
+# query parameters that carry a credential, or name the file that holds one (libpq's password,
+# passfile, sslpassword, sslkey; MySQL drivers' passwd, ssl_key; tokens); compared case-folded, - as _
+SECRET_PARAMETERS = frozenset({
+    "password", "passwd", "pwd", "pass", "passfile", "sslpassword", "sslkey", "ssl_key", "sslcert_password",
+    "secret", "token", "access_token", "auth_token", "api_key", "apikey", "private_key", "key",
+})  # fmt: skip
+HIDDEN = "***"
+
+
+def _secret_parameter(name: str) -> bool:
+    return name.strip().casefold().replace("-", "_") in SECRET_PARAMETERS
+
+
+def _secrets(url: str) -> list[str]:
+    """Every credential `url` holds as typed and as decoded: its user-info password and the values
+    of its secret query parameters, longest first."""
+    found = []
+    rest = url.split("://", 1)[1] if "://" in url else ""
+    authority, _, _ = rest.partition("/")
+    authority = authority.partition("?")[0]
+    if "@" in authority:
+        userinfo = authority.rsplit("@", 1)[0]
+        if ":" in userinfo:
+            found.append(userinfo.split(":", 1)[1])
+    query = url.partition("?")[2].partition("#")[0]
+    for pair in query.split("&"):
+        name, equals, value = pair.partition("=")
+        if equals and value and _secret_parameter(unquote_plus(name)):
+            found.append(value)
+    decoded = {form for secret in found for form in (secret, unquote(secret), unquote_plus(secret)) if form}
+    return sorted(decoded, key=len, reverse=True)
+
+
 def shown_storage(url: str) -> str:
-    """`url` without its password (it goes into files and messages)."""
-    if "://" not in url or url.startswith("journal:"):
+    """`url` with every credential replaced by ***: the user-info password (`bob:***@host`) and the
+    value of each secret query parameter (`?password=***`, `passfile=***`, `sslpassword=***`, ...).
+    What is shown goes into messages, files and fragments; the rest stays as typed."""
+    if not isinstance(url, str) or "://" not in url or url.startswith("journal:"):
         return url
-    from sqlalchemy.engine import make_url
+    scheme, rest = url.split("://", 1)
+    cut = min((i for i in (rest.find("/"), rest.find("?"), rest.find("#")) if i >= 0), default=len(rest))
+    authority, tail = rest[:cut], rest[cut:]
+    if "@" in authority:
+        userinfo, host = authority.rsplit("@", 1)
+        if ":" in userinfo:
+            authority = f"{userinfo.split(':', 1)[0]}:{HIDDEN}@{host}"
+    path, question, query = tail.partition("?")
+    if question:
+        query, hash_mark, fragment = query.partition("#")
+        pairs = [f"{name}={HIDDEN}" if equals and value and _secret_parameter(unquote_plus(name)) else pair
+                 for pair in query.split("&") for name, equals, value in [pair.partition("=")]]  # fmt: skip
+        path = f"{path}?{'&'.join(pairs)}{hash_mark}{fragment}"
+    return f"{scheme}://{authority}{path}"
 
-    try:
-        parsed = make_url(url)
-    except Exception:
-        return url.split("://", 1)[0] + "://..."
-    return parsed.render_as_string(hide_password=True) if parsed.password else url
 
-
-def _redacted(text: str, url: str) -> str:
-    """`text` with the URL's password, wherever it appears, replaced by ***."""
-    from sqlalchemy.engine import make_url
-
-    try:
-        password = make_url(url).password
-    except Exception:
-        return text.replace(url, shown_storage(url))
-    return text.replace(str(password), "***") if password else text
+def redacted(text: str, url: str) -> str:
+    """`text` (a driver's message, say) with every credential of `url` replaced by ***, wherever
+    and however (as typed or decoded) it appears."""
+    text = text.replace(url, shown_storage(url))
+    for secret in _secrets(url):
+        text = text.replace(secret, HIDDEN)
+    return text
 
 
 def _sqlite_path(url: str, shown: str) -> str:
