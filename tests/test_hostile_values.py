@@ -4,11 +4,15 @@ fails with one short `FoscError` line: the schema's ranges, not a traceback, dec
 
 from __future__ import annotations
 
+import contextlib
+import io
 import math
+import os
 
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
+from fosc_mj import cli
 from fosc_mj.errors import FoscError
 from fosc_mj.run.single import run_scenario
 from fosc_mj.scenario import SCENARIOS, from_dict, to_dict
@@ -34,8 +38,32 @@ FIELDS = sorted({(name, path) for name, doc in DOCUMENTS.items() for path in _fi
 
 HOSTILE = st.one_of(
     st.sampled_from(
-        [True, False, "x", "", math.nan, math.inf, -math.inf, 0, -1, 0.0, -0.0, 5e-324, 1e-300, 1e300,
-         1.7976931348623157e308, 2**64 + 1, -(2**63), 10**400, [], [1.0], [0.0] * 7, [1e300] * 3, {}, {"a": 1}]
+        [
+            True,
+            False,
+            "x",
+            "",
+            math.nan,
+            math.inf,
+            -math.inf,
+            0,
+            -1,
+            0.0,
+            -0.0,
+            5e-324,
+            1e-300,
+            1e300,
+            1.7976931348623157e308,
+            2**64 + 1,
+            -(2**63),
+            10**400,
+            [],
+            [1.0],
+            [0.0] * 7,
+            [1e300] * 3,
+            {},
+            {"a": 1},
+        ]
     ),  # fmt: skip
     st.floats(allow_nan=True, allow_infinity=True),
     st.integers(min_value=-(2**70), max_value=2**70),
@@ -69,3 +97,49 @@ def test_a_hostile_value_in_any_field_runs_or_is_one_short_line(field, value):
         assert message and "\n" not in message and len(message) < MAX_MESSAGE_CHARS, (path, value, message)
         return
     assert run.result.samples >= 0 and isinstance(run.metrics.outcome, str)
+
+
+def _leaf(document: dict, path: tuple) -> object:
+    for key in path:
+        document = document[key]
+    return document
+
+
+def _numeric(value: object) -> bool:
+    return isinstance(value, int | float) and not isinstance(value, bool)
+
+
+NUMERIC_FIELDS = sorted((name, path) for name, path in FIELDS if _numeric(_leaf(DOCUMENTS[name], path)))
+HUGE_INTEGERS = st.one_of(
+    st.integers(min_value=2**53, max_value=2**80),
+    st.integers(min_value=-(2**80), max_value=-(2**53)),
+    st.sampled_from([2**63 - 1, 2**63, 2**64 + 1, -(2**63) - 1, 10**400, -(10**400)]),
+)
+
+
+@settings(max_examples=300, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
+@given(field=st.sampled_from(NUMERIC_FIELDS), value=HUGE_INTEGERS)
+@example(field=("paper", ("duration_s",)), value=2**64 + 1)  # the reference's plausibility check once cast it
+@example(field=("paper", ("seed",)), value=2**64 + 1)
+@example(field=("sinusoid", ("reference", "frequency_hz")), value=2**63)
+def test_a_huge_integer_in_any_numeric_field_is_one_line_through_the_command_line(field, value, tmp_path_factory):
+    """The command's own path (`--set`, the plausibility warnings, the memory check), not only the
+    schema's: an integer no int64 or float holds is a value like any other."""
+    name, path = field
+    key = ".".join(path)
+    argv = ["run", name, "--set", f"{key}={value}", "--quiet"]
+    if path != ("duration_s",):
+        argv += ["--duration-s", str(DURATION_S)]
+    folder = tmp_path_factory.mktemp("huge")  # where a run would write its outputs, had it any
+    err = io.StringIO()
+    cwd = os.getcwd()
+    os.chdir(folder)
+    try:
+        with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
+            code = cli.main(argv)
+    finally:
+        os.chdir(cwd)
+    lines = [line for line in err.getvalue().splitlines() if line.startswith("fosc-mj: error:")]
+    assert code in (0, 2, 3), (key, value, code, err.getvalue()[-500:])
+    if code == 2:
+        assert len(lines) == 1 and len(lines[0]) < MAX_MESSAGE_CHARS + 20, (key, value, err.getvalue())

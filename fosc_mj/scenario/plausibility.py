@@ -44,7 +44,7 @@ def _plant(plant: PlantParams) -> list[str]:
 
 
 def _reference(scenario: Scenario) -> list[str]:
-    t = np.linspace(0.0, scenario.duration_s, REFERENCE_SAMPLES)
+    t = np.linspace(0.0, float(scenario.duration_s), REFERENCE_SAMPLES)  # an int of any size is a float here
     peak = max(abs(scenario.reference(float(ti))[0]) for ti in t)
     lines = []
     limit = scenario.divergence_limit_m
