@@ -128,3 +128,23 @@ def test_a_recordings_embedded_scenario_is_bounded_like_a_scenario_file(tmp_path
     path = _forge(tmp_path / "r.rrd", GOOD, {"scenario": {"json": huge}})
     err = _one_line_error(["run", "--from-recording", str(path)], capsys)
     assert f"holds a scenario of {len(huge)} characters, over {MAX_SCENARIO_FILE_BYTES}" in err
+
+
+def test_a_recording_that_only_claims_a_long_demo_is_refused_before_any_run(tmp_path, capsys):
+    """`plot` draws a demo's figure by running the demo again at its recorded duration: a 5 KB file
+    claiming 2,000 s of why_adapt would cost minutes and gigabytes. The duration must be what the
+    recording's runs span."""
+    widths = {f"/{r}{e}": w for r in ("arc", "drc") for e, w in GOOD.items()}
+    forged = _forge(tmp_path / "forged.rrd", widths, {"demo": {"name": "why_adapt", "duration_s": 2000.0}})
+    assert forged.stat().st_size < 20_000
+    err = _one_line_error(["plot", str(forged), "--out", str(tmp_path / "f.png")], capsys)
+    assert "claims a demo of 2000 s but holds 0.004 s of its runs; allowed:" in err
+    assert not (tmp_path / "f.png").exists()
+
+
+def test_a_demos_own_recording_at_its_duration_is_drawn_again(tmp_path):
+    from fosc_mj import cli
+
+    assert cli.main(["demo", "why_adapt", "--duration-s", "1.5", "--out", str(tmp_path), "--quiet"]) == 0
+    assert cli.main(["plot", str(tmp_path / "demo_why_adapt.rrd"), "--out", str(tmp_path / "again.png")]) == 0
+    assert (tmp_path / "again.png").stat().st_size > 10_000

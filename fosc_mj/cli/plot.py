@@ -31,6 +31,10 @@ def add_parser(sub: argparse._SubParsersAction, raw: type[argparse.HelpFormatter
     plot.add_argument("--out", metavar="PATH.png", help="output image (default: RUN.png beside the recording)")
 
 
+# a demo's recording holds its runs up to the last control period: its duration, within a period
+REPLAY_SLACK, REPLAY_SLACK_S = 0.01, 0.1
+
+
 def execute(args: argparse.Namespace) -> int:
     from fosc_mj.viz import figures, readback
 
@@ -41,7 +45,7 @@ def execute(args: argparse.Namespace) -> int:
     rec = readback.read(args.recording, suffixes=figures.PLOTTED)
     demo = rec.properties.get("demo:name")
     if isinstance(demo, str):
-        _demo_figure(demo, rec.properties.get("demo:duration_s"), out)
+        _demo_figure(demo, rec.properties.get("demo:duration_s"), _held_s(rec), out)
         report_written((("figure", out),))
         return EXIT_OK
     runs = rec.runs()
@@ -56,8 +60,15 @@ def execute(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-def _demo_figure(name: str, duration_s: object, out) -> None:
-    """The figure `fosc-mj demo NAME` draws, from the demo run again at the recorded duration."""
+def _held_s(rec) -> float:
+    """The simulated time the recording's series reach (s), 0 where it holds none."""
+    return max((float(t[-1]) for t, _ in rec.series.values() if len(t)), default=0.0)
+
+
+def _demo_figure(name: str, duration_s: object, held_s: float, out) -> None:
+    """The figure `fosc-mj demo NAME` draws, from the demo run again at the recorded duration: no
+    longer than the runs the recording holds (a file that only claims a long demo is refused,
+    rather than bought with minutes of runs and gigabytes)."""
     from fosc_mj.errors import ConfigError, is_finite_number
     from fosc_mj.teaching.demos import DEMOS
     from fosc_mj.viz import figures
@@ -66,5 +77,10 @@ def _demo_figure(name: str, duration_s: object, out) -> None:
         raise ConfigError(f"the recording is of demo {name!r}, which this fosc-mj lacks; allowed: {', '.join(DEMOS)}")
     if duration_s is not None and not (is_finite_number(duration_s) and duration_s > 0):
         raise ConfigError(f"the recording's demo duration {duration_s!r} is invalid; allowed: a number of seconds > 0")
+    if duration_s is not None and duration_s > held_s * (1 + REPLAY_SLACK) + REPLAY_SLACK_S:
+        raise ConfigError(
+            f"the recording claims a demo of {duration_s:g} s but holds {held_s:g} s of its runs; "
+            "allowed: a recording fosc-mj demo wrote (its runs span the demo's duration)"
+        )
     built = DEMOS[name].build(duration_s, None)
     figures.plot_panels(out, built.panels, title=f"demo: {name}")
