@@ -79,7 +79,8 @@ def execute(args: argparse.Namespace) -> int:
             f"--resume: {str(out)!r} holds a benchmark of another setup (scenario, --set, --effect, --duration-s, "
             "--seed, --cases, --case-seed or --controllers); allowed: the same command, or another --out"
         )
-    previous = benchmark.read_results(table, expected) if args.resume else []
+    sealed_setup = json.dumps(setup, sort_keys=True)  # the rows' seals bind them to it
+    previous = benchmark.read_results(table, expected, setup=sealed_setup) if args.resume else []
     with outputs.atomic(setup_file, label="setup") as tmp:
         tmp.write_text(json.dumps(setup, indent=1, sort_keys=True) + "\n")
     jobs = benchmark.jobs_of(cases, controllers, done={r.key for r in previous})
@@ -91,7 +92,7 @@ def execute(args: argparse.Namespace) -> int:
         results.append(result)
         now = time.monotonic()
         if now - state["written"] > 2.0:  # rewritten as runs finish: a kill keeps them
-            benchmark.write_results(results, table)
+            benchmark.write_results(results, table, setup=sealed_setup)
             state["written"] = time.monotonic()
         if sys.stderr.isatty() and not args.quiet:
             eta = (time.perf_counter() - start) / n * (total - n)
@@ -112,7 +113,7 @@ def execute(args: argparse.Namespace) -> int:
         ) from None
     finally:  # whatever ends the runs, the finished ones are in the table, in the jobs' order
         results.sort(key=lambda r: order[r.key])
-        benchmark.write_results(results, table)
+        benchmark.write_results(results, table, setup=sealed_setup)
         if nodes:
             placement = write_placement(out, args.address, nodes)
     elapsed = time.perf_counter() - start
