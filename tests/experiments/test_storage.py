@@ -102,3 +102,76 @@ def test_a_drivers_message_loses_the_credentials_as_typed_and_as_decoded():
 def test_a_refused_storage_with_a_query_password_never_prints_it(tmp_path):
     stderr = _refused(tmp_path, "postgresql://127.0.0.1:1/db?password=s3cret&connect_timeout=1")
     assert "s3cret" not in stderr and "password=***" in stderr
+
+
+def _journal_study(tmp_path, name: str = "s"):
+    import optuna
+
+    storage = open_storage(f"journal:{tmp_path / 'j.log'}")
+    return optuna.create_study(study_name=name, storage=storage)
+
+
+def test_a_journal_trial_beats_while_it_runs_and_an_sqlite_one_leaves_it_to_optuna(tmp_path):
+    import time
+
+    import optuna
+
+    from fosc_mj.experiments.tune import heartbeat
+
+    study = _journal_study(tmp_path)
+    trial = study.ask()
+    before = time.time()
+    with heartbeat.beating(trial, every_s=0.05):
+        time.sleep(0.3)
+        first = study.trials[0].user_attrs[heartbeat.BEAT_ATTR]
+        time.sleep(0.2)
+    last = study.trials[0].user_attrs[heartbeat.BEAT_ATTR]
+    assert before <= first < last <= time.time()  # it beat again while the block ran
+    sqlite = optuna.create_study(study_name="q", storage=open_storage(f"sqlite:///{tmp_path / 'q.db'}"))
+    other = sqlite.ask()
+    with heartbeat.beating(other, every_s=0.05):
+        time.sleep(0.1)
+    assert heartbeat.BEAT_ATTR not in sqlite.trials[0].user_attrs
+
+
+def test_a_journal_trial_of_a_worker_killed_outright_is_failed_on_resume_and_a_live_one_is_not(tmp_path):
+    """A `tune` process killed with SIGKILL mid-trial leaves its trial RUNNING in the journal; once
+    silent for longer than STALE_AFTER_S, the next start or --resume of the study fails it."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    import optuna
+
+    from fosc_mj.experiments.tune import heartbeat
+    from fosc_mj.experiments.tune.storage import STALE_AFTER_S
+
+    journal = tmp_path / "j.log"
+    args = [sys.executable, "-m", "fosc_mj", "tune", "pid", *NOMINAL_ONLY, "--trials", "50", "--duration-s", "20",
+            "--stiction", "soft", "--quiet", "--storage", f"journal:{journal}", "--study", "k"]  # fmt: skip
+    worker = subprocess.Popen(args, cwd=tmp_path, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    storage = None
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline:
+        time.sleep(0.2)
+        if journal.exists() and journal.stat().st_size:
+            storage = open_storage(f"journal:{journal}")
+            names = [s.study_name for s in optuna.get_all_study_summaries(storage)]
+            running = names and optuna.load_study(study_name="k", storage=storage).get_trials(
+                states=(optuna.trial.TrialState.RUNNING,))  # fmt: skip
+            if running and heartbeat.BEAT_ATTR in running[0].user_attrs:
+                break
+    worker.send_signal(signal.SIGKILL)
+    worker.communicate(timeout=30)
+    study = optuna.load_study(study_name="k", storage=open_storage(f"journal:{journal}"))
+    (killed,) = study.get_trials(states=(optuna.trial.TrialState.RUNNING,))
+    live = study.ask()  # a trial another worker runs now: its start is its last sign of life
+    assert heartbeat.fail_stale(study, now_s=time.time() + 1) == []  # not silent long enough yet
+    beat = killed.user_attrs[heartbeat.BEAT_ATTR]
+    study._storage.set_trial_user_attr(live._trial_id, heartbeat.BEAT_ATTR, beat + STALE_AFTER_S)
+    assert heartbeat.fail_stale(study, now_s=beat + STALE_AFTER_S + 1) == [killed.number]
+    states = {t.number: t.state for t in study.trials}
+    assert states[killed.number] == optuna.trial.TrialState.FAIL
+    assert states[live.number] == optuna.trial.TrialState.RUNNING
+    assert study.trials[killed.number].user_attrs[heartbeat.STALE_ATTR] is True

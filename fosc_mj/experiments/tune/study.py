@@ -34,6 +34,7 @@ from fosc_mj.catalog.controllers import CONTROLLERS
 from fosc_mj.catalog.search_space import SearchSpace
 from fosc_mj.errors import ConfigError, FoscError, unknown_name
 from fosc_mj.experiments.parallel import parallel_map
+from fosc_mj.experiments.tune import heartbeat
 from fosc_mj.experiments.tune.objective import PENALTY_M, Objective
 from fosc_mj.experiments.tune.storage import open_storage, shown_storage
 from fosc_mj.names import NAME_MAX_CHARS, require_name
@@ -178,7 +179,7 @@ def objective_function(config: TuneConfig, running: Callable = contextlib.nullco
         except FoscError:  # values the gains' own validation refuses (e.g. P(0) above its trace limit)
             cases = dict.fromkeys((label for label, _ in config.cases()))
         else:
-            with running():
+            with running(), heartbeat.beating(trial):
                 cases = evaluate(config, gains)
         value, violation = config.objective.score(list(cases.values()))
         trial.set_user_attr("violation", violation)
@@ -284,6 +285,7 @@ def prepare(
                 f"--resume: {where} tunes another setup (its {', '.join(differ)} differ); "
                 "allowed: the same controller, scenarios, settings and objective, or --study NAME for a new one"
             )
+        heartbeat.fail_stale(study)  # a journal's trials of a worker killed outright (its storage has no heartbeat)
         sampler = sampler or study.user_attrs.get("sampler", "tpe")
         seed += summaries[study_name].n_trials  # a resumed sampler draws anew
         study.sampler = make_sampler(sampler, seed)
