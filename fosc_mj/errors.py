@@ -18,32 +18,33 @@ _QUOTED = re.compile(r"'[^']{60,}'|\"[^\"]{60,}\"")
 _DIGITS = re.compile(r"\d{60,}")
 
 
-def bounded(message: str) -> str:
-    """`message` within MAX_MESSAGE_CHARS: beyond, its long quoted values and numbers are cut, then,
+def bounded(message: str, limit: int = MAX_MESSAGE_CHARS) -> str:
+    """`message` within `limit` characters: beyond, its long quoted values and numbers are cut, then,
     if need be, the part before its "; allowed: ..." (or "; valid: ..."), so that what is wrong
     and what is allowed still read."""
-    if len(message) <= MAX_MESSAGE_CHARS:
+    if len(message) <= limit:
         return message
     # first the quoted values and the long numbers, which say least per character
     message = _QUOTED.sub(lambda m: m.group(0)[:41] + "..." + m.group(0)[0], message)
     message = _DIGITS.sub(lambda m: f"{m.group(0)[:20]}...({len(m.group(0))} digits)", message)
-    if len(message) <= MAX_MESSAGE_CHARS:
+    if len(message) <= limit:
         return message
     cut = max(message.rfind("; allowed:"), message.rfind("; valid:"))
     tail = message[cut:] if cut > 0 else ""
-    if len(tail) > MAX_MESSAGE_CHARS // 2:
-        tail = tail[: MAX_MESSAGE_CHARS // 2 - 3] + "..."
-    return message[: MAX_MESSAGE_CHARS - len(tail) - 3] + "..." + tail
+    if len(tail) > limit // 2:
+        tail = tail[: limit // 2 - 3] + "..."
+    return message[: limit - len(tail) - 3] + "..." + tail
 
 
 class FoscError(Exception):
     """Base of all fosc-mj errors; `exit_code` is what the CLI returns for it. Its message is one
-    line of at most MAX_MESSAGE_CHARS (`bounded`)."""
+    line: `message` within MAX_MESSAGE_CHARS (`bounded`), then `whole`, never cut (a command the
+    user is to type back, which a cut would break)."""
 
     exit_code = 2
 
-    def __init__(self, message: object = "", *args: object):
-        super().__init__(bounded(" ".join(str(message).split())), *args)
+    def __init__(self, message: object = "", *args: object, whole: str = ""):
+        super().__init__(bounded(" ".join(str(message).split())) + " ".join(whole.split()), *args)
 
 
 class ConfigError(FoscError, ValueError):

@@ -777,3 +777,25 @@ def test_a_full_disk_under_a_pdf_figure_is_one_line(tmp_path):
         assert list(small.iterdir()) == []
     finally:
         subprocess.run(["umount", str(small)], check=False)
+
+
+def test_a_full_disk_message_keeps_the_whole_resume_command_however_long(tmp_path):
+    """The command a full disk's message gives is typed back as it is: never cut, whatever the
+    length of the study's name, its storage's path and its flags."""
+    import shlex
+
+    folder = tmp_path / ("a-long-folder-name-for-the-study-journal" * 2)
+    folder.mkdir()
+    name = "s" * 64
+    storage = f"journal:{folder / 'journal-of-a-study-with-a-long-name.log'}"
+    args = ["tune", "pid", *NOMINAL_ONLY, "--duration-s", "0.1", "--stiction", "soft", "--study", name, "--quiet"]
+    done = subprocess.run([sys.executable, "-c", _FULL_DISK, *args, "--trials", "5", "--storage", storage],
+                          cwd=tmp_path, env=ENV, capture_output=True, text=True, timeout=300)  # fmt: skip
+    error = [line for line in done.stderr.splitlines() if not line.startswith("fosc-mj: warning:")]
+    assert done.returncode == 2 and len(error) == 1 and "Traceback" not in done.stderr, done.stderr
+    assert len(error[0]) > 300 and "..." not in error[0].split("continue with: ")[1], error[0]
+    command = shlex.split(error[0].split("continue with: ")[1])
+    assert command[:2] == ["fosc-mj", "tune"] and command[command.index("--study") + 1] == name
+    assert command[command.index("--storage") + 1] == storage and "--resume" in command
+    assert 1 <= int(command[command.index("--trials") + 1]) <= 5
+    assert set(args[1:-1]) <= set(command)  # every flag of the study, --quiet aside

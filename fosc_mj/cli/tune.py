@@ -279,9 +279,14 @@ def execute(args: argparse.Namespace) -> int:
         if refused is None:
             raise
         shown = tuning.shown_storage(args.storage)
+        try:  # the trials still to run; a storage that cannot even be read again owes them all
+            left = max(1, args.trials - (len(tuning.finished_trials(study)) - before))
+        except Exception:
+            left = args.trials
         raise ConfigError(
             f"cannot write study {name!r} to {shown}: {refused}; allowed: free space and write access there "
-            f"(the finished trials stay; continue with: {resume_command(args, name, args.trials)})"
+            "(the finished trials stay)",
+            whole=f"; continue with: {resume_command(args, name, left)}",
         ) from None
     finally:
         if bar is not None:
