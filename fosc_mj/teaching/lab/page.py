@@ -42,11 +42,11 @@ from fosc_mj.teaching.demos import DEMOS  # the package registers every demo
 from fosc_mj.teaching.lab import knobs
 from fosc_mj.teaching.lab.runner import Runner
 from fosc_mj.teaching.measures import MM
+from fosc_mj.theta import THETA_NAMES
 from fosc_mj.viz.palette import THETA, hex_color, run_colors
 
 NONE = "(none)"
 MAX_POINTS = 4000  # per line: a 60 s run at 1 ms is 60,000 samples, more than a screen shows
-THETA_NAMES = ("b1", "Ff1", "Delta1n", "b2", "Ff2", "Delta2n")
 _GAIN_SHOWN = "return (base * Math.pow(10, tick)).toPrecision(3)"  # a gain slider shows the gain, not its log10
 _FACTOR_SHOWN = "return 'x ' + Math.pow(10, tick).toPrecision(3)"  # a tuple's slider: the factor on all of it
 
