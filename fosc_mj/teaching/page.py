@@ -6,12 +6,11 @@ import shutil
 from pathlib import Path
 
 from fosc_mj.teaching.demo import DEMOS, run_demo
-from fosc_mj.teaching.lab import knobs
 
 # where `make docs` puts each demo's figure, relative to docs/ (generated, not committed)
 FIGURES_DIR = Path("generated") / "demos"
 
-DOCS_PAGE_HEADER = f"""# Teaching demos
+DOCS_PAGE_HEADER = """# Teaching demos
 
 `fosc-mj demo NAME` runs one demo headless and writes `runs/demo_NAME.rrd` (the note below as its
 first panel), `runs/demo_NAME.png` and `runs/demo_NAME.md` (the note); it prints the note too. The
@@ -38,7 +37,7 @@ Each change runs the compiled loop again, a 5 s run in some tens of milliseconds
 draws z1 (mm), u (V) and the estimates theta_hat of every run side by side, with each run's
 outcome, RMS z1, e_F and saturation, and a link that downloads the runs as one Rerun recording.
 A bad value gets the command line's own one-line message, and the plots keep the last good runs.
-One change costs at most {knobs.MAX_STEPS:,} engine steps and {knobs.MAX_PERIODS:,} control periods,
+One change costs at most 600,000 engine steps and 300,000 control periods,
 all its runs together (every controller for 20 s at the default 1 ms is 140,000); changes made
 while runs are under way run once, with the latest knobs. Ctrl-C or SIGTERM stops the server at once, mid-run too.
 

@@ -189,3 +189,12 @@ def test_ctrl_c_or_sigterm_mid_run_stops_the_lab_at_once(tmp_path, signum, code)
     assert waited < 1.0, waited
     assert "Traceback" not in err, err
     assert not list(Path(tmp_path).iterdir())  # nothing left behind in the working folder
+
+
+def test_the_docs_page_states_the_budget_the_lab_applies():
+    from fosc_mj.teaching.page import DOCS_PAGE_HEADER
+
+    text = " ".join(DOCS_PAGE_HEADER.split())
+    assert f"at most {knobs.MAX_STEPS:,} engine steps and {knobs.MAX_PERIODS:,} control periods" in text
+    every = len(CONTROLLERS) * round(20.0 / resolve("paper").engine.timestep_s)
+    assert f"every controller for 20 s at the default 1 ms is {every:,}" in text
