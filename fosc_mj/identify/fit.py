@@ -31,7 +31,7 @@ import numpy as np
 from mujoco import rollout
 
 from fosc_mj.errors import ConfigError
-from fosc_mj.identify.rig_log import RigLog
+from fosc_mj.identify.rig_log import RATE_TOLERANCE, RigLog
 from fosc_mj.identify.unknowns import SUM, Unknowns, plant_of, quantities_of
 from fosc_mj.plant.builder import build_model
 from fosc_mj.plant.params import PlantParams
@@ -46,6 +46,9 @@ MAX_ITERATIONS = 40
 WARM_ITERATIONS = 12  # a fit started from the other stiction model's: where it needs more, it is the worse model
 RELATIVE_DECREASE = 1e-6  # an iteration that lowers the cost by less ends the fit
 POSITION_SCALE = 1e6  # residuals of a log of positions: in micrometres
+MAX_SUBSTEPS = 100  # engine steps per logged sample: a 1 kHz log on a 10 us timestep
+MAX_ENGINE_STEPS = 4_000_000  # engine steps to replay every window once: over an hour at 1 kHz, one step a sample
+CHUNK_STEPS = 1_000_000  # engine steps per rollout call (its states: 40 MB for the twin's 5-number state)
 
 
 @dataclass(frozen=True)
@@ -82,23 +85,95 @@ class _Windows:
 
 
 def _windows(logs: Sequence[RigLog], samples: int, substeps: int) -> _Windows:
+    """Each log cut into whole windows of `samples`, in one pass over its arrays."""
     starts, us, ys, scales, x0 = [], [], [], [], []
     for i, log in enumerate(logs):
-        scale = np.asarray(log.counts_per_m if log.counts_per_m is not None else (POSITION_SCALE,) * 2)
-        period = log.period_s
-        for s in range(0, log.samples - samples + 1, samples):
-            a, b = max(s - VELOCITY_SPAN, 0), min(s + VELOCITY_SPAN, log.samples - 1)
-            velocity = (log.y_m[b] - log.y_m[a]) / ((b - a) * period)
-            starts.append((i, s))
-            us.append(np.repeat(log.u_v[s : s + samples], substeps))
-            ys.append(log.y_m[s : s + samples])
-            scales.append(scale[None, :])
-            x0.append((log.y_m[s, 0], velocity[0], log.y_m[s, 1], velocity[1]))
+        count = log.samples // samples
+        if not count:
+            continue
+        y, t = log.y_m, log.t_s  # y_m divides by the counts per metre: once per log
+        first = np.arange(count) * samples
+        a, b = np.maximum(first - VELOCITY_SPAN, 0), np.minimum(first + VELOCITY_SPAN, log.samples - 1)
+        velocity = (y[b] - y[a]) / (t[b] - t[a])[:, None]  # the central difference over the logged times
+        scale = np.asarray(log.counts_per_m if log.counts_per_m is not None else (POSITION_SCALE,) * 2, dtype=float)
+        starts += [(i, int(s)) for s in first]
+        us.append(np.repeat(log.u_v[: count * samples].reshape(count, samples), substeps, axis=1))
+        ys.append(y[: count * samples].reshape(count, samples, 2))
+        scales.append(np.broadcast_to(scale, (count, 1, 2)))
+        x0.append(np.column_stack([y[first, 0], velocity[:, 0], y[first, 1], velocity[:, 1]]))
     if not starts:
         raise ConfigError(
             f"the logs are shorter than one window ({samples} samples); allowed: logs of at least {samples} samples"
         )
-    return _Windows(starts, np.stack(us)[:, :, None], np.stack(ys), np.stack(scales), np.asarray(x0, dtype=float))
+    return _Windows(
+        starts, np.concatenate(us)[:, :, None], np.concatenate(ys), np.concatenate(scales), np.concatenate(x0)
+    )
+
+
+def engine_substeps(logs: Sequence[RigLog], timestep_s: float) -> int:
+    """Engine steps per logged sample. Every log's period (the rate it starts at) must be within
+    `RATE_TOLERANCE` of the first's and of a whole multiple of the engine's timestep (s), at most
+    `MAX_SUBSTEPS` of them: the fit replays each sample as that many steps, timer jitter included."""
+    period = logs[0].period_s
+    within = f"within {100 * RATE_TOLERANCE:g} %"
+    for log in logs[1:]:
+        if abs(log.period_s - period) > RATE_TOLERANCE * period:
+            raise ConfigError(
+                f"log {log.source!r} has a period of {log.period_s:g} s, the first {period:g} s; "
+                f"allowed: logs of one rate ({within})"
+            )
+    ratio = period / timestep_s
+    if ratio > MAX_SUBSTEPS + 0.5:
+        raise ConfigError(
+            f"the logs' period {period:g} s is {ratio:.4g} engine timesteps of {timestep_s:g} s; allowed: at most "
+            f"{MAX_SUBSTEPS} per sample (a log at a faster rate, or a larger [engine] timestep_s)"
+        )
+    substeps = round(ratio)
+    if substeps < 1 or abs(substeps * timestep_s - period) > RATE_TOLERANCE * period:
+        raise ConfigError(
+            f"the logs' period {period:g} s is not a whole multiple of the engine's timestep {timestep_s:g} s; "
+            f"allowed: [engine] timestep_s dividing it ({within})"
+        )
+    return substeps
+
+
+def require_budget(logs: Sequence[RigLog], samples: int, substeps: int) -> None:
+    """Refuse, before any window is allocated, logs whose windows need more than `MAX_ENGINE_STEPS`
+    engine steps to replay once (each fit iteration replays them about a dozen times)."""
+    logged = sum(log.samples // samples * samples for log in logs)
+    if logged * substeps > MAX_ENGINE_STEPS:
+        raise ConfigError(
+            f"the logs' windows need {logged * substeps} engine steps per replay ({logged} samples x {substeps} "
+            f"steps); allowed: at most {MAX_ENGINE_STEPS} (shorter logs, or a larger [engine] timestep_s)"
+        )
+
+
+def _spans(windows: int, groups: int, steps_per_window: int) -> list[tuple[int, int]]:
+    """Windows [a, b) per rollout call: `groups` copies of each at most `CHUNK_STEPS` engine steps
+    together, so the rollout's states array stays bounded whatever the log's length."""
+    per = max(1, CHUNK_STEPS // (groups * steps_per_window))
+    return [(a, min(a + per, windows)) for a in range(0, windows, per)]
+
+
+def _residuals(twin: _Twin, windows: _Windows, models: list, x0: np.ndarray, span: tuple[int, int]) -> np.ndarray:
+    """Residuals (G x k x M, counts) of windows `span` = [a, b) under each of the G `models`, from
+    the initial states `x0` (G x k x 4)."""
+    a, b = span
+    groups, k = len(models), b - a
+    samples = windows.y.shape[1]
+    u = np.broadcast_to(windows.u[a:b], (groups, *windows.u[a:b].shape)).reshape(groups * k, -1, 1)
+    substeps = u.shape[1] // samples
+    pos = twin.positions([m for m in models for _ in range(k)], x0.reshape(groups * k, 4), u, samples, substeps)
+    return ((pos.reshape(groups, k, samples, 2) - windows.y[a:b]) * windows.scale[a:b]).reshape(groups, k, -1)
+
+
+def _cost_residuals(twin: _Twin, windows: _Windows, model, x0: np.ndarray) -> np.ndarray:
+    """Every window's residuals (W x M, counts) under one model."""
+    W, steps = len(x0), windows.u.shape[1]
+    r = np.empty((W, 2 * windows.y.shape[1]))
+    for a, b in _spans(W, 1, steps):
+        r[a:b] = _residuals(twin, windows, [model], x0[None, a:b], (a, b))[0]
+    return r
 
 
 class _Twin:
@@ -177,21 +252,10 @@ def fit(
     """Estimate the free quantities of `unknowns` from `logs`, starting from `scenario`'s plant, or
     from `warm`, a fit of the same logs and windows under the other stiction model."""
     require_within_limit(logs, scenario.plant.voltage_limit_v)
-    period = logs[0].period_s
-    for log in logs[1:]:
-        if not math.isclose(log.period_s, period, rel_tol=1e-6):
-            raise ConfigError(
-                f"log {log.source!r} has a period of {log.period_s:g} s, the first {period:g} s; "
-                "allowed: logs of one rate"
-            )
     timestep = scenario.engine.timestep_s
-    substeps = round(period / timestep)
-    if substeps < 1 or not math.isclose(substeps * timestep, period, rel_tol=1e-6):
-        raise ConfigError(
-            f"the logs' period {period:g} s is not a whole multiple of the engine's timestep {timestep:g} s; "
-            "allowed: [engine] timestep_s dividing it"
-        )
-    samples = max(10, round(window_s / period))
+    substeps = engine_substeps(logs, timestep)
+    samples = max(10, round(window_s / (substeps * timestep)))
+    require_budget(logs, samples, substeps)
     effects = {k: v for k, v in scenario.effects.items() if k != "hard_stiction"}
     if stiction == "hard":
         effects["hard_stiction"] = {}
@@ -205,19 +269,12 @@ def fit(
     def values_of(theta: np.ndarray) -> dict[str, float]:
         return {**start, **dict(zip(free, np.exp(theta), strict=True))}
 
-    def residuals(models: list, x0: np.ndarray, repeat: int) -> np.ndarray:
-        u = np.tile(windows.u, (repeat, 1, 1))
-        pos = twin.positions(models, x0, u, samples, substeps)
-        return ((pos - np.tile(windows.y, (repeat, 1, 1))) * np.tile(windows.scale, (repeat, 1, 1))).reshape(
-            repeat, len(x0) // repeat, -1
-        )
-
-    W, P = len(windows.starts), len(free)
+    W = len(windows.starts)
     x0 = warm.window_states.copy() if warm is not None else windows.x0.copy()
-    r = residuals([twin.model(values_of(theta))] * W, x0, 1)[0]
+    r = _cost_residuals(twin, windows, twin.model(values_of(theta)), x0)
     cost, damping, iterations, converged = float(np.sum(r * r)), 1e-3, 0, False
     for iterations in range(1, max_iterations + 1):
-        jg, jw, r = _jacobian(twin, values_of, theta, x0, residuals, W, P)
+        jg, jw, r = _jacobian(twin, windows, values_of, theta, x0)
         a, g = np.einsum("wmi,wmj->ij", jg, jg), np.einsum("wmi,wm->i", jg, r)
         b, d, h = np.einsum("wmi,wmj->wij", jg, jw), np.einsum("wmi,wmj->wij", jw, jw), np.einsum("wmi,wm->wi", jw, r)
         improved = False
@@ -227,7 +284,7 @@ def fit(
             s = a + damping * np.diag(np.diag(a)) - np.einsum("wij,wjk,wlk->il", b, d_inv, b)
             step = -np.linalg.lstsq(s, g - np.einsum("wij,wjk,wk->i", b, d_inv, h), rcond=None)[0]
             dx = -np.einsum("wij,wj->wi", d_inv, h + np.einsum("wij,i->wj", b, step))
-            trial = residuals([twin.model(values_of(theta + step))] * W, x0 + dx, 1)[0]
+            trial = _cost_residuals(twin, windows, twin.model(values_of(theta + step)), x0 + dx)
             trial_cost = float(np.sum(trial * trial))
             if trial_cost < cost:
                 relative = (cost - trial_cost) / cost
@@ -249,7 +306,7 @@ def fit(
         high = {**start, **{n: float(np.exp(theta[i] + half[i])) for i, n in enumerate(free)}}
     low.update(unknowns.fixed)
     high.update(unknowns.fixed)
-    final = twin.positions([twin.model(values)] * W, x0, windows.u, samples, substeps)
+    final = windows.y + _cost_residuals(twin, windows, twin.model(values), x0).reshape(windows.y.shape) / windows.scale
     predicted = [np.full_like(log.y_m, np.nan) for log in logs]
     for (i, s), pos in zip(windows.starts, final, strict=True):
         predicted[i][s : s + samples] = pos
@@ -269,19 +326,20 @@ def fit(
     )
 
 
-def _jacobian(twin: _Twin, values_of, theta, x0, residuals, W: int, P: int):
+def _jacobian(twin: _Twin, windows: _Windows, values_of, theta: np.ndarray, x0: np.ndarray):
     """(J of the parameters (W x M x P), J of each window's state (W x M x 4), residuals (W x M)),
-    by forward differences in one rollout batch."""
+    by forward differences, a bounded batch of windows per rollout call."""
+    W, P, M = len(x0), len(theta), 2 * windows.y.shape[1]
     base = twin.model(values_of(theta))
-    models = [base] * W
-    for j in range(P):
-        models += [twin.model(values_of(theta + STEP_LOG * np.eye(P)[j]))] * W
-    models += [base] * (4 * W)
-    states = np.concatenate([x0] * (1 + P) + [x0 + STEP_STATE[i] * np.eye(4)[i] for i in range(4)])
-    r = residuals(models, states, 1 + P + 4)
-    r0 = r[0]
-    jg = np.stack([(r[1 + j] - r0) / STEP_LOG for j in range(P)], axis=-1)
-    jw = np.stack([(r[1 + P + i] - r0) / STEP_STATE[i] for i in range(4)], axis=-1)
+    models = [base, *(twin.model(values_of(theta + STEP_LOG * np.eye(P)[j])) for j in range(P)), *[base] * 4]
+    jg, jw, r0 = np.empty((W, M, P)), np.empty((W, M, 4)), np.empty((W, M))
+    for a, b in _spans(W, len(models), windows.u.shape[1]):
+        xs = x0[a:b]
+        states = np.stack([xs] * (1 + P) + [xs + STEP_STATE[i] * np.eye(4)[i] for i in range(4)])
+        r = _residuals(twin, windows, models, states, (a, b))
+        r0[a:b] = r[0]
+        jg[a:b] = np.moveaxis((r[1 : 1 + P] - r[0]) / STEP_LOG, 0, -1)
+        jw[a:b] = np.moveaxis((r[1 + P :] - r[0]) / STEP_STATE[:, None, None], 0, -1)
     return jg, jw, r0
 
 
