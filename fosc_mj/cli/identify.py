@@ -103,10 +103,10 @@ class _Progress:
 
 
 def execute(args: argparse.Namespace) -> int:
-    from fosc_mj import __version__
+    from fosc_mj import __version__, outputs
     from fosc_mj.errors import ConfigError, require
     from fosc_mj.identify import fit as fitting
-    from fosc_mj.identify import report, rig_log, unknowns
+    from fosc_mj.identify import playback, report, rig_log, unknowns
     from fosc_mj.scenario import resolve
 
     scenario = resolve(args.scenario)
@@ -116,14 +116,78 @@ def execute(args: argparse.Namespace) -> int:
     columns = rig_log.parse_columns(args.columns)
     counts = _counts_per_m(args.counts_per_m)
     logs = [rig_log.read(path, columns=columns, counts_per_m=counts) for path in args.logs]
+    # every output checked before minutes of fitting: a folder or a FIFO where a file goes is said now
     out = output_path(args.out, "--out", "twin", f"{scenario.name}-twin", (".toml",))
-    plot = None
     if args.plot == AUTO:
-        plot = str(Path(out).with_name(Path(out).stem + "_fit.png"))
-    elif args.plot:
+        plot = _beside(out, "_fit.png", "--plot", "figure")
+    else:
         plot = output_path(args.plot, "--plot", "figure", Path(out).stem + "_fit", (".png",))
+    summary = _beside(out, "_fit.md", "--out", "fit report")
+    fitting.require_within_limit(logs, scenario.plant.voltage_limit_v)
+    unknowns.require_excited(logs)
+    with playback.engine_warnings("while fitting"):
+        fits = _fits(args, logs, scenario, wanted)
+    fit = min(fits.values(), key=lambda f: f.rms_counts)
+    loose = [n for n in wanted.free if fit.half_width(n) > REFUSE_SHARE]
+    if loose:
+        from fosc_mj.identify.unknowns import LABELS
+
+        worst = max(loose, key=fit.half_width)
+        raise ConfigError(
+            f"the logs do not identify {', '.join(LABELS[n] for n in loose)} "
+            f"(95 % interval +-{100 * fit.half_width(worst):.0f} % "
+            "on the worst): the voltage does not move them apart from the rest, as in a closed-loop log, whose "
+            "voltage follows its positions; allowed: a log of `fosc-mj excite`, or those values through --known"
+        )
+    split = unknowns.split_contradiction(wanted, fit.values[unknowns.SUM], fit.high[unknowns.SUM])
+    doc = report.twin_document(scenario, fit, logs)
+    with playback.engine_warnings("while running the twin"):
+        alarms = _twin_runs(doc)  # said even with --quiet, as a --known the twin does not hold is
+    if split and wanted.split_known:
+        alarms.insert(0, split)
+    notes = report.warnings_of(fit, wanted) + ([split] if split and not wanted.split_known else []) + alarms
+    lines = report.provenance(fit, wanted, logs, f"fosc-mj {__version__}")
+    if len(fits) > 1:
+        lines["stiction"] += " (" + ", ".join(f"{k}: {report.residual(f, logs)}" for k, f in fits.items()) + ")"
+    outputs.write_text(out, report.render_twin(doc, lines), label="twin")
+    if plot:
+        report.plot_fit(plot, fit, logs)
+    outputs.write_text(summary, report.markdown(fit, wanted, lines, plot, notes), label="fit report")
+    if args.quiet:
+        for line in alarms:
+            print(f"fosc-mj: warning: {line}", file=sys.stderr)
+        return EXIT_OK
+    print(f"{len(logs)} log(s), {fit.windows} windows, {fit.stiction} stiction, residual {report.residual(fit, logs)}")
+    for row in report.table(fit, wanted):
+        print(row)
+    for line in notes:
+        print(f"fosc-mj: warning: {line}", file=sys.stderr)
+    report_written((("twin", out), ("figure", plot), ("fit report", summary)))
+    print(f"run it: fosc-mj run {out}   tune on it: fosc-mj tune arc {out}")
+    return EXIT_OK
+
+
+def _beside(out: str, suffix: str, flag: str, label: str) -> str:
+    """The output named after the twin (`<twin stem><suffix>` beside it), checked as every output is;
+    a folder there is refused, not written into."""
+    from fosc_mj import outputs
+    from fosc_mj.errors import ConfigError
+
+    path = Path(out).with_name(Path(out).stem + suffix)
+    if path.is_dir():
+        raise ConfigError(
+            f"cannot write {label} {str(path)!r}: it is a folder; allowed: --out PATH.toml where no folder has that "
+            f"name (the {label} goes beside the twin)"
+        )
+    return str(outputs.resolve(path, flag=flag, label=label, default_name=path.name, suffixes=(Path(suffix).suffix,)))
+
+
+def _fits(args: argparse.Namespace, logs, scenario, wanted) -> dict:
+    """The fit under each stiction asked for. auto: hard stiction first, then soft from hard's
+    estimates and windows (a few iterations more)."""
+    from fosc_mj.identify import fit as fitting
+
     fits: dict = {}
-    # auto: hard stiction first, then soft from hard's estimates and windows (a few iterations more)
     for stiction in ("hard", "soft") if args.stiction == "auto" else (args.stiction,):
         bar = _Progress(stiction, not args.quiet)
         warm = next(iter(fits.values()), None)
@@ -140,38 +204,26 @@ def execute(args: argparse.Namespace) -> int:
             )
         finally:
             bar.close()
-    fit = min(fits.values(), key=lambda f: f.rms_counts)
-    loose = [n for n in wanted.free if fit.half_width(n) > REFUSE_SHARE]
-    if loose:
-        from fosc_mj.identify.unknowns import LABELS
+    return fits
 
-        worst = max(loose, key=fit.half_width)
-        raise ConfigError(
-            f"the logs do not identify {', '.join(LABELS[n] for n in loose)} "
-            f"(95 % interval +-{100 * fit.half_width(worst):.0f} % "
-            "on the worst): the voltage does not move them apart from the rest, as in a closed-loop log, whose "
-            "voltage follows its positions; allowed: a log of `fosc-mj excite`, or those values through --known"
-        )
-    doc = report.twin_document(scenario, fit, logs)
-    lines = report.provenance(fit, wanted, logs, f"fosc-mj {__version__}")
-    if len(fits) > 1:
-        lines["stiction"] += " (" + ", ".join(f"{k}: {f.rms_counts:.3g} counts RMS" for k, f in fits.items()) + ")"
-    from fosc_mj import outputs
 
-    outputs.write_text(out, report.render_twin(doc, lines), label="twin")
-    if plot:
-        report.plot_fit(plot, fit, logs)
-    summary = str(Path(out).with_name(Path(out).stem + "_fit.md"))
-    outputs.write_text(summary, report.markdown(fit, wanted, lines, plot), label="fit report")
-    if args.quiet:
-        return EXIT_OK
-    print(
-        f"{len(logs)} log(s), {fit.windows} windows, {fit.stiction} stiction, residual {fit.rms_counts:.3g} counts RMS"
-    )
-    for row in report.table(fit, wanted):
-        print(row)
-    for line in report.warnings_of(fit, wanted):
-        print(f"fosc-mj: warning: {line}", file=sys.stderr)
-    report_written((("twin", out), ("figure", plot), ("fit report", summary)))
-    print(f"run it: fosc-mj run {out}   tune on it: fosc-mj tune arc {out}")
-    return EXIT_OK
+TWIN_CHECK_S = 2.0  # the twin's controller run this long: a twin that diverges (a stiff damping) does so in steps
+
+
+def _twin_runs(doc: dict) -> list[str]:
+    """A line where the twin diverges under its own controller (what `fosc-mj run` on it does first)."""
+    from fosc_mj.run.single import run_scenario
+    from fosc_mj.scenario import from_dict
+    from fosc_mj.sim.simulation import ControllerFault
+
+    twin = from_dict(doc)
+    try:
+        result = run_scenario(twin.replace(duration_s=min(TWIN_CHECK_S, twin.duration_s))).result
+    except ControllerFault as exc:  # the twin is still written: what its controller did is the news
+        return [f"{twin.controller} raised on the twin within {TWIN_CHECK_S:g} s ({exc})"]
+    if not result.diverged:
+        return []
+    return [
+        f"the twin diverges under {twin.controller} within {TWIN_CHECK_S:g} s ({result.stop_reason}): check "
+        "the estimates and --known before running it"
+    ]

@@ -17,6 +17,7 @@ scaled down until the nominal plant's carts stay within `travel_m` of their star
 from __future__ import annotations
 
 import math
+import os
 from dataclasses import dataclass
 
 import numpy as np
@@ -32,6 +33,11 @@ STEP_LEVELS = (0.35, 0.7)  # of the amplitude: two steady velocities, both above
 MULTISINE_PERIOD_S = 10.0  # frequency resolution 0.1 Hz; repeated, so the carts drift no further per period
 MIN_DURATION_S, MAX_DURATION_S = 10.0, 3600.0  # an hour is more than any rig's identification runs
 LEVELS = tuple(float(v) for v in np.geomspace(1.0, 0.05, 24))  # candidate shares of the amplitude, largest first
+# 300x the testbed's 6 V (fosc_mj.scenario.plausibility's factor): beyond, a slip of unit, no amplifier
+MAX_VOLTAGE_LIMIT_V = 1800.0
+# engine steps of one level per rollout call (~0.1 s): a signal is acted on between calls, and a
+# call's states (a chunk, not the whole run) bound the memory
+CHUNK_STEPS = 10_000
 
 
 @dataclass(frozen=True)
@@ -81,19 +87,25 @@ def design(
         _finite(hold_s) and 0.1 <= hold_s <= duration_s / 5, "--hold-s", hold_s, "a number in [0.1, duration / 5] s"
     )
     require(_finite(travel_m) and 0.005 <= travel_m <= 0.9, "--travel-m", travel_m, "a number in [0.005, 0.9] m")
+    require(_seed(seed), "--seed", seed, "an integer >= 0")
+    require(
+        _finite(plant.voltage_limit_v) and 0 < plant.voltage_limit_v <= MAX_VOLTAGE_LIMIT_V,
+        "plant.voltage_limit_v",
+        plant.voltage_limit_v,
+        f"a voltage limit in (0, {MAX_VOLTAGE_LIMIT_V:g}] V, a rig's amplifier",
+    )
     n = round(duration_s / period_s)
     t = np.arange(n) * period_s
     amplitude = AMPLITUDE_SHARE * plant.voltage_limit_v
     shape, features = _layout(t, hold_s, signal, seed)
-    # the largest of LEVELS (shares of the full amplitude) whose excursion is within the travel,
-    # all simulated in one batch: friction makes the excursion no simple function of the level
-    excursions = _excursions_m(plant, period_s, [amplitude * level * shape for level in LEVELS])
-    within = [(level, peak) for level, peak in zip(LEVELS, excursions, strict=True) if peak <= travel_m]
-    if not within:
+    # the largest of LEVELS (shares of the full amplitude) whose excursion is within the travel:
+    # friction makes the excursion no simple function of the level, so each is simulated
+    found = _largest_within(plant, period_s, amplitude * shape, travel_m)
+    if found is None:
         raise ConfigError(
             f"--travel-m {travel_m:g}: no excitation level keeps the carts within it; allowed: a wider travel"
         )
-    scale, peak = within[0]
+    scale, peak = found
     levels = f"{amplitude * scale:.3g} V peak ({100 * amplitude * scale / plant.voltage_limit_v:.0f} % of the limit)"
     features = (
         *features,
@@ -103,7 +115,11 @@ def design(
 
 
 def _finite(value: object) -> bool:
-    return isinstance(value, (int, float)) and math.isfinite(value)
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+
+
+def _seed(value: object) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool) and value >= 0
 
 
 def _layout(t: np.ndarray, hold_s: float, signal: str, seed: int) -> tuple[np.ndarray, tuple[Feature, ...]]:
@@ -174,20 +190,55 @@ def _chirp(t: np.ndarray, span_s: float) -> np.ndarray:
     return np.sin(phase) * np.sqrt(F_LOW_HZ / frequency)
 
 
-def _excursions_m(plant: PlantParams, period_s: float, voltages: list[np.ndarray]) -> list[float]:
-    """The largest |y| of either cart on the nominal plant (soft friction) playing each voltage."""
+def _largest_within(
+    plant: PlantParams, period_s: float, voltage_v: np.ndarray, travel_m: float
+) -> tuple[float, float] | None:
+    """The largest of `LEVELS` whose carts, on the nominal plant (soft friction) playing
+    `level * voltage_v`, stay within `travel_m` of the start over the whole run, and their peak
+    |y| (m); None where none does.
+
+    Lazily, in chunks of time carrying each level's state: a level is simulated only while every
+    larger one that is still within the travel runs beside it (one per thread), and is dropped once
+    its carts pass the travel. A level below the answer is therefore simulated only where a thread
+    would otherwise idle, and the answer is the exhaustive search's."""
     import mujoco
-    from mujoco import rollout
 
     from fosc_mj.plant.model import EngineOptions, load
 
     model = load(plant, EngineOptions(timestep_s=period_s))
-    data = mujoco.MjData(model)
+    threads = max(1, min(len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else 1, 8))
+    datas = [mujoco.MjData(model) for _ in range(threads)]
     kind = mujoco.mjtState.mjSTATE_FULLPHYSICS
     start = np.zeros(mujoco.mj_stateSize(model, kind))
-    mujoco.mj_getState(model, data, start, kind)
-    states, _ = rollout.rollout(model, data, start[None], np.stack(voltages)[:, :, None])
-    return [float(v) for v in np.abs(states[:, :, 1:3]).max(axis=(1, 2))]
+    mujoco.mj_getState(model, datas[0], start, kind)
+    states = np.tile(start, (len(LEVELS), 1))
+    done = np.zeros(len(LEVELS), dtype=int)  # samples simulated, per level
+    peaks = np.zeros(len(LEVELS))
+    n = len(voltage_v)
+    while True:
+        alive = [i for i in range(len(LEVELS)) if peaks[i] <= travel_m]
+        if not alive:
+            return None
+        if done[alive[0]] == n:
+            return LEVELS[alive[0]], float(peaks[alive[0]])
+        active = [i for i in alive if done[i] < n][:threads]
+        steps = min(CHUNK_STEPS, *(n - done[i] for i in active))
+        _advance(model, datas, states, done, peaks, active, steps, voltage_v, period_s)
+
+
+def _advance(model, datas, states, done, peaks, active, steps, voltage_v, period_s) -> None:
+    """Advance the `active` levels by `steps` samples from their states, raising their peaks."""
+    from mujoco import rollout
+
+    control = np.stack([LEVELS[i] * voltage_v[done[i] : done[i] + steps] for i in active])[:, :, None]
+    out, _ = rollout.rollout(model, datas, states[active], control)
+    for row, i in enumerate(active):
+        # the engine holds a rollout's state once it warns (unstable): the clock stops there
+        stalled = not math.isclose(out[row, -1, 0], states[i, 0] + steps * period_s, abs_tol=0.5 * period_s)
+        peak = float(np.abs(out[row, :, 1:3]).max())
+        peaks[i] = math.inf if stalled or not math.isfinite(peak) else max(peaks[i], peak)
+        states[i] = out[row, -1]
+        done[i] += steps
 
 
 def write(path, excitation: Excitation):
@@ -206,7 +257,14 @@ def write(path, excitation: Excitation):
         else:
             lines = ["# fosc-mj excitation: play u_v (V) open loop, held from each t_s (s) to the next"]
             lines += [f"# {line}" for line in excitation.describe()]
-            lines.append("t_s,u_v")
-            lines += [f"{t:.6f},{u:.6f}" for t, u in zip(excitation.t_s, excitation.u_v, strict=True)]
-            tmp.write_text("\n".join(lines) + "\n")
+            with open(tmp, "w") as f:  # row by row: an hour's table is never one string in memory
+                f.write("\n".join(lines) + "\n")
+                np.savetxt(
+                    f,
+                    np.column_stack([excitation.t_s, excitation.u_v]),
+                    fmt="%.6f",
+                    delimiter=",",
+                    header="t_s,u_v",
+                    comments="",
+                )
     return path

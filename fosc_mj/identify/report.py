@@ -8,13 +8,24 @@ from pathlib import Path
 import numpy as np
 
 from fosc_mj import outputs
-from fosc_mj.identify.fit import Fit
+from fosc_mj.identify.fit import POSITION_SCALE, Fit
 from fosc_mj.identify.rig_log import RigLog
 from fosc_mj.identify.unknowns import LABELS, QUANTITIES, SUM, Unknowns
 from fosc_mj.scenario import SCENARIOS, Scenario, to_dict
 
 WEAK_SHARE = 0.05  # a 95 % half-width beyond 5 % of the estimate: the log hardly excites it
-METHOD = "multiple shooting over the MJCF (mujoco.rollout), Levenberg-Marquardt, residuals in counts"
+METHOD = "multiple shooting over the MJCF (mujoco.rollout), Levenberg-Marquardt, residuals in the log's unit"
+
+
+def residual(fit: Fit, logs: Sequence[RigLog]) -> str:
+    """The fit's RMS residual in the logs' own unit: counts for encoders' counts, mm for positions in
+    m (the fit weighs those in micrometres)."""
+    kinds = {log.counts_per_m is None for log in logs}
+    if kinds == {False}:
+        return f"{fit.rms_counts:.3g} counts RMS"
+    if kinds == {True}:
+        return f"{fit.rms_counts * 1e3 / POSITION_SCALE:.3g} mm RMS"
+    return f"{fit.rms_counts:.3g} RMS (counts and micrometres: logs of counts and of positions)"
 
 
 def status(fit: Fit, unknowns: Unknowns, name: str) -> str:
@@ -30,7 +41,8 @@ def table(fit: Fit, unknowns: Unknowns) -> list[str]:
         v, lo, hi = fit.values[name], fit.low[name], fit.high[name]
         share = f"{100 * fit.half_width(name):.2g} %" if name not in unknowns.fixed else "-"
         rows.append(f"| {LABELS[name]} | {v:.5g} | [{lo:.5g}, {hi:.5g}] | {share} | {status(fit, unknowns, name)} |")
-    part, value = unknowns.split_with
+    part = unknowns.split_with[0]
+    value = getattr(fit.plant, part)
     rows.append(f"| split of b2 + a2 | {part} = {value:.5g} | - | - | not identifiable apart (both multiply y2') |")
     return rows
 
@@ -71,25 +83,32 @@ def twin_document(scenario: Scenario, fit: Fit, logs: Sequence[RigLog]) -> dict:
     return doc
 
 
+_QUANTISATION = " (a perfect twin leaves the quantisation's 0.29)"
+
+
 def provenance(fit: Fit, unknowns: Unknowns, logs: Sequence[RigLog], versions: str) -> dict[str, str]:
     lines = {
         "logs": "; ".join(f"{log.source or 'log'} (sha256 {log.digest()[:16]}, {log.duration_s:g} s)" for log in logs),
         "method": f"{METHOD}; {fit.windows} windows of {fit.window_samples} samples; {fit.iterations} iterations",
         "stiction": fit.stiction,
         "known": unknowns.anchored_by,
-        "residual": f"{fit.rms_counts:.3g} counts RMS (a perfect twin leaves the quantisation's 0.29)",
+        "residual": residual(fit, logs) + (_QUANTISATION if all(log.counts_per_m is not None for log in logs) else ""),
     }
     for name in QUANTITIES:
         if name not in unknowns.fixed:
             lines[LABELS[name]] = f"{fit.values[name]:.6g}, 95 % [{fit.low[name]:.6g}, {fit.high[name]:.6g}]"
-    part, value = unknowns.split_with
+    part = unknowns.split_with[0]
+    value = getattr(fit.plant, part)  # the twin's: a split part is at most the identified sum
     lines["b2 + a2 split"] = f"{part} = {value:g} (the log identifies only {LABELS[SUM]})"
     lines["versions"] = versions
     return lines
 
 
-def markdown(fit: Fit, unknowns: Unknowns, lines: dict[str, str], figure: str | None) -> str:
-    """The fit report: its provenance, the estimates' table, the warnings and the figure."""
+def markdown(
+    fit: Fit, unknowns: Unknowns, lines: dict[str, str], figure: str | None, notes: Sequence[str] | None = None
+) -> str:
+    """The fit report: its provenance, the estimates' table, the warnings (`notes`, by default
+    `warnings_of`) and the figure."""
     out = ["# Fit report: fosc-mj identify", ""]
     out += [
         f"- {key}: {value}"
@@ -97,9 +116,12 @@ def markdown(fit: Fit, unknowns: Unknowns, lines: dict[str, str], figure: str | 
         if key in ("logs", "method", "stiction", "known", "residual")
     ]
     out += ["", *table(fit, unknowns), ""]
-    out += [f"Warning: {line}." for line in warnings_of(fit, unknowns)]
+    out += [f"Warning: {line}." for line in (warnings_of(fit, unknowns) if notes is None else notes)]
     if figure:
-        out += ["", f"![logged and twin counts over every window, and the residuals]({Path(figure).name})"]
+        out += [
+            "",
+            f"![logged and twin positions over every window, and the residuals]({Path(figure).name})",
+        ]
     return "\n".join(out) + "\n"
 
 
@@ -119,7 +141,8 @@ def render_twin(doc: dict, lines: dict[str, str]) -> str:
 
 
 def plot_fit(path: str | Path, fit: Fit, logs: Sequence[RigLog]) -> Path:
-    """Logged against twin positions over every window (counts), and the residuals, per log."""
+    """Logged against twin positions over every window, and the residuals, per log: in counts for a
+    log of counts, in mm for a log of positions."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -140,15 +163,15 @@ def plot_fit(path: str | Path, fit: Fit, logs: Sequence[RigLog]) -> Path:
             )
             ax.set_ylabel(f"cart {cart + 1} ({unit})")
             ax.legend(loc="upper right", fontsize=8)
-        residual = (predicted - log.y_m) * scale
+        error = (predicted - log.y_m) * scale
         ax = axes[2, column]
         for cart, color in ((0, "tab:blue"), (1, "tab:orange")):
-            ax.plot(t, residual[:, cart], color=color, lw=0.5, label=f"cart {cart + 1}")
+            ax.plot(t, error[:, cart], color=color, lw=0.5, label=f"cart {cart + 1}")
         ax.set_ylabel(f"twin - logged ({unit})")
         ax.set_xlabel("t (s)")
         ax.legend(loc="upper right", fontsize=8)
         axes[0, column].set_title(
-            f"{Path(log.source).name or 'log'}: {fit.windows} windows, residual {fit.rms_counts:.3g} {unit} RMS"
+            f"{Path(log.source).name or 'log'}: {fit.windows} windows, residual {residual(fit, logs)}"
         )
     with outputs.atomic(path, label="figure") as tmp:
         fig.savefig(tmp, dpi=110, format="png")

@@ -78,6 +78,10 @@ def test_excite_play_logs_the_engine_plant_through_the_scenarios_sensing(tmp_pat
         (["--out", "x.csv", "--travel-m", "5"], "--travel-m = 5.0 is invalid"),
         (["--out", "x.txt"], "x.txt"),
         (["--play", "nowhere", "--log", "x.csv"], "nowhere"),
+        (["--out", "x.csv", "--seed", "-1"], "--seed = -1 is invalid; allowed: an integer >= 0"),
+        (["--play", "testbed", "--seed", "-1", "--log", "x.csv"], "--seed = -1 is invalid; allowed: an integer >= 0"),
+        (["--play", "testbed", "--set", "plant.voltage_limit_v=1e308", "--log", "x.csv"], "voltage_limit_v = 1e+308"),
+        (["--play", "testbed", "--set", "plant.mass_cart1_kg=1039", "--log", "x.csv"], "mass_cart1_kg = 1039"),
     ],
 )
 def test_bad_excite_arguments_are_one_line(tmp_path, monkeypatch, capsys, args, message):
@@ -88,3 +92,5 @@ def test_bad_excite_arguments_are_one_line(tmp_path, monkeypatch, capsys, args, 
     assert list(tmp_path.iterdir()) == []
     with pytest.raises(ConfigError):
         excitation.design(PlantParams(), signal="square")
+    with pytest.raises(ConfigError, match="voltage_limit_v = 1e.308 is invalid"):
+        excitation.design(PlantParams(voltage_limit_v=1e308))
