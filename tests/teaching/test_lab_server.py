@@ -143,14 +143,17 @@ def test_a_burst_of_changes_runs_the_job_under_way_and_the_latest_one_only():
     assert order == ["a0", "a199", "b"]  # "a" was queued before "b": it keeps its place
 
 
-def test_a_page_given_200_slider_values_at_once_runs_at_most_twice_and_shows_the_last():
-    runner = Runner()
+def test_a_page_given_200_slider_values_while_runs_are_under_way_runs_once_with_the_last():
+    runner, gate = Runner(), threading.Event()
+    runner.submit("another tab", lambda: gate.wait(30), lambda value: None)  # the runs thread is busy
+    _wait_for(lambda: runner.busy, "the other tab's runs under way", 10)
     page = LabPage("/recording/x.rrd", runner, lambda callback: callback())
     for value in [1.0 + 0.05 * (i % 19) for i in range(199)] + [2.5]:
         page.duration.value = value
         page.update()
+    gate.set()
     assert runner.idle(60)
-    assert runner.jobs_run <= 2 and page.updates == runner.jobs_run
+    assert runner.jobs_run == 2 and page.updates == 1  # the other tab's job, then this page's once
     assert all(run.result.t_s[-1] > 2.4 for run in page.outcome.runs.values())
 
 
