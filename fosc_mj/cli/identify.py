@@ -63,7 +63,10 @@ def add_parser(sub: argparse._SubParsersAction, raw: type[argparse.HelpFormatter
     p.add_argument("--window-s", type=float, default=0.5, help="multiple shooting's window (s, default 0.5)")
     p.add_argument("--columns", default="", metavar="OURS=THEIRS,...", help="column names of another format")
     p.add_argument(
-        "--counts-per-m", metavar="N[,N]", help="the encoders' counts per metre, where the log does not hold them"
+        "--counts-per-m",
+        metavar="N[,N]",
+        help="the encoders' counts per metre, where the log does not hold them (a value other than the log's own "
+        "is refused)",
     )
     p.add_argument("--quiet", action="store_true", help="print nothing but errors")
 
