@@ -201,3 +201,32 @@ def test_the_docs_page_states_the_budget_the_lab_applies():
     assert f"at most {knobs.MAX_STEPS:,} engine steps and {knobs.MAX_PERIODS:,} control periods" in text
     every = len(CONTROLLERS) * round(20.0 / resolve("paper").engine.timestep_s)
     assert f"every controller for 20 s at the default 1 ms is {every:,}" in text
+
+
+@pytest.mark.slow
+def test_in_chromium_another_sites_frame_of_the_lab_is_refused_and_a_click_on_a_link_opens_it(tmp_path):
+    """What Chromium itself sends: a page of another origin that frames the lab gets the refusal;
+    a person's click on a link to the lab on that page opens the lab, which runs."""
+    import functools
+    import http.server
+
+    with _lab(tmp_path) as (process, url, port), sync_playwright()() as p:
+        site = tmp_path / "site"
+        site.mkdir()
+        (site / "frame.html").write_text(f'<iframe id="lab" src="{url}" width="600" height="300"></iframe>')
+        (site / "link.html").write_text(f'<a id="go" href="{url}">the lab</a>')
+        handler = functools.partial(http.server.SimpleHTTPRequestHandler, directory=str(site))
+        other = http.server.ThreadingHTTPServer(("127.0.0.1", 0), handler)  # another origin: another port
+        threading.Thread(target=other.serve_forever, daemon=True).start()
+        try:
+            browser = launch(p)
+            page = browser.new_page()
+            page.goto(f"http://127.0.0.1:{other.server_port}/frame.html")
+            frame = _wait_for(lambda: next((f for f in page.frames if f.url.startswith(url)), None), "the frame", 30)
+            _wait_for(lambda: "this request is refused" in frame.content(), "the refusal in the frame", 30)
+            page.goto(f"http://127.0.0.1:{other.server_port}/link.html")
+            page.click("#go")
+            page.wait_for_selector(".lab-metrics td.rms", timeout=60_000)  # the lab opened and ran
+            browser.close()
+        finally:
+            other.shutdown()
