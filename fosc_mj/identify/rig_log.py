@@ -194,6 +194,8 @@ def read(
     path = Path(path)
     if path.suffix.lower() not in SUFFIXES:
         raise ConfigError(f"log {str(path)!r} has an unknown type; allowed: a {', '.join(SUFFIXES)} file")
+    if not path.exists():
+        raise ConfigError(f"log {str(path)!r} does not exist; allowed: a readable log file")
     inputs.require_regular(path, MAX_FILE_BYTES, what="log", allowed=f"allowed: a log file of {CAPS}")
     columns = dict(columns or {})
     wanted = {columns.get(name, name) for name in (*COLUMNS, *COUNTS_PER_M)}
