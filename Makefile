@@ -1,4 +1,5 @@
-# Two commands: `make demo` runs the paper's experiment, `make test` runs the test suite.
+# Two commands: `make demo` runs the paper's experiment, `make test` runs the fast tier of the test
+# suite (minutes, between edits); `make test-all` runs the whole suite (`make test` then `make test-slow`).
 # Both create .venv at the repo root on first use and install the project into it.
 PYTHON ?= python3
 VENV := .venv
@@ -9,7 +10,7 @@ UV_HOME := .uv
 UV := $(UV_HOME)/bin/uv
 SYNC := UV_PROJECT_ENVIRONMENT=$(VENV) UV_PYTHON_DOWNLOADS=never $(UV) sync --locked --python $(PYTHON)
 
-.PHONY: install demo test lint bench bench-scale bench-identify bench-twin clean docs docs-serve lock
+.PHONY: install demo test test-slow test-all lint bench bench-scale bench-identify bench-twin clean docs docs-serve lock
 
 $(UV): uv-bootstrap.txt
 	test -x $(UV_HOME)/bin/python || $(PYTHON) -m venv $(UV_HOME)
@@ -26,6 +27,13 @@ demo: $(STAMP)
 	$(BIN)/fosc-mj run --metrics runs/paper_experiment.json --save runs/paper_experiment.rrd --plot runs/paper_experiment.png
 
 test: $(STAMP)
+	$(BIN)/python -m pytest -q -m "not slow"
+
+# the soak, browser, wheel, interrupt, Ray, golden, notebook and accuracy tests (tens of seconds each)
+test-slow: $(STAMP)
+	$(BIN)/python -m pytest -q -m slow
+
+test-all: $(STAMP)
 	$(BIN)/python -m pytest -q
 
 # import-linter checks the installed layout: controllers/ and viz/ staged under fosc_mj/ as the wheel maps them

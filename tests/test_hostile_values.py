@@ -9,6 +9,7 @@ import io
 import math
 import os
 
+import pytest
 from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
@@ -82,10 +83,7 @@ def _with(document: dict, path: tuple, value: object) -> dict:
     return out
 
 
-# derandomized: the same 3000 examples every run (CI never fails by chance); 40,000 random ones passed
-@settings(max_examples=3000, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
-@given(field=st.sampled_from(FIELDS), value=HOSTILE)
-def test_a_hostile_value_in_any_field_runs_or_is_one_short_line(field, value):
+def _runs_or_is_one_short_line(field: tuple, value: object) -> None:
     name, path = field
     document = _with(DOCUMENTS[name], path, value)
     if path != ("duration_s",):
@@ -97,6 +95,21 @@ def test_a_hostile_value_in_any_field_runs_or_is_one_short_line(field, value):
         assert message and "\n" not in message and len(message) < MAX_MESSAGE_CHARS, (path, value, message)
         return
     assert run.result.samples >= 0 and isinstance(run.metrics.outcome, str)
+
+
+# derandomized: the same examples every run (CI never fails by chance); 40,000 random ones passed.
+# The fast tier draws 300 of them, the slow tier 3000.
+@settings(max_examples=300, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
+@given(field=st.sampled_from(FIELDS), value=HOSTILE)
+def test_a_hostile_value_in_any_field_runs_or_is_one_short_line(field, value):
+    _runs_or_is_one_short_line(field, value)
+
+
+@pytest.mark.slow
+@settings(max_examples=3000, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
+@given(field=st.sampled_from(FIELDS), value=HOSTILE)
+def test_a_hostile_value_in_any_field_runs_or_is_one_short_line_over_3000_examples(field, value):
+    _runs_or_is_one_short_line(field, value)
 
 
 def _leaf(document: dict, path: tuple) -> object:

@@ -4,9 +4,12 @@ from __future__ import annotations
 
 import json
 
+import pytest
+
 from benchmarks import bench
 
 
+@pytest.mark.slow
 def test_bench_smoke_produces_every_figure_and_rewrites_only_the_docs_block(tmp_path):
     out = tmp_path / "bench.json"
     page = tmp_path / "performance.md"

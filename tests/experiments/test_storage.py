@@ -55,6 +55,7 @@ def test_special_files_and_memory_are_refused(storage, words):
         open_storage(storage)
 
 
+@pytest.mark.slow
 def test_a_new_or_optunas_own_file_opens_and_resumes(tmp_path):
     for storage in ("journal:j.log", "sqlite:///s.db"):
         first = fosc(*TUNE, "--storage", storage, cwd=tmp_path)

@@ -130,6 +130,7 @@ def test_a_planted_parquet_table_is_refused_before_its_cells_are_expanded(cell, 
     assert done.returncode == 2 and words in done.stderr and len(done.stderr.strip().splitlines()) == 1, done.stderr
 
 
+@pytest.mark.slow
 def test_a_local_ray_cluster_gives_the_rows_of_the_process_pool():
     pytest.importorskip("ray", reason="the fosc-mj[ray] extra (installed by make test)")
     axes = [stress.parse_axis("mismatch.coulomb_cart1_n=0.8:1.5")]

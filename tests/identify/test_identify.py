@@ -43,6 +43,7 @@ def test_a_log_cannot_tell_a_plant_from_its_scaled_copy_nor_b2_from_a2():
     assert unknowns({"motor_force_per_volt_n_per_v": 1.7}, p).free[:2] == ("mass_cart1_kg", "mass_cart2_kg")
 
 
+@pytest.mark.slow
 def test_identify_recovers_held_out_engine_plants_with_intervals_that_cover_them(tmp_path):
     """Engine plants drawn within +-30 %, logged with `excite --play`: k and a1 within 3 %, b1,
     b2 + a2 and both Coulomb levels within 10 %, and the 95 % intervals cover at least 90 %."""
