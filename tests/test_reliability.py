@@ -20,7 +20,7 @@ from fosc_mj.errors import FoscError
 from fosc_mj.run.single import run_scenario
 from fosc_mj.scenario import SCENARIOS, from_dict
 from fosc_mj.viz import readback
-from tests.support import ENV, fosc
+from tests.support import ENV, fosc, fosc_here
 
 BAD_TOML = {
     "malformed.toml": "duration_s = \n",
@@ -117,15 +117,24 @@ def assert_one_line_error(result: subprocess.CompletedProcess, code: int = 2) ->
 def test_bad_scenario_files_give_one_line_errors(tmp_path, name):
     path = tmp_path / name
     path.write_text(BAD_TOML[name])
-    line = assert_one_line_error(fosc("run", str(path), "--duration-s", "0.01"))
+    line = assert_one_line_error(fosc_here("run", str(path), "--duration-s", "0.01", cwd=tmp_path))
     assert "allowed" in line or "valid" in line or "TOML" in line
 
 
 @pytest.mark.parametrize(("args", "message"), BAD_ARGS, ids=lambda v: " ".join(v)[:60] if isinstance(v, list) else "")
 def test_bad_command_lines_give_one_line_errors(args, message, tmp_path):
-    line = assert_one_line_error(fosc(*args, cwd=tmp_path))
+    """In this process (`cli.main`): the message and the nothing-written are the command's own."""
+    line = assert_one_line_error(fosc_here(*args, cwd=tmp_path))
     assert message in line and len(line) < 300
     assert list(tmp_path.iterdir()) == []  # refused before any output: not even an empty runs/
+
+
+@pytest.mark.parametrize("case", [0, len(BAD_ARGS) // 2, len(BAD_ARGS) - 1])
+def test_the_console_script_gives_the_same_one_line_errors(case, tmp_path):
+    """The same refusals through `python -m fosc_mj`, a fresh process, for a sample of them."""
+    args, message = BAD_ARGS[case]
+    line = assert_one_line_error(fosc(*args, cwd=tmp_path))
+    assert message in line and list(tmp_path.iterdir()) == []
 
 
 def test_a_tiny_positive_lqr_weight_is_allowed_and_runs():
