@@ -18,22 +18,22 @@ _QUOTED = re.compile(r"'[^']{60,}'|\"[^\"]{60,}\"")
 _DIGITS = re.compile(r"\d{60,}")
 
 
-def bounded(message: str, limit: int = MAX_MESSAGE_CHARS) -> str:
-    """`message` within `limit` characters: beyond, its long quoted values and numbers are cut, then,
+def bounded(message: str) -> str:
+    """`message` within MAX_MESSAGE_CHARS: beyond, its long quoted values and numbers are cut, then,
     if need be, the part before its "; allowed: ..." (or "; valid: ..."), so that what is wrong
     and what is allowed still read."""
-    if len(message) <= limit:
+    if len(message) <= MAX_MESSAGE_CHARS:
         return message
     # first the quoted values and the long numbers, which say least per character
     message = _QUOTED.sub(lambda m: m.group(0)[:41] + "..." + m.group(0)[0], message)
     message = _DIGITS.sub(lambda m: f"{m.group(0)[:20]}...({len(m.group(0))} digits)", message)
-    if len(message) <= limit:
+    if len(message) <= MAX_MESSAGE_CHARS:
         return message
     cut = max(message.rfind("; allowed:"), message.rfind("; valid:"))
     tail = message[cut:] if cut > 0 else ""
-    if len(tail) > limit // 2:
-        tail = tail[: limit // 2 - 3] + "..."
-    return message[: limit - len(tail) - 3] + "..." + tail
+    if len(tail) > MAX_MESSAGE_CHARS // 2:
+        tail = tail[: MAX_MESSAGE_CHARS // 2 - 3] + "..."
+    return message[: MAX_MESSAGE_CHARS - len(tail) - 3] + "..." + tail
 
 
 class FoscError(Exception):

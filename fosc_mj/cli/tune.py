@@ -267,7 +267,7 @@ def execute(args: argparse.Namespace) -> int:
         if bar is not None:
             bar.close()
         kept = len(tuning.finished_trials(study))
-        left = max(1, args.trials - (kept - before))
+        left = _trials_left(args.trials, kept, before)
         print(
             f"fosc-mj: interrupted; study {name!r} keeps its {kept} finished trials in "
             f"{tuning.shown_storage(args.storage)}; continue it with: {resume_command(args, name, left)}",
@@ -279,8 +279,8 @@ def execute(args: argparse.Namespace) -> int:
         if refused is None:
             raise
         shown = tuning.shown_storage(args.storage)
-        try:  # the trials still to run; a storage that cannot even be read again owes them all
-            left = max(1, args.trials - (len(tuning.finished_trials(study)) - before))
+        try:  # a storage that cannot even be read again owes them all
+            left = _trials_left(args.trials, len(tuning.finished_trials(study)), before)
         except Exception:
             left = args.trials
         raise ConfigError(
@@ -293,6 +293,12 @@ def execute(args: argparse.Namespace) -> int:
             bar.close()
     report(study, config, args, name, output, figure)
     return EXIT_OK
+
+
+def _trials_left(trials: int, kept: int, before: int) -> int:
+    """The trials a stopped study still owes of `trials`, given its finished trials `kept` now and
+    `before` this command (at least 1: the resume command runs something)."""
+    return max(1, trials - (kept - before))
 
 
 def _absent_folders(*values: str | None) -> list[Path]:

@@ -61,6 +61,6 @@ class Runner:
                 traceback.print_exc()
             finally:
                 with self._wake:
-                    self.busy = False  # a job under way
+                    self.busy = False
                     self.jobs_run += 1
                     self._wake.notify_all()

@@ -90,36 +90,42 @@ def serve(
         origins = [f"{name}:{port}" for name in LOOPBACK_NAMES]
         # Bokeh reads BOKEH_ALLOW_WS_ORIGIN at every websocket; a value set here comes first
         bokeh_settings.allowed_ws_origin.set_value(origins)
-        try:  # Bokeh binds the port here
-            server = Server(
-                {"/": make_document(pages, runner, lambda key: f"/recording/{key}.rrd", dropped)},
-                address=HOST,
-                port=port,
-                allow_websocket_origin=origins,
-                extra_patterns=[(RECORDING, Recording)],
-                sign_sessions=True,
-                secret_key=secrets.token_urlsafe(32).encode(),
-                generate_session_ids=True,
-            )
-        except OSError as exc:  # another server took the port since the probe
-            bokeh_settings.allowed_ws_origin.unset_value()
-            refused = f"cannot listen on {HOST}:{port} ({exc.strerror})"
-            raise ConfigError(f"{refused}; allowed: a free port (--port)") from None
-        answer_trusted_requests_only(server._tornado, Untrusted)  # Bokeh has no hook of its own
-        server.start()
-        url = f"http://{HOST}:{port}/"
-        print(f"fosc-mj lab at {url} (this machine only); Ctrl-C stops it", flush=True)
-        if ready is not None:
-            ready(url)
-        if open_browser:
-            with contextlib.suppress(Exception):
-                server.io_loop.add_callback(server.show, "/")
         try:
-            server.io_loop.start()  # until Ctrl-C: its KeyboardInterrupt reaches the CLI (exit 130)
+            try:  # Bokeh binds the port here
+                server = Server(
+                    {"/": make_document(pages, runner, lambda key: f"/recording/{key}.rrd", dropped)},
+                    address=HOST,
+                    port=port,
+                    allow_websocket_origin=origins,
+                    extra_patterns=[(RECORDING, Recording)],
+                    sign_sessions=True,
+                    secret_key=secrets.token_urlsafe(32).encode(),
+                    generate_session_ids=True,
+                )
+            except OSError as exc:  # another server took the port since the probe
+                refused = f"cannot listen on {HOST}:{port} ({exc.strerror})"
+                raise ConfigError(f"{refused}; allowed: a free port (--port)") from None
+            answer_trusted_requests_only(server._tornado, Untrusted)  # Bokeh has no hook of its own
+            _run(server, port, open_browser, ready)
         finally:
-            server.stop()
             bokeh_settings.allowed_ws_origin.unset_value()
-            sys.stdout.flush()
+
+
+def _run(server, port: int, open_browser: bool, ready: Callable[[str], None] | None) -> None:
+    """Start `server` and serve until Ctrl-C (its KeyboardInterrupt reaches the CLI: exit 130)."""
+    server.start()
+    url = f"http://{HOST}:{port}/"
+    print(f"fosc-mj lab at {url} (this machine only); Ctrl-C stops it", flush=True)
+    if ready is not None:
+        ready(url)
+    if open_browser:
+        with contextlib.suppress(Exception):
+            server.io_loop.add_callback(server.show, "/")
+    try:
+        server.io_loop.start()
+    finally:
+        server.stop()
+        sys.stdout.flush()
 
 
 def recording_path(folder: Path, key: str) -> Path:
